@@ -1,0 +1,1 @@
+"""marl: multi-agent RL environments for cable-driven parallel robots."""

@@ -1,0 +1,522 @@
+//! Robot and environment configuration: the schema of `configs/robots/*.yaml`.
+//!
+//! A config is read from YAML into a generic value, keyword overrides are merged into
+//! it, and only then is it deserialised (unknown keys are errors) and validated. Every
+//! error names the field at fault, e.g. `cables[2].anchor`, so that a researcher who
+//! mistypes a key or passes `mass=-1` is told exactly what to fix.
+
+use serde::{Deserialize, Serialize};
+use serde_norway::{Mapping, Value};
+
+use crate::error::ConfigError;
+
+/// Axis-aligned box given by its corners, in the robot's coordinates ((x, z) or (x, y, z)).
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct BoxConfig {
+    pub min: Vec<f64>,
+    pub max: Vec<f64>,
+}
+
+/// One cable: the winch exit point in the fixed frame and the attachment on the end
+/// effector relative to its centre (zero for a point mass).
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct CableConfig {
+    pub anchor: Vec<f64>,
+    pub attachment: Vec<f64>,
+}
+
+/// End-effector body used for collision and frame checks (half-extents of a box; zeros
+/// for a point mass).
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct EndEffectorConfig {
+    pub half_extents: Vec<f64>,
+}
+
+/// Winch motor and its internal speed loop (thesis table 2.1, eq. 2.16, eq. 3.4-3.6).
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct MotorConfig {
+    /// K_c, N m/A.
+    pub torque_constant: f64,
+    /// K_motor, A/rps: i = K_motor (u - v).
+    pub speed_gain: f64,
+    /// r, m.
+    pub drum_radius: f64,
+    /// [i_min, i_max], A.
+    pub current_limits: [f64; 2],
+    /// Set-speed limit, rps: actions in [-1, 1] map to [-limit, limit].
+    pub speed_limit: f64,
+}
+
+/// Which dynamics model integrates the end effector.
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum DynamicsModel {
+    /// Thesis "simulation 1": taut inextensible cables, tension proportional to current.
+    Ideal,
+}
+
+/// How observations are normalised. These constants belong to the *policy*: a policy
+/// trained with one length scale must be run with the same one on every robot.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ObservationConfig {
+    /// Cable lengths are normalised over [0, length_scale] m.
+    pub length_scale: f64,
+    /// Currents are normalised over this range, A (eq. 3.14).
+    pub current_range: [f64; 2],
+    /// Standard deviation of the truncated Gaussian noise, in normalised units.
+    pub noise_std: f64,
+    /// Truncation of that noise, in normalised units.
+    pub noise_truncation: f64,
+}
+
+/// Reward coefficients (thesis eq. 3.11 / 5.11) and scale.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct RewardConfig {
+    /// alpha_1..alpha_4: error, error change, current, saturation gap.
+    pub alpha: [f64; 4],
+    /// The normalised reward in [-1, 0] is multiplied by this.
+    pub scale: f64,
+}
+
+/// `random` training targets (thesis 3.3, table 3.1).
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct RandomTrajectoryConfig {
+    /// a_max per axis, m/s^2: the Gaussian acceleration is clipped to +-a_max.
+    pub max_acceleration: f64,
+    /// Standard deviation of the Gaussian acceleration before clipping, m/s^2.
+    pub acceleration_std: f64,
+    /// v_max per axis, m/s.
+    pub max_speed: f64,
+}
+
+/// `spiral` validation target (thesis eq. 3.16-3.17).
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SpiralConfig {
+    /// Number of turns; the radius of turn j is `radius * j / 24`.
+    pub j_max: u32,
+    /// Radius at j = 24, m (0.5 in the thesis).
+    pub radius: f64,
+    /// Period of one turn, s (0.8 s, 80 steps at 100 Hz).
+    pub period: f64,
+    /// Centre of the spiral; `null` means the centre of the workspace.
+    #[serde(default)]
+    pub centre: Option<Vec<f64>>,
+    /// Spatial robots only: amplitude of the slow y sinusoid, m.
+    pub y_amplitude: f64,
+    /// Spatial robots only: period of the slow y sinusoid, s.
+    pub y_period: f64,
+}
+
+/// `cardioid` test target: a cardioid whose period varies along the trajectory.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct CardioidConfig {
+    /// Size parameter a of x = a (2 cos t - cos 2t), z = a (2 sin t - sin 2t), m.
+    pub size: f64,
+    /// Longest and shortest period of one loop, s; the period sweeps between them.
+    pub period_range: [f64; 2],
+    /// Duration of the whole trajectory, s.
+    pub duration: f64,
+    /// Centre of the cardioid's bounding box; `null` means the centre of the workspace.
+    #[serde(default)]
+    pub centre: Option<Vec<f64>>,
+}
+
+/// A recorded track (CSV with columns t, x, y, z). `insect` uses the shipped track unless
+/// a path is given; planar robots use its (x, z) projection.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct RecordedConfig {
+    /// `shipped` for the committed synthetic insect track, else a CSV path (relative
+    /// paths are resolved against the robot config's folder). Required when used.
+    #[serde(default)]
+    pub track: Option<String>,
+    /// `absolute` keeps the recorded coordinates; `centre` moves the track's bounding-box
+    /// centre to the workspace centre.
+    #[serde(default)]
+    pub placement: Placement,
+}
+
+/// How a recorded track is placed in the robot's frame.
+#[derive(Debug, Clone, Copy, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Placement {
+    /// Use the coordinates as recorded.
+    #[default]
+    Absolute,
+    /// Shift the track so its bounding-box centre is the workspace centre.
+    Centre,
+}
+
+/// `noisy_fixed` robustness target (thesis 4.4.8).
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct NoisyFixedConfig {
+    /// Fixed base position; `null` means the centre of the workspace.
+    #[serde(default)]
+    pub base: Option<Vec<f64>>,
+    /// Half-width of the uniform noise on x, m.
+    pub amplitude: f64,
+    /// The noise is redrawn every `hold_steps` control steps.
+    pub hold_steps: u32,
+}
+
+/// Parameters of every trajectory kind; the env picks one by name.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct TrajectoriesConfig {
+    pub random: RandomTrajectoryConfig,
+    pub spiral: SpiralConfig,
+    pub cardioid: CardioidConfig,
+    pub insect: RecordedConfig,
+    pub recorded: RecordedConfig,
+    pub noisy_fixed: NoisyFixedConfig,
+}
+
+/// The whole robot + environment configuration, as written in `configs/robots/*.yaml`.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct RobotConfig {
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    /// 2 (planar, coordinates (x, z)) or 3 (spatial, (x, y, z)).
+    pub dof: usize,
+    /// The frame the robot lives in; the end-effector body must stay inside it.
+    pub frame: BoxConfig,
+    /// The box the end-effector centre must stay in; leaving it ends the episode.
+    pub workspace: BoxConfig,
+    /// The box target trajectories are kept in (the thesis's "virtual limits").
+    pub target_box: BoxConfig,
+    /// Default start pose of the end-effector centre, at rest.
+    pub start: Vec<f64>,
+    /// End-effector mass, kg.
+    pub mass: f64,
+    pub end_effector: EndEffectorConfig,
+    /// Cable radius, m (for interference checks).
+    pub cable_radius: f64,
+    pub cables: Vec<CableConfig>,
+    /// Pairs of cables that form a parallelogram with an end-effector edge (cdpr12).
+    #[serde(default)]
+    pub parallelogram_pairs: Vec<[usize; 2]>,
+    pub motor: MotorConfig,
+    /// Gravitational acceleration, m/s^2, along -z.
+    pub gravity: f64,
+    /// Control period, s.
+    pub dt: f64,
+    /// Integration sub-steps per control step.
+    pub substeps: usize,
+    pub dynamics: DynamicsModel,
+    pub observation: ObservationConfig,
+    pub reward: RewardConfig,
+    pub trajectories: TrajectoriesConfig,
+}
+
+/// Short keyword overrides accepted next to the config's own top-level keys.
+const ALIASES: &[(&str, &[&str])] = &[
+    ("obs_noise", &["observation", "noise_std"]),
+    ("length_scale", &["observation", "length_scale"]),
+    ("reward_scale", &["reward", "scale"]),
+    ("alpha", &["reward", "alpha"]),
+    ("current_limits", &["motor", "current_limits"]),
+    ("speed_limit", &["motor", "speed_limit"]),
+];
+
+impl RobotConfig {
+    /// Parse YAML text, merge `overrides` (a mapping of top-level keys or aliases, nested
+    /// mappings merge recursively), deserialise and validate.
+    pub fn from_yaml_str(text: &str, overrides: Option<&Value>) -> Result<Self, ConfigError> {
+        let mut value: Value = serde_norway::from_str(text)
+            .map_err(|e| ConfigError::new("<yaml>", format!("cannot parse YAML: {e}")))?;
+        if let Some(overrides) = overrides {
+            apply_overrides(&mut value, overrides)?;
+        }
+        let config: RobotConfig = serde_path_to_error::deserialize(value).map_err(|e| {
+            let path = e.path().to_string();
+            ConfigError::new(if path == "." { "<root>" } else { &path }, e.into_inner().to_string())
+        })?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// Check every value against its physical meaning; the error names the field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let dof = self.dof;
+        if dof != 2 && dof != 3 {
+            return Err(ConfigError::new("dof", format!("must be 2 (planar x-z) or 3 (spatial), got {dof}")));
+        }
+        check_box("frame", &self.frame, dof)?;
+        check_box("workspace", &self.workspace, dof)?;
+        check_box("target_box", &self.target_box, dof)?;
+        check_box_inside("workspace", &self.workspace, "frame", &self.frame)?;
+        check_box_inside("target_box", &self.target_box, "workspace", &self.workspace)?;
+        check_vec("start", &self.start, dof)?;
+        if !inside(&self.start, &self.workspace) {
+            return Err(ConfigError::new(
+                "start",
+                format!("{:?} is outside the workspace {:?}..{:?}", self.start, self.workspace.min, self.workspace.max),
+            ));
+        }
+        check_positive("mass", self.mass)?;
+        check_vec("end_effector.half_extents", &self.end_effector.half_extents, dof)?;
+        for (i, h) in self.end_effector.half_extents.iter().enumerate() {
+            if *h < 0.0 {
+                return Err(ConfigError::new(format!("end_effector.half_extents[{i}]"), format!("must be >= 0, got {h}")));
+            }
+        }
+        check_non_negative("cable_radius", self.cable_radius)?;
+
+        let n = self.cables.len();
+        if n < dof + 1 {
+            return Err(ConfigError::new(
+                "cables",
+                format!("a {dof}-DOF robot needs at least {} cables (cables can only pull), got {n}", dof + 1),
+            ));
+        }
+        for (k, cable) in self.cables.iter().enumerate() {
+            check_vec(&format!("cables[{k}].anchor"), &cable.anchor, dof)?;
+            check_vec(&format!("cables[{k}].attachment"), &cable.attachment, dof)?;
+        }
+        for i in 0..n {
+            for j in i + 1..n {
+                if distance(&self.cables[i].anchor, &self.cables[j].anchor) < 1e-9 {
+                    return Err(ConfigError::new(
+                        format!("cables[{j}].anchor"),
+                        format!("coincides with cables[{i}].anchor at {:?}", self.cables[i].anchor),
+                    ));
+                }
+            }
+        }
+        for (p, pair) in self.parallelogram_pairs.iter().enumerate() {
+            let field = format!("parallelogram_pairs[{p}]");
+            let [a, b] = *pair;
+            if a >= n || b >= n || a == b {
+                return Err(ConfigError::new(field, format!("must name two different cables in 0..{n}, got {pair:?}")));
+            }
+            let anchor_offset: Vec<f64> =
+                self.cables[b].anchor.iter().zip(&self.cables[a].anchor).map(|(x, y)| x - y).collect();
+            let attachment_offset: Vec<f64> =
+                self.cables[b].attachment.iter().zip(&self.cables[a].attachment).map(|(x, y)| x - y).collect();
+            if distance(&anchor_offset, &attachment_offset) > 1e-9 {
+                return Err(ConfigError::new(
+                    field,
+                    format!(
+                        "cables {a} and {b} do not form a parallelogram: anchor offset {anchor_offset:?} != attachment offset {attachment_offset:?}"
+                    ),
+                ));
+            }
+        }
+
+        let m = &self.motor;
+        check_positive("motor.torque_constant", m.torque_constant)?;
+        check_positive("motor.speed_gain", m.speed_gain)?;
+        check_positive("motor.drum_radius", m.drum_radius)?;
+        check_positive("motor.speed_limit", m.speed_limit)?;
+        check_range("motor.current_limits", m.current_limits, true)?;
+        check_non_negative("gravity", self.gravity)?;
+        check_positive("dt", self.dt)?;
+        if self.substeps == 0 {
+            return Err(ConfigError::new("substeps", "must be at least 1"));
+        }
+
+        let o = &self.observation;
+        check_positive("observation.length_scale", o.length_scale)?;
+        check_range("observation.current_range", o.current_range, false)?;
+        check_non_negative("observation.noise_std", o.noise_std)?;
+        check_non_negative("observation.noise_truncation", o.noise_truncation)?;
+
+        let r = &self.reward;
+        for (i, a) in r.alpha.iter().enumerate() {
+            check_non_negative(&format!("reward.alpha[{i}]"), *a)?;
+        }
+        if r.alpha.iter().sum::<f64>() <= 0.0 {
+            return Err(ConfigError::new("reward.alpha", "at least one coefficient must be positive"));
+        }
+        check_positive("reward.scale", r.scale)?;
+
+        let t = &self.trajectories;
+        check_positive("trajectories.random.max_acceleration", t.random.max_acceleration)?;
+        check_non_negative("trajectories.random.acceleration_std", t.random.acceleration_std)?;
+        check_positive("trajectories.random.max_speed", t.random.max_speed)?;
+        if t.spiral.j_max == 0 {
+            return Err(ConfigError::new("trajectories.spiral.j_max", "must be at least 1"));
+        }
+        check_positive("trajectories.spiral.radius", t.spiral.radius)?;
+        check_positive("trajectories.spiral.period", t.spiral.period)?;
+        check_non_negative("trajectories.spiral.y_amplitude", t.spiral.y_amplitude)?;
+        check_positive("trajectories.spiral.y_period", t.spiral.y_period)?;
+        if let Some(c) = &t.spiral.centre {
+            check_vec("trajectories.spiral.centre", c, dof)?;
+        }
+        check_positive("trajectories.cardioid.size", t.cardioid.size)?;
+        check_range("trajectories.cardioid.period_range", t.cardioid.period_range, false)?;
+        if t.cardioid.period_range[0] <= 0.0 {
+            return Err(ConfigError::new("trajectories.cardioid.period_range", "periods must be positive"));
+        }
+        check_positive("trajectories.cardioid.duration", t.cardioid.duration)?;
+        if let Some(c) = &t.cardioid.centre {
+            check_vec("trajectories.cardioid.centre", c, dof)?;
+        }
+        if let Some(b) = &t.noisy_fixed.base {
+            check_vec("trajectories.noisy_fixed.base", b, dof)?;
+        }
+        check_non_negative("trajectories.noisy_fixed.amplitude", t.noisy_fixed.amplitude)?;
+        if t.noisy_fixed.hold_steps == 0 {
+            return Err(ConfigError::new("trajectories.noisy_fixed.hold_steps", "must be at least 1"));
+        }
+        Ok(())
+    }
+}
+
+/// Merge `overrides` into the config value. Keys must be top-level config keys or one of
+/// [`ALIASES`]; anything else is reported with the list of valid keys.
+fn apply_overrides(value: &mut Value, overrides: &Value) -> Result<(), ConfigError> {
+    let Value::Mapping(overrides) = overrides else {
+        return Err(ConfigError::new("<overrides>", "overrides must be a mapping of config keys to values"));
+    };
+    let Value::Mapping(root) = value else {
+        return Err(ConfigError::new("<root>", "a robot config must be a YAML mapping"));
+    };
+    for (key, new) in overrides {
+        let Some(name) = key.as_str() else {
+            return Err(ConfigError::new("<overrides>", format!("override keys must be strings, got {key:?}")));
+        };
+        let path: Vec<&str> = match ALIASES.iter().find(|(alias, _)| *alias == name) {
+            Some((_, path)) => path.to_vec(),
+            None => vec![name],
+        };
+        if !root.contains_key(path[0]) {
+            let mut valid: Vec<String> = root.keys().filter_map(|k| k.as_str().map(str::to_owned)).collect();
+            valid.extend(ALIASES.iter().map(|(a, _)| a.to_string()));
+            valid.sort();
+            return Err(ConfigError::new(name, format!("unknown config key; valid keys are: {}", valid.join(", "))));
+        }
+        let slot = descend(root, &path, name)?;
+        merge(slot, new.clone());
+    }
+    Ok(())
+}
+
+fn descend<'a>(root: &'a mut Mapping, path: &[&str], name: &str) -> Result<&'a mut Value, ConfigError> {
+    let mut slot = root
+        .get_mut(path[0])
+        .ok_or_else(|| ConfigError::new(name, "unknown config key"))?;
+    for part in &path[1..] {
+        let Value::Mapping(map) = slot else {
+            return Err(ConfigError::new(name, format!("cannot set `{part}` inside a non-mapping")));
+        };
+        slot = map.entry(Value::from(*part)).or_insert(Value::Null);
+    }
+    Ok(slot)
+}
+
+/// Recursive merge: mappings merge key by key, anything else replaces.
+fn merge(slot: &mut Value, new: Value) {
+    match (slot, new) {
+        (Value::Mapping(old), Value::Mapping(new)) => {
+            for (k, v) in new {
+                match old.get_mut(&k) {
+                    Some(existing) => merge(existing, v),
+                    None => {
+                        old.insert(k, v);
+                    }
+                }
+            }
+        }
+        (slot, new) => *slot = new,
+    }
+}
+
+fn check_finite(field: &str, x: f64) -> Result<(), ConfigError> {
+    if x.is_finite() {
+        Ok(())
+    } else {
+        Err(ConfigError::new(field, format!("must be a finite number, got {x}")))
+    }
+}
+
+fn check_positive(field: &str, x: f64) -> Result<(), ConfigError> {
+    check_finite(field, x)?;
+    if x > 0.0 {
+        Ok(())
+    } else {
+        Err(ConfigError::new(field, format!("must be positive, got {x}")))
+    }
+}
+
+fn check_non_negative(field: &str, x: f64) -> Result<(), ConfigError> {
+    check_finite(field, x)?;
+    if x >= 0.0 {
+        Ok(())
+    } else {
+        Err(ConfigError::new(field, format!("must be >= 0, got {x}")))
+    }
+}
+
+fn check_range(field: &str, r: [f64; 2], allow_zero_low: bool) -> Result<(), ConfigError> {
+    check_finite(field, r[0])?;
+    check_finite(field, r[1])?;
+    if r[0] < 0.0 && allow_zero_low {
+        return Err(ConfigError::new(field, format!("lower limit must be >= 0, got {}", r[0])));
+    }
+    if r[0] >= r[1] {
+        return Err(ConfigError::new(field, format!("lower limit {} must be below upper limit {}", r[0], r[1])));
+    }
+    Ok(())
+}
+
+fn check_vec(field: &str, v: &[f64], dof: usize) -> Result<(), ConfigError> {
+    if v.len() != dof {
+        let axes = if dof == 2 { "(x, z)" } else { "(x, y, z)" };
+        return Err(ConfigError::new(field, format!("must have {dof} coordinates {axes}, got {}", v.len())));
+    }
+    for (i, x) in v.iter().enumerate() {
+        check_finite(&format!("{field}[{i}]"), *x)?;
+    }
+    Ok(())
+}
+
+fn check_box(field: &str, b: &BoxConfig, dof: usize) -> Result<(), ConfigError> {
+    check_vec(&format!("{field}.min"), &b.min, dof)?;
+    check_vec(&format!("{field}.max"), &b.max, dof)?;
+    for i in 0..dof {
+        if b.min[i] >= b.max[i] {
+            return Err(ConfigError::new(
+                field,
+                format!("min {:?} must be below max {:?} on every axis", b.min, b.max),
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn check_box_inside(field: &str, inner: &BoxConfig, outer_name: &str, outer: &BoxConfig) -> Result<(), ConfigError> {
+    let ok = inner.min.iter().zip(&outer.min).all(|(a, b)| a >= b) && inner.max.iter().zip(&outer.max).all(|(a, b)| a <= b);
+    if ok {
+        Ok(())
+    } else {
+        Err(ConfigError::new(
+            field,
+            format!(
+                "{:?}..{:?} must lie inside {outer_name} {:?}..{:?}",
+                inner.min, inner.max, outer.min, outer.max
+            ),
+        ))
+    }
+}
+
+fn inside(p: &[f64], b: &BoxConfig) -> bool {
+    p.iter().zip(b.min.iter().zip(&b.max)).all(|(x, (lo, hi))| x >= lo && x <= hi)
+}
+
+fn distance(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum::<f64>().sqrt()
+}

@@ -1,0 +1,30 @@
+//! # cdpr: cable-driven parallel robot model
+//!
+//! The physics of the marl library, in pure Rust (no Python): n-cable robots with a
+//! translational end effector, their kinematics and dynamics, the winches' speed loop
+//! and current saturation, target trajectories and rewards, and one robot as an RL
+//! environment with one agent per cable. The contract is `docs/model.md`; equation
+//! numbers in comments refer to the thesis it is distilled from (Chapter 2-5).
+//!
+//! Module map: [`config`] (schema, validation) -> [`robot`] (validated geometry) ->
+//! [`kinematics`], [`actuator`], [`dynamics`], [`statics`] -> [`trajectory`], [`reward`]
+//! -> [`env`]. [`shipped`] holds the robot configs compiled into the library.
+
+pub mod actuator;
+pub mod config;
+pub mod dynamics;
+pub mod env;
+pub mod error;
+pub mod kinematics;
+pub mod reward;
+pub mod robot;
+pub mod shipped;
+pub mod statics;
+pub mod trajectory;
+
+pub use config::RobotConfig;
+pub use env::{Env, EnvOptions, Outputs, OBS_DIM};
+pub use error::{ConfigError, EnvError};
+pub use reward::RewardMode;
+pub use robot::{Robot, Vec3};
+pub use trajectory::TrajectoryKind;

@@ -1,0 +1,113 @@
+//! Rewards (thesis eq. 3.11 for `collaborative`, eq. 5.11 for `individual`; model.md §7).
+//!
+//! Each term is normalised to [0, 1] (the error-change term to [-1, 1]), weighted by
+//! alpha_1..alpha_4, divided by the sum of the alphas and multiplied by -scale, so with
+//! the default alpha_2 = 0 every reward lies in [-scale, 0].
+//!
+//! Normalisations (stated once here, used everywhere):
+//! - position and cable-length errors are divided by the observation length scale
+//!   (shared by all robots, so rewards are comparable across robots) and capped at 1;
+//! - currents are mapped from [i_min, i_max] of the motor to [0, 1];
+//! - the saturation gap |a - u_sat| is measured in normalised action units (u_sat divided
+//!   by the set-speed limit) and divided by 2, the width of the action range.
+
+use crate::config::RewardConfig;
+use crate::error::ConfigError;
+
+/// How the reward is shared between the cable agents.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RewardMode {
+    /// Every agent receives the same reward from the end-effector position error (r1).
+    Collaborative,
+    /// Agent k is rewarded on its own cable-length error and current (r2).
+    Individual,
+}
+
+impl RewardMode {
+    pub const NAMES: [&'static str; 2] = ["collaborative", "individual"];
+
+    pub fn parse(name: &str) -> Result<Self, ConfigError> {
+        match name {
+            "collaborative" => Ok(Self::Collaborative),
+            "individual" => Ok(Self::Individual),
+            other => Err(ConfigError::new(
+                "reward_mode",
+                format!("unknown reward mode {other:?}; choose one of {}", Self::NAMES.join(", ")),
+            )),
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Collaborative => "collaborative",
+            Self::Individual => "individual",
+        }
+    }
+}
+
+/// What one step's rewards are computed from.
+#[derive(Debug, Clone, Copy)]
+pub struct RewardInputs<'a> {
+    /// |X_target - X| now and one step earlier, m.
+    pub position_error: f64,
+    pub previous_position_error: f64,
+    /// |L_target,k - L_k| now and one step earlier, m.
+    pub cable_error: &'a [f64],
+    pub previous_cable_error: &'a [f64],
+    /// Motor currents, A.
+    pub current: &'a [f64],
+    /// Normalised action a_k (clipped to [-1, 1]) and applied set speed u_sat,k / limit.
+    pub action: &'a [f64],
+    pub applied: &'a [f64],
+}
+
+/// Normalisation constants of the reward terms.
+#[derive(Debug, Clone, Copy)]
+pub struct RewardScales {
+    /// Errors are divided by this, m.
+    pub length_scale: f64,
+    /// Motor current limits [i_min, i_max], A.
+    pub current_limits: [f64; 2],
+}
+
+#[inline]
+fn error_term(error: f64, scale: f64) -> f64 {
+    (error / scale).min(1.0)
+}
+
+#[inline]
+fn current_term(current: f64, limits: [f64; 2]) -> f64 {
+    ((current - limits[0]) / (limits[1] - limits[0])).clamp(0.0, 1.0)
+}
+
+#[inline]
+fn gap_term(action: f64, applied: f64) -> f64 {
+    ((action - applied).abs() * 0.5).min(1.0)
+}
+
+/// Write one reward per cable into `out`.
+pub fn compute(mode: RewardMode, cfg: &RewardConfig, scales: RewardScales, inputs: &RewardInputs<'_>, out: &mut [f64]) {
+    let [a1, a2, a3, a4] = cfg.alpha;
+    let norm = -cfg.scale / (a1 + a2 + a3 + a4);
+    let ls = scales.length_scale;
+    match mode {
+        RewardMode::Collaborative => {
+            let n = inputs.current.len() as f64;
+            let e = error_term(inputs.position_error, ls);
+            let de = ((inputs.position_error - inputs.previous_position_error) / ls).clamp(-1.0, 1.0);
+            let i = inputs.current.iter().map(|&c| current_term(c, scales.current_limits)).sum::<f64>() / n;
+            let gap = inputs.action.iter().zip(inputs.applied).map(|(&a, &u)| gap_term(a, u)).sum::<f64>() / n;
+            let r = norm * (a1 * e + a2 * de + a3 * i + a4 * gap);
+            out.fill(r);
+        }
+        RewardMode::Individual => {
+            for (k, o) in out.iter_mut().enumerate() {
+                let e = error_term(inputs.cable_error[k], ls);
+                let de = ((inputs.cable_error[k] - inputs.previous_cable_error[k]) / ls).clamp(-1.0, 1.0);
+                let i = current_term(inputs.current[k], scales.current_limits).powi(2);
+                let gap = gap_term(inputs.action[k], inputs.applied[k]);
+                *o = norm * (a1 * e + a2 * de + a3 * i + a4 * gap);
+            }
+        }
+    }
+}

@@ -1,0 +1,457 @@
+//! `marl._core`: Python bindings of the `cdpr` core.
+//!
+//! This crate only converts between Python/numpy and the core and maps core errors to
+//! Python exceptions; no physics lives here. Stepping releases the GIL. The public
+//! Python API is defined in the `marl` package on top of this module (typed by
+//! `marl/_core.pyi`).
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use cdpr::env::{central_observation_dim, state_dim};
+use cdpr::robot::{to_coords, Aabb};
+use cdpr::{kinematics, shipped, statics, trajectory, ConfigError as CoreConfigError, Env, EnvError, EnvOptions, RewardMode, Robot, RobotConfig, TrajectoryKind, Vec3, OBS_DIM};
+use numpy::ndarray::Array2;
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
+use pyo3::create_exception;
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
+use serde_norway::{Mapping, Value};
+
+create_exception!(_core, ConfigError, PyValueError, "An invalid robot or environment configuration; the message names the field.");
+create_exception!(_core, EnvStateError, PyRuntimeError, "An env method called in the wrong state (step before reset, step after the episode ended).");
+
+fn config_err(e: CoreConfigError) -> PyErr {
+    ConfigError::new_err(e.to_string())
+}
+
+fn env_err(e: EnvError) -> PyErr {
+    match e {
+        EnvError::Config(c) => config_err(c),
+        EnvError::Infeasible(msg) => ConfigError::new_err(msg),
+        EnvError::NotReset | EnvError::EpisodeOver => EnvStateError::new_err(e.to_string()),
+        EnvError::ActionCount { .. } | EnvError::NonFiniteAction { .. } => PyValueError::new_err(e.to_string()),
+    }
+}
+
+/// Python object -> YAML value, keeping NaN/inf so validation can name the field.
+fn to_value(obj: &Bound<'_, PyAny>, path: &str) -> PyResult<Value> {
+    if obj.is_none() {
+        return Ok(Value::Null);
+    }
+    if let Ok(b) = obj.cast::<PyBool>() {
+        return Ok(Value::Bool(b.is_true()));
+    }
+    if obj.cast::<PyInt>().is_ok() {
+        if let Ok(i) = obj.extract::<i64>() {
+            return Ok(Value::from(i));
+        }
+    }
+    if obj.cast::<PyFloat>().is_ok() {
+        return Ok(Value::from(obj.extract::<f64>()?));
+    }
+    if let Ok(s) = obj.cast::<PyString>() {
+        return Ok(Value::String(s.to_str()?.to_owned()));
+    }
+    if let Ok(d) = obj.cast::<PyDict>() {
+        let mut map = Mapping::new();
+        for (k, v) in d.iter() {
+            let key: String = k
+                .extract()
+                .map_err(|_| ConfigError::new_err(format!("`{path}`: keys must be strings, got {k}")))?;
+            let child = if path.is_empty() { key.clone() } else { format!("{path}.{key}") };
+            map.insert(Value::String(key), to_value(&v, &child)?);
+        }
+        return Ok(Value::Mapping(map));
+    }
+    // numpy scalars and arrays, tuples, lists: anything with tolist() or iterable.
+    if obj.hasattr("tolist")? && !obj.cast::<PyList>().is_ok() {
+        return to_value(&obj.call_method0("tolist")?, path);
+    }
+    if obj.cast::<PyList>().is_ok() || obj.cast::<PyTuple>().is_ok() {
+        let mut seq = Vec::new();
+        for (i, item) in obj.try_iter()?.enumerate() {
+            seq.push(to_value(&item?, &format!("{path}[{i}]"))?);
+        }
+        return Ok(Value::Sequence(seq));
+    }
+    if let Ok(x) = obj.extract::<f64>() {
+        return Ok(Value::from(x));
+    }
+    Err(ConfigError::new_err(format!(
+        "`{path}`: cannot use a value of type {} in a config",
+        obj.get_type().name()?
+    )))
+}
+
+/// YAML value -> Python object.
+fn from_value<'py>(py: Python<'py>, v: &Value) -> PyResult<Bound<'py, PyAny>> {
+    Ok(match v {
+        Value::Null => py.None().into_bound(py),
+        Value::Bool(b) => PyBool::new(py, *b).to_owned().into_any(),
+        Value::Number(n) => {
+            if let Some(i) = n.as_i64() {
+                i.into_pyobject(py)?.into_any()
+            } else {
+                n.as_f64().unwrap_or(f64::NAN).into_pyobject(py)?.into_any()
+            }
+        }
+        Value::String(s) => PyString::new(py, s).into_any(),
+        Value::Sequence(seq) => {
+            let list = PyList::empty(py);
+            for item in seq {
+                list.append(from_value(py, item)?)?;
+            }
+            list.into_any()
+        }
+        Value::Mapping(map) => {
+            let dict = PyDict::new(py);
+            for (k, item) in map {
+                dict.set_item(from_value(py, k)?, from_value(py, item)?)?;
+            }
+            dict.into_any()
+        }
+        Value::Tagged(t) => from_value(py, &t.value)?,
+    })
+}
+
+fn vec3_from(py_coords: &[f64], dof: usize, what: &str) -> PyResult<Vec3> {
+    if py_coords.len() != dof {
+        return Err(PyValueError::new_err(format!("{what} must have {dof} coordinates, got {}", py_coords.len())));
+    }
+    if let Some(x) = py_coords.iter().find(|x| !x.is_finite()) {
+        return Err(PyValueError::new_err(format!("{what} must be finite, got {x}")));
+    }
+    Ok(cdpr::robot::embed(py_coords, dof))
+}
+
+fn rows<'py>(py: Python<'py>, points: &[Vec3], dof: usize) -> Bound<'py, PyArray2<f64>> {
+    let mut flat = Vec::with_capacity(points.len() * dof);
+    for p in points {
+        flat.extend(to_coords(p, dof));
+    }
+    Array2::from_shape_vec((points.len(), dof), flat).expect("shape matches data").into_pyarray(py)
+}
+
+fn box_array<'py>(py: Python<'py>, b: &Aabb, dof: usize) -> Bound<'py, PyArray2<f64>> {
+    rows(py, &[b.min, b.max], dof)
+}
+
+/// A validated robot configuration (a shipped name or a YAML path, plus overrides).
+#[pyclass(name = "Robot", module = "marl._core", frozen)]
+struct PyRobot {
+    inner: Arc<Robot>,
+    config_dir: Option<PathBuf>,
+    source: String,
+}
+
+#[pymethods]
+impl PyRobot {
+    #[new]
+    #[pyo3(signature = (robot, overrides=None))]
+    fn new(robot: &str, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+        let overrides = overrides.map(|d| to_value(d.as_any(), "")).transpose()?;
+        let is_path = robot.ends_with(".yaml") || robot.ends_with(".yml") || robot.contains(std::path::MAIN_SEPARATOR);
+        let (config, config_dir) = if is_path {
+            let path = Path::new(robot);
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| ConfigError::new_err(format!("`robot`: cannot read {robot}: {e}")))?;
+            let config = RobotConfig::from_yaml_str(&text, overrides.as_ref())
+                .map_err(|e| ConfigError::new_err(format!("{robot}: {e}")))?;
+            (config, path.parent().map(Path::to_path_buf))
+        } else {
+            let config = shipped::load(robot, overrides.as_ref())
+                .map_err(|e| ConfigError::new_err(format!("robot {robot:?}: {e}")))?;
+            (config, None)
+        };
+        let inner = Robot::new(config).map_err(config_err)?;
+        Ok(Self { inner: Arc::new(inner), config_dir, source: robot.to_owned() })
+    }
+
+    #[getter]
+    fn name(&self) -> &str {
+        &self.inner.config.name
+    }
+    #[getter]
+    fn source(&self) -> &str {
+        &self.source
+    }
+    #[getter]
+    fn description(&self) -> &str {
+        &self.inner.config.description
+    }
+    #[getter]
+    fn dof(&self) -> usize {
+        self.inner.dof
+    }
+    #[getter]
+    fn n_cables(&self) -> usize {
+        self.inner.n_cables()
+    }
+    #[getter]
+    fn anchors<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        rows(py, &self.inner.anchors, self.inner.dof)
+    }
+    #[getter]
+    fn attachments<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        rows(py, &self.inner.attachments, self.inner.dof)
+    }
+    /// [[min...], [max...]] of the frame.
+    #[getter]
+    fn frame<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        box_array(py, &self.inner.frame, self.inner.dof)
+    }
+    #[getter]
+    fn workspace<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        box_array(py, &self.inner.workspace, self.inner.dof)
+    }
+    #[getter]
+    fn target_box<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        box_array(py, &self.inner.target_box, self.inner.dof)
+    }
+    #[getter]
+    fn start<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_vec(py, to_coords(&self.inner.start, self.inner.dof))
+    }
+    #[getter]
+    fn mass(&self) -> f64 {
+        self.inner.mass()
+    }
+    #[getter]
+    fn tension_limits(&self) -> (f64, f64) {
+        let [lo, hi] = self.inner.tension_limits();
+        (lo, hi)
+    }
+    #[getter]
+    fn tension_per_amp(&self) -> f64 {
+        self.inner.tension_per_amp
+    }
+    /// The whole validated configuration as nested dicts and lists.
+    fn config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let value = serde_norway::to_value(&self.inner.config)
+            .map_err(|e| PyRuntimeError::new_err(format!("cannot serialise config: {e}")))?;
+        from_value(py, &value)
+    }
+    /// The validated configuration as YAML text (loadable as a robot file).
+    fn to_yaml(&self) -> PyResult<String> {
+        serde_norway::to_string(&self.inner.config).map_err(|e| PyRuntimeError::new_err(format!("cannot serialise config: {e}")))
+    }
+
+    /// Cable lengths IK(X) at end-effector centre `position`, m.
+    fn inverse_kinematics<'py>(&self, py: Python<'py>, position: Vec<f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let x = vec3_from(&position, self.inner.dof, "position")?;
+        let mut out = vec![0.0; self.inner.n_cables()];
+        kinematics::cable_lengths(&self.inner, &x, &mut out);
+        Ok(PyArray1::from_vec(py, out))
+    }
+    /// Jacobian J (n x dof) with dL/dt = J dX/dt.
+    fn jacobian<'py>(&self, py: Python<'py>, position: Vec<f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let x = vec3_from(&position, self.inner.dof, "position")?;
+        let j = kinematics::jacobian(&self.inner, &x);
+        let (n, d) = j.shape();
+        let flat: Vec<f64> = (0..n).flat_map(|r| (0..d).map(move |c| (r, c))).map(|(r, c)| j[(r, c)]).collect();
+        Ok(Array2::from_shape_vec((n, d), flat).expect("shape matches data").into_pyarray(py))
+    }
+    /// End-effector centre from cable lengths (least squares for inconsistent lengths).
+    fn forward_kinematics<'py>(&self, py: Python<'py>, lengths: Vec<f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let x = kinematics::forward_kinematics(&self.inner, &lengths).map_err(|e| PyValueError::new_err(e.to_string()))?;
+        Ok(PyArray1::from_vec(py, to_coords(&x, self.inner.dof)))
+    }
+    /// Minimum-norm cable tensions (N) within the limits that hold the end effector at
+    /// `position`; raises ValueError where none exist.
+    fn static_tensions<'py>(&self, py: Python<'py>, position: Vec<f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let x = vec3_from(&position, self.inner.dof, "position")?;
+        let t = statics::tension_distribution(&self.inner, &x, &Vec3::zeros()).map_err(|e| PyValueError::new_err(e.to_string()))?;
+        Ok(PyArray1::from_vec(py, t))
+    }
+    /// Target positions (steps + 1, dof) of a precomputed trajectory, or None for
+    /// `random` / `noisy_fixed`.
+    fn trajectory_path<'py>(&self, py: Python<'py>, trajectory: &str) -> PyResult<Option<Bound<'py, PyArray2<f64>>>> {
+        let kind = TrajectoryKind::parse(trajectory).map_err(config_err)?;
+        let t = trajectory::Trajectory::new(&self.inner, kind, self.config_dir.as_deref()).map_err(config_err)?;
+        Ok(t.path().map(|p| rows(py, p, self.inner.dof)))
+    }
+    fn __repr__(&self) -> String {
+        format!("Robot({:?}, dof={}, n_cables={})", self.inner.config.name, self.inner.dof, self.inner.n_cables())
+    }
+}
+
+type StepResult<'py> = (
+    Bound<'py, PyArray2<f32>>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    f64,
+    bool,
+    bool,
+);
+
+/// One robot following one trajectory (see `cdpr::env`).
+#[pyclass(name = "Env", module = "marl._core")]
+struct PyEnv {
+    inner: Env,
+}
+
+impl PyEnv {
+    /// Fresh arrays of the last outputs: observation (n, 6) f32, reward (n,),
+    /// cable block (7, n) = [cable_length, target_length, current, tension, set_speed,
+    /// action, saturated], ee block (3, dof) = [ee_position, ee_velocity,
+    /// target_position], tracking_error, terminated, truncated.
+    fn pack<'py>(&self, py: Python<'py>) -> StepResult<'py> {
+        let out = self.inner.outputs();
+        let dof = self.inner.robot().dof;
+        let n = out.reward.len();
+        let obs = Array2::from_shape_vec((n, OBS_DIM), out.observation.clone()).expect("shape matches data");
+        let mut cable = Vec::with_capacity(7 * n);
+        for v in [&out.cable_length, &out.target_length, &out.current, &out.tension, &out.set_speed, &out.action] {
+            cable.extend_from_slice(v);
+        }
+        cable.extend(out.saturated.iter().map(|&s| if s { 1.0 } else { 0.0 }));
+        let cable = Array2::from_shape_vec((7, n), cable).expect("shape matches data");
+        let mut ee = Vec::with_capacity(3 * dof);
+        for v in [&out.ee_position, &out.ee_velocity, &out.target_position] {
+            ee.extend(to_coords(v, dof));
+        }
+        let ee = Array2::from_shape_vec((3, dof), ee).expect("shape matches data");
+        (
+            obs.into_pyarray(py),
+            PyArray1::from_slice(py, &out.reward),
+            cable.into_pyarray(py),
+            ee.into_pyarray(py),
+            out.tracking_error,
+            out.terminated,
+            out.truncated,
+        )
+    }
+}
+
+#[pymethods]
+impl PyEnv {
+    #[new]
+    #[pyo3(signature = (robot, reward_mode, trajectory, max_cycles, seed))]
+    fn new(robot: &PyRobot, reward_mode: &str, trajectory: &str, max_cycles: usize, seed: u64) -> PyResult<Self> {
+        let options = EnvOptions {
+            reward_mode: RewardMode::parse(reward_mode).map_err(config_err)?,
+            trajectory: TrajectoryKind::parse(trajectory).map_err(config_err)?,
+            max_cycles,
+            seed,
+        };
+        let inner = Env::new(Arc::clone(&robot.inner), options, robot.config_dir.as_deref()).map_err(env_err)?;
+        Ok(Self { inner })
+    }
+
+    #[pyo3(signature = (seed=None))]
+    fn reset<'py>(&mut self, py: Python<'py>, seed: Option<u64>) -> PyResult<StepResult<'py>> {
+        self.inner.reset(seed).map_err(env_err)?;
+        Ok(self.pack(py))
+    }
+
+    /// Step with one normalised action per cable (float64, shape (n,)).
+    fn step<'py>(&mut self, py: Python<'py>, actions: PyReadonlyArray1<'py, f64>) -> PyResult<StepResult<'py>> {
+        let actions = actions.as_slice()?;
+        let inner = &mut self.inner;
+        py.detach(|| inner.step(actions).map(|_| ())).map_err(env_err)?;
+        Ok(self.pack(py))
+    }
+
+    /// Centralised state (eq. 5.1 plus the target), float32, noise-free.
+    fn state<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
+        PyArray1::from_slice(py, &self.inner.outputs().state)
+    }
+    /// Conventional centralised observation (eq. 5.1), float32, with observation noise.
+    fn central_observation<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
+        PyArray1::from_slice(py, &self.inner.outputs().central_observation)
+    }
+    #[getter]
+    fn steps(&self) -> usize {
+        self.inner.steps()
+    }
+    #[getter]
+    fn episode_length(&self) -> usize {
+        self.inner.episode_length()
+    }
+    #[getter]
+    fn max_cycles(&self) -> usize {
+        self.inner.options().max_cycles
+    }
+    #[setter]
+    fn set_max_cycles(&mut self, value: usize) -> PyResult<()> {
+        self.inner.set_max_cycles(value).map_err(env_err)
+    }
+    #[getter]
+    fn trajectory(&self) -> &'static str {
+        self.inner.options().trajectory.name()
+    }
+    #[getter]
+    fn reward_mode(&self) -> &'static str {
+        self.inner.options().reward_mode.name()
+    }
+}
+
+#[pyfunction]
+fn shipped_robots() -> Vec<&'static str> {
+    shipped::names()
+}
+
+#[pyfunction]
+fn shipped_robot_yaml(name: &str) -> PyResult<&'static str> {
+    shipped::yaml(name).map_err(config_err)
+}
+
+#[pyfunction]
+fn trajectory_names() -> Vec<&'static str> {
+    TrajectoryKind::NAMES.to_vec()
+}
+
+#[pyfunction]
+fn reward_modes() -> Vec<&'static str> {
+    RewardMode::NAMES.to_vec()
+}
+
+/// Synthesise an insect-like track and return it as CSV text (t, x, y, z).
+#[pyfunction]
+#[pyo3(signature = (seed, duration, dt, bounds_min, bounds_max, max_speed, max_acceleration))]
+fn synthesize_insect_csv(
+    seed: u64,
+    duration: f64,
+    dt: f64,
+    bounds_min: [f64; 3],
+    bounds_max: [f64; 3],
+    max_speed: f64,
+    max_acceleration: f64,
+) -> PyResult<String> {
+    for (name, v) in [("duration", duration), ("dt", dt), ("max_speed", max_speed), ("max_acceleration", max_acceleration)] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(PyValueError::new_err(format!("{name} must be positive and finite, got {v}")));
+        }
+    }
+    let bounds = Aabb { min: Vec3::from(bounds_min), max: Vec3::from(bounds_max) };
+    if (0..3).any(|i| !(bounds.min[i] < bounds.max[i])) {
+        return Err(PyValueError::new_err(format!("bounds_min {bounds_min:?} must be below bounds_max {bounds_max:?}")));
+    }
+    let params = trajectory::InsectParams { duration, dt, bounds, max_speed, max_acceleration, seed };
+    Ok(trajectory::track_to_csv(&trajectory::synthesize_insect(&params)))
+}
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyRobot>()?;
+    m.add_class::<PyEnv>()?;
+    m.add("ConfigError", m.py().get_type::<ConfigError>())?;
+    m.add("EnvStateError", m.py().get_type::<EnvStateError>())?;
+    m.add("OBS_DIM", OBS_DIM)?;
+    m.add_function(wrap_pyfunction!(shipped_robots, m)?)?;
+    m.add_function(wrap_pyfunction!(shipped_robot_yaml, m)?)?;
+    m.add_function(wrap_pyfunction!(trajectory_names, m)?)?;
+    m.add_function(wrap_pyfunction!(reward_modes, m)?)?;
+    m.add_function(wrap_pyfunction!(synthesize_insect_csv, m)?)?;
+    m.add_function(wrap_pyfunction!(central_dims, m)?)?;
+    Ok(())
+}
+
+/// (central observation length, state length) for n cables and dof.
+#[pyfunction]
+fn central_dims(n: usize, dof: usize) -> (usize, usize) {
+    (central_observation_dim(n, dof), state_dim(n, dof))
+}
