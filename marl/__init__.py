@@ -1,1 +1,49 @@
-"""marl: multi-agent RL environments for cable-driven parallel robots."""
+"""marl: multi-agent reinforcement-learning environments for cable-driven parallel robots.
+
+One agent per winch: ``marl.parallel_env(robot="cdpr4")`` is a PettingZoo parallel env
+whose agents ``cable_0 ... cable_{n-1}`` each see their own cable and set their own motor
+speed, so one shared policy can drive robots with any number of cables. The physics lives
+in a Rust core (``marl._core``); see ``docs/model.md`` for the model.
+"""
+
+from pettingzoo import register as _register
+
+from marl import _core
+from marl._core import ConfigError, EnvStateError
+from marl.envs.cdpr import INFO_KEYS, CDPRParallelEnv
+from marl.envs.cdpr_v0 import env, parallel_env, raw_env
+from marl.envs.single_agent import CDPRSingleAgentEnv, single_agent_env
+from marl.robot import Robot, shipped_robots
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "CDPRParallelEnv",
+    "CDPRSingleAgentEnv",
+    "ConfigError",
+    "EnvStateError",
+    "INFO_KEYS",
+    "Robot",
+    "env",
+    "parallel_env",
+    "raw_env",
+    "reward_modes",
+    "shipped_robots",
+    "single_agent_env",
+    "trajectory_names",
+]
+
+
+def trajectory_names() -> list[str]:
+    """Names accepted by the ``trajectory`` argument."""
+    return list(_core.trajectory_names())
+
+
+def reward_modes() -> list[str]:
+    """Names accepted by the ``reward_mode`` argument."""
+    return list(_core.reward_modes())
+
+
+# pettingzoo.make("parallel", "marl/cdpr_v0", robot="cdpr12") after `import marl`.
+_register("parallel", "marl/cdpr_v0", entry_point="marl.envs.cdpr_v0:parallel_env")
+_register("aec", "marl/cdpr_v0", entry_point="marl.envs.cdpr_v0:env")

@@ -1,0 +1,308 @@
+"""PettingZoo parallel env: one agent per cable of a cable-driven parallel robot.
+
+The physics, observations and rewards are computed by the Rust core in one call per
+step; this module only turns its arrays into PettingZoo's dicts and checks the actions.
+
+Agents are ``cable_0 ... cable_{n-1}``. Each observes its own cable (eq. 5.2 of the
+thesis, every entry normalised to [-1, 1]):
+
+    [L_{t-3}, L_{t-2}, L_{t-1}, L_t, L_target,t, I_t]
+
+and sets its own winch speed with an action in [-1, 1] (x ``speed_limit`` rps), which
+the core saturates so that the motor current stays within its limits. Because nothing
+depends on the number of cables, one policy can drive any robot.
+"""
+
+from __future__ import annotations
+
+import os
+import secrets
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+
+from marl import _core
+from marl.robot import Robot
+
+__all__ = ["CDPRParallelEnv", "INFO_KEYS"]
+
+#: Keys of every agent's info dict (all present from reset on).
+INFO_KEYS = (
+    "ee_position",
+    "ee_velocity",
+    "target_position",
+    "tracking_error",
+    "cable_length",
+    "target_length",
+    "current",
+    "tension",
+    "set_speed",
+    "saturated",
+)
+
+
+def make_robot(robot: str | os.PathLike[str] | Robot, overrides: dict[str, Any]) -> Robot:
+    """A Robot from a name, a YAML path or an existing Robot (then without overrides)."""
+    if isinstance(robot, Robot):
+        if overrides:
+            raise TypeError(
+                f"overrides {sorted(overrides)} cannot be applied to an existing Robot; "
+                "pass the robot's name or path instead"
+            )
+        return robot
+    return Robot(robot, **overrides)
+
+
+def trajectory_name(trajectory: str | Mapping[str, Any], overrides: dict[str, Any]) -> str:
+    """Accept ``"spiral"`` or ``{"kind": "spiral", "j_max": 12}`` (the parameters then
+    become an override of ``trajectories.<kind>``)."""
+    if isinstance(trajectory, str):
+        return trajectory
+    if isinstance(trajectory, Mapping):
+        params = dict(trajectory)
+        kind = params.pop("kind", None)
+        if not isinstance(kind, str):
+            raise ValueError(f"a trajectory mapping needs a 'kind' naming one of {_core.trajectory_names()}")
+        if params:
+            merged = dict(overrides.get("trajectories", {}))
+            merged[kind] = {**merged.get(kind, {}), **params}
+            overrides["trajectories"] = merged
+        return kind
+    raise TypeError(f"trajectory must be a name or a mapping with a 'kind', got {type(trajectory).__name__}")
+
+
+class CDPRParallelEnv(ParallelEnv):
+    """A cable-driven parallel robot as a PettingZoo ``ParallelEnv``.
+
+    Args:
+        robot: a shipped robot name (``cdpr4``, ``cdpr8``, ``cdpr8_crossed``,
+            ``cdpr12``), a path to a robot YAML file, or a :class:`marl.Robot`.
+        reward_mode: ``"collaborative"`` (every cable gets the reward of the end-effector
+            error, thesis eq. 3.11) or ``"individual"`` (each cable is rewarded on its
+            own length error, eq. 5.11).
+        trajectory: ``random`` (training), ``spiral``, ``cardioid``, ``insect``,
+            ``recorded`` or ``noisy_fixed``; or a mapping ``{"kind": ..., **params}``.
+        max_cycles: steps before truncation (finite trajectories also end with their path).
+        render_mode: ``None``, ``"human"`` or ``"rgb_array"``.
+        **overrides: config keys of the robot YAML (``mass``, ``dt``, ``substeps``,
+            ``obs_noise``, ``reward={"alpha": [...], "scale": ...}``,
+            ``trajectories={"spiral": {"j_max": 12}}``, ...), validated by the core.
+
+    Actions outside [-1, 1] are clipped; NaN or infinite actions raise ValueError.
+    ``reset(options=...)`` accepts and ignores options (none are defined yet).
+    """
+
+    metadata = {
+        "name": "cdpr_v0",
+        "render_modes": ["human", "rgb_array"],
+        "is_parallelizable": True,
+        "render_fps": 25,
+    }
+
+    def __init__(
+        self,
+        robot: str | os.PathLike[str] | Robot = "cdpr4",
+        reward_mode: str = "collaborative",
+        trajectory: str | Mapping[str, Any] = "random",
+        max_cycles: int = 1000,
+        render_mode: str | None = None,
+        **overrides: Any,
+    ) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+        if isinstance(max_cycles, bool) or not isinstance(max_cycles, (int, np.integer)) or max_cycles < 1:
+            raise ValueError(f"max_cycles must be a positive integer, got {max_cycles!r}")
+        overrides = dict(overrides)
+        kind = trajectory_name(trajectory, overrides)
+        self.robot = make_robot(robot, overrides)
+        self.reward_mode = reward_mode
+        self.render_mode = render_mode
+        self._core = _core.Env(self.robot._core, reward_mode, kind, int(max_cycles), secrets.randbits(64))
+        self.possible_agents: list[str] = self.robot.cable_names
+        self.agents: list[str] = []
+        self._index = {agent: k for k, agent in enumerate(self.possible_agents)}
+        # One space object per agent, created once: PettingZoo requires the same object
+        # on every call (so that seeding a space sticks).
+        self.observation_spaces = {
+            agent: spaces.Box(-1.0, 1.0, shape=(_core.OBS_DIM,), dtype=np.float32) for agent in self.possible_agents
+        }
+        self.action_spaces = {agent: spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32) for agent in self.possible_agents}
+        state_dim = _core.central_dims(self.robot.n_cables, self.robot.dof)[1]
+        self.state_space = spaces.Box(-1.0, 1.0, shape=(state_dim,), dtype=np.float32)
+        self._actions = np.zeros(self.robot.n_cables, dtype=np.float64)
+        self._episode_over = False
+        self._renderer = make_renderer(self.robot, render_mode, self.metadata["render_fps"])
+
+    # -- spaces ---------------------------------------------------------------------
+
+    def observation_space(self, agent: str) -> spaces.Box:
+        return self.observation_spaces[self._check_agent(agent)]
+
+    def action_space(self, agent: str) -> spaces.Box:
+        return self.action_spaces[self._check_agent(agent)]
+
+    def _check_agent(self, agent: str) -> str:
+        if agent not in self._index:
+            raise KeyError(f"unknown agent {agent!r}; this robot's agents are {self.possible_agents[0]} ... {self.possible_agents[-1]}")
+        return agent
+
+    # -- episode --------------------------------------------------------------------
+
+    @property
+    def max_cycles(self) -> int:
+        return self._core.max_cycles
+
+    @max_cycles.setter
+    def max_cycles(self, value: int) -> None:
+        self._core.max_cycles = int(value)
+
+    @property
+    def trajectory(self) -> str:
+        return self._core.trajectory
+
+    @property
+    def episode_length(self) -> int:
+        """Steps an episode lasts unless terminated early."""
+        return self._core.episode_length
+
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        if seed is not None:
+            seed = _check_seed(seed)
+        packed = self._core.reset(seed)
+        self.agents = self.possible_agents[:]
+        self._episode_over = False
+        observations, _, infos = self._unpack(packed)
+        if self._renderer is not None:
+            self._renderer.reset()
+            self._record(packed)
+        return observations, infos
+
+    def step(self, actions: Mapping[str, Any]):
+        if not self.agents:
+            raise _core.EnvStateError(
+                "the episode has ended; call reset() first" if self._episode_over else "step() called before reset()"
+            )
+        self._gather(actions)
+        packed = self._core.step(self._actions)
+        observations, rewards, infos = self._unpack(packed)
+        terminated, truncated = packed[5], packed[6]
+        terminations = dict.fromkeys(self.agents, terminated)
+        truncations = dict.fromkeys(self.agents, truncated)
+        if terminated or truncated:
+            self.agents = []
+            self._episode_over = True
+        if self._renderer is not None:
+            self._record(packed)
+            if self.render_mode == "human":
+                self._renderer.render()
+        return observations, rewards, terminations, truncations, infos
+
+    def _gather(self, actions: Mapping[str, Any]) -> None:
+        """Copy the per-agent actions into one float64 array, with clear errors."""
+        if not isinstance(actions, Mapping):
+            raise TypeError(f"actions must be a dict mapping agent names to actions, got {type(actions).__name__}")
+        if len(actions) != len(self.agents) or any(a not in self._index for a in actions):
+            unknown = [a for a in actions if a not in self._index]
+            if unknown:
+                raise ValueError(f"actions for unknown agents {unknown}; agents are {self.possible_agents}")
+            missing = [a for a in self.agents if a not in actions]
+            if missing:
+                raise ValueError(f"missing actions for live agents {missing} (every live cable must act each step)")
+        buffer = self._actions
+        for agent, action in actions.items():
+            k = self._index[agent]
+            # Fast path: what action_space.sample() and most policies produce.
+            if type(action) is np.ndarray and action.shape == (1,) and action.dtype.kind == "f":
+                buffer[k] = action[0]
+                continue
+            buffer[k] = _scalar_action(agent, action)
+        if not np.isfinite(buffer).all():
+            bad = [self.possible_agents[k] for k in np.flatnonzero(~np.isfinite(buffer))]
+            raise ValueError(f"actions of {bad} are not finite: {buffer[~np.isfinite(buffer)].tolist()}")
+
+    def _unpack(self, packed):
+        obs, reward, cable, ee, tracking_error, _, _ = packed
+        agents = self.possible_agents
+        observations = dict(zip(agents, obs))
+        rewards = dict(zip(agents, reward.tolist()))
+        ee_position, ee_velocity, target_position = ee
+        length, target_length, current, tension, set_speed, _, saturated = cable.tolist()
+        infos = {
+            agent: {
+                "ee_position": ee_position,
+                "ee_velocity": ee_velocity,
+                "target_position": target_position,
+                "tracking_error": tracking_error,
+                "cable_length": length[k],
+                "target_length": target_length[k],
+                "current": current[k],
+                "tension": tension[k],
+                "set_speed": set_speed[k],
+                "saturated": saturated[k] > 0.5,
+            }
+            for k, agent in enumerate(agents)
+        }
+        return observations, rewards, infos
+
+    def state(self) -> np.ndarray:
+        """Centralised state: (X_t, X_t-1, e_t, e_t-1, I_t) of thesis eq. 5.1 plus the
+        target position, normalised to [-1, 1], without observation noise."""
+        return self._core.state()
+
+    # -- rendering ------------------------------------------------------------------
+
+    def _record(self, packed) -> None:
+        record_frame(self._renderer, packed)
+
+    def render(self):
+        if self.render_mode is None:
+            return None
+        return self._renderer.render()
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+
+    def __repr__(self) -> str:
+        return f"CDPRParallelEnv(robot={self.robot.name!r}, reward_mode={self.reward_mode!r}, trajectory={self.trajectory!r})"
+
+
+def make_renderer(robot: Robot, render_mode: str | None, fps: float):
+    """A renderer for the given mode (matplotlib is only imported when rendering)."""
+    if render_mode is None:
+        return None
+    from marl.render import Renderer
+
+    return Renderer(robot, render_mode, fps=fps)
+
+
+def record_frame(renderer, packed) -> None:
+    """Hand one step's end-effector, target and tensions to the renderer."""
+    cable, ee = packed[2], packed[3]
+    renderer.record(ee[0], ee[2], cable[3])
+
+
+def _check_seed(seed: Any) -> int:
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= int(seed) < 2**64:
+        raise ValueError(f"seed must be a non-negative integer below 2**64, got {seed!r}")
+    return int(seed)
+
+
+def _scalar_action(agent: str, action: Any) -> float:
+    """Validate one agent's action: a real number or an array of shape (1,) or ()."""
+    if isinstance(action, (bool, np.bool_)):
+        raise TypeError(f"action of {agent} must be a real number, got a boolean {action!r}")
+    if isinstance(action, (int, float, np.floating, np.integer)):
+        return float(action)
+    try:
+        array = np.asarray(action)
+    except Exception as error:  # noqa: BLE001 - re-raised with the agent named
+        raise TypeError(f"action of {agent} is not array-like: {action!r}") from error
+    if array.dtype.kind not in "fiu":
+        raise TypeError(f"action of {agent} must be a real number, got dtype {array.dtype} ({action!r})")
+    if array.shape not in ((1,), ()):
+        raise ValueError(f"action of {agent} must have shape (1,), got shape {array.shape}")
+    return float(array.reshape(()))

@@ -1,0 +1,110 @@
+"""The conventional centralised controller's env (thesis 5.2): one gymnasium agent sees
+the whole robot and sets every winch.
+
+Observation (eq. 5.1): (X_t, X_t-1, e_t, e_t-1, I_t), normalised to [-1, 1] as thesis
+eq. 3.12-3.14, of length 4 dof + n. Action: n set speeds in [-1, 1]. Reward: the
+collaborative reward (eq. 3.11). Its observation and action sizes depend on the number of
+cables, which is why a policy trained on one robot cannot drive another.
+"""
+
+from __future__ import annotations
+
+import os
+import secrets
+from collections.abc import Mapping
+from typing import Any
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+
+from marl import _core
+from marl.envs.cdpr import make_renderer, make_robot, record_frame, trajectory_name
+from marl.robot import Robot
+
+__all__ = ["CDPRSingleAgentEnv", "single_agent_env"]
+
+
+class CDPRSingleAgentEnv(gymnasium.Env):
+    """A cable robot as a single-agent gymnasium env (centralised baseline).
+
+    Arguments are those of :class:`marl.envs.cdpr.CDPRParallelEnv` except
+    ``reward_mode`` (always collaborative). ``info`` holds arrays over the cables
+    (``cable_length``, ``target_length``, ``current``, ``tension``, ``set_speed``,
+    ``saturated``) and the end-effector quantities.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 25}
+
+    def __init__(
+        self,
+        robot: str | os.PathLike[str] | Robot = "cdpr4",
+        trajectory: str | Mapping[str, Any] = "random",
+        max_cycles: int = 1000,
+        render_mode: str | None = None,
+        **overrides: Any,
+    ) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+        overrides = dict(overrides)
+        kind = trajectory_name(trajectory, overrides)
+        self.robot = make_robot(robot, overrides)
+        self.render_mode = render_mode
+        self._core = _core.Env(self.robot._core, "collaborative", kind, int(max_cycles), secrets.randbits(64))
+        n, dof = self.robot.n_cables, self.robot.dof
+        obs_dim = _core.central_dims(n, dof)[0]
+        self.observation_space = spaces.Box(-1.0, 1.0, shape=(obs_dim,), dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float32)
+        self._renderer = make_renderer(self.robot, render_mode, self.metadata["render_fps"])
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        packed = self._core.reset(None if seed is None else int(seed))
+        if self._renderer is not None:
+            self._renderer.reset()
+            record_frame(self._renderer, packed)
+        return self._core.central_observation(), _info(packed)
+
+    def step(self, action):
+        array = np.asarray(action)
+        if array.dtype.kind not in "fiu":
+            raise TypeError(f"action must be real numbers, got dtype {array.dtype}")
+        if array.shape != self.action_space.shape:
+            raise ValueError(f"action must have shape {self.action_space.shape} (one set speed per cable), got {array.shape}")
+        packed = self._core.step(array.astype(np.float64))
+        if self._renderer is not None:
+            record_frame(self._renderer, packed)
+            if self.render_mode == "human":
+                self._renderer.render()
+        reward = float(packed[1][0])  # collaborative: every cable carries the same reward
+        return self._core.central_observation(), reward, packed[5], packed[6], _info(packed)
+
+    def render(self):
+        if self.render_mode is None:
+            return None
+        return self._renderer.render()
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+
+
+def _info(packed) -> dict[str, Any]:
+    _, _, cable, ee, tracking_error, _, _ = packed
+    return {
+        "ee_position": ee[0],
+        "ee_velocity": ee[1],
+        "target_position": ee[2],
+        "tracking_error": tracking_error,
+        "cable_length": cable[0],
+        "target_length": cable[1],
+        "current": cable[2],
+        "tension": cable[3],
+        "set_speed": cable[4],
+        "saturated": cable[6] > 0.5,
+    }
+
+
+def single_agent_env(**kwargs) -> CDPRSingleAgentEnv:
+    """The centralised single-agent env; see :class:`CDPRSingleAgentEnv`."""
+    return CDPRSingleAgentEnv(**kwargs)

@@ -1,0 +1,255 @@
+"""Bad input gets a clear exception naming the field, agent or value; never a crash."""
+
+import re
+
+import numpy as np
+import pytest
+
+import marl
+
+CDPR4 = marl._core.shipped_robot_yaml("cdpr4")
+
+
+def _write(tmp_path, text, name="robot.yaml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def _zero(env):
+    return {a: np.zeros(1, np.float32) for a in env.agents}
+
+
+# -- configs ----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("overrides", "field"),
+    [
+        ({"mass": -1.0}, "mass"),
+        ({"mass": 0.0}, "mass"),
+        ({"mass": float("nan")}, "mass"),
+        ({"dt": float("inf")}, "dt"),
+        ({"substeps": 0}, "substeps"),
+        ({"motor": {"current_limits": [6.0, 0.3]}}, "motor.current_limits"),
+        ({"motor": {"drum_radius": 0.0}}, "motor.drum_radius"),
+        ({"speed_limit": -5.0}, "motor.speed_limit"),
+        ({"obs_noise": -1.0}, "observation.noise_std"),
+        ({"reward": {"alpha": [0, 0, 0, 0]}}, "reward.alpha"),
+        ({"reward": {"scale": -1}}, "reward.scale"),
+        ({"start": [100.0, 1.0]}, "start"),
+        ({"start": [1.0]}, "start"),
+        ({"cables": [{"anchor": [0, 0], "attachment": [0, 0]}] * 2}, "cables"),
+        ({"frame": {"min": [0, 0], "max": [0, 1]}}, "frame"),
+        ({"trajectories": {"spiral": {"j_max": 0}}}, "trajectories.spiral.j_max"),
+    ],
+)
+def test_invalid_override_names_the_field(overrides, field):
+    with pytest.raises(marl.ConfigError, match=re.escape(f"`{field}")) as info:
+        marl.parallel_env(robot="cdpr4", **overrides)
+    assert isinstance(info.value, ValueError)
+
+
+def test_unknown_override_key_lists_valid_keys():
+    with pytest.raises(marl.ConfigError, match=r"`masss`: unknown config key; valid keys are: .*mass"):
+        marl.parallel_env(masss=2.0)
+
+
+def test_unknown_nested_key_is_rejected():
+    with pytest.raises(marl.ConfigError, match=r"reward.*unknown field `scael`"):
+        marl.parallel_env(reward={"scael": 2.0})
+
+
+def test_wrong_type_names_the_field():
+    with pytest.raises(marl.ConfigError, match=r"`mass`"):
+        marl.parallel_env(mass="heavy")
+
+
+def test_too_few_cables(tmp_path):
+    text = CDPR4.replace("  - {anchor: [0.0, 0.0], attachment: [0.0, 0.0]}       # cable_3: bottom left\n", "")
+    text = text.replace("  - {anchor: [6.8289, 0.0], attachment: [0.0, 0.0]}    # cable_2: bottom right\n", "")
+    with pytest.raises(marl.ConfigError, match=r"`cables`: a 2-DOF robot needs at least 3 cables"):
+        marl.Robot(_write(tmp_path, text))
+
+
+def test_coincident_anchors(tmp_path):
+    text = CDPR4.replace("{anchor: [6.8289, 0.0], attachment", "{anchor: [0.0, 0.0], attachment")
+    with pytest.raises(marl.ConfigError, match=r"`cables\[3\].anchor`: coincides with cables\[2\].anchor"):
+        marl.Robot(_write(tmp_path, text))
+
+
+def test_nan_in_yaml(tmp_path):
+    text = CDPR4.replace("torque_constant: 0.123", "torque_constant: .nan")
+    with pytest.raises(marl.ConfigError, match=r"`motor.torque_constant`: must be a finite number"):
+        marl.Robot(_write(tmp_path, text))
+
+
+def test_unknown_key_in_yaml(tmp_path):
+    text = CDPR4.replace("gravity: 9.81", "gravity: 9.81\nwind: 3.0")
+    with pytest.raises(marl.ConfigError, match=r"unknown field `wind`"):
+        marl.Robot(_write(tmp_path, text))
+
+
+def test_broken_parallelogram_pair():
+    cables = marl.Robot("cdpr12").config["cables"]
+    cables[1]["anchor"] = [0.3, 0.0, 2.623]
+    with pytest.raises(marl.ConfigError, match=r"`parallelogram_pairs\[0\]`: cables 0 and 1 do not form a parallelogram"):
+        marl.Robot("cdpr12", cables=cables)
+
+
+def test_missing_yaml_file(tmp_path):
+    with pytest.raises(marl.ConfigError, match=r"cannot read"):
+        marl.Robot(tmp_path / "nope.yaml")
+
+
+def test_unknown_robot_name():
+    with pytest.raises(marl.ConfigError, match=r"unknown robot \"cdpr5\"; shipped robots are cdpr4, cdpr8, cdpr8_crossed, cdpr12"):
+        marl.parallel_env(robot="cdpr5")
+
+
+def test_unknown_reward_mode():
+    with pytest.raises(marl.ConfigError, match=r"`reward_mode`: unknown reward mode \"selfish\"; choose one of collaborative, individual"):
+        marl.parallel_env(reward_mode="selfish")
+
+
+def test_unknown_trajectory():
+    with pytest.raises(marl.ConfigError, match=r"`trajectory`: unknown trajectory \"zigzag\""):
+        marl.parallel_env(trajectory="zigzag")
+
+
+def test_trajectory_that_leaves_the_target_box():
+    with pytest.raises(marl.ConfigError, match=r"`trajectories.spiral`: the target leaves the target box"):
+        marl.parallel_env(trajectory={"kind": "spiral", "radius": 5.0})
+
+
+def test_recorded_trajectory_needs_a_track():
+    with pytest.raises(marl.ConfigError, match=r"`trajectories.recorded.track`: set the path"):
+        marl.parallel_env(trajectory="recorded")
+
+
+def test_recorded_track_errors_name_the_line(tmp_path):
+    track = tmp_path / "track.csv"
+    track.write_text("t,x,y,z\n0.0,3.4,1.5,1.3\n0.01,3.4,oops,1.3\n")
+    with pytest.raises(marl.ConfigError, match=r"line 3"):
+        marl.parallel_env(trajectory={"kind": "recorded", "track": str(track)})
+
+
+def test_bad_render_mode_and_max_cycles():
+    with pytest.raises(ValueError, match=r"render_mode"):
+        marl.parallel_env(render_mode="ascii")
+    with pytest.raises(ValueError, match=r"max_cycles"):
+        marl.parallel_env(max_cycles=0)
+
+
+def test_overrides_on_a_robot_object_are_refused():
+    with pytest.raises(TypeError, match=r"overrides \['mass'\] cannot be applied"):
+        marl.parallel_env(robot=marl.Robot("cdpr4"), mass=2.0)
+
+
+# -- actions ----------------------------------------------------------------------
+
+
+def test_step_before_reset():
+    env = marl.parallel_env()
+    with pytest.raises(marl.EnvStateError, match=r"before reset"):
+        env.step({"cable_0": np.zeros(1)})
+
+
+def test_step_after_the_episode_ended():
+    env = marl.parallel_env(max_cycles=2)
+    env.reset(seed=0)
+    env.step(_zero(env))
+    env.step(_zero(env))
+    assert env.agents == []
+    with pytest.raises(marl.EnvStateError, match=r"episode has ended"):
+        env.step({"cable_0": np.zeros(1)})
+
+
+def test_unknown_agent():
+    env = marl.parallel_env()
+    env.reset(seed=0)
+    actions = _zero(env)
+    actions["cable_9"] = np.zeros(1)
+    with pytest.raises(ValueError, match=r"unknown agents \['cable_9'\]"):
+        env.step(actions)
+
+
+def test_missing_agent():
+    env = marl.parallel_env()
+    env.reset(seed=0)
+    actions = _zero(env)
+    del actions["cable_2"]
+    with pytest.raises(ValueError, match=r"missing actions for live agents \['cable_2'\]"):
+        env.step(actions)
+
+
+def test_unknown_agent_space():
+    env = marl.parallel_env()
+    with pytest.raises(KeyError, match=r"unknown agent 'cable_4'"):
+        env.action_space("cable_4")
+
+
+@pytest.mark.parametrize(
+    ("action", "error", "message"),
+    [
+        (np.zeros(2), ValueError, r"action of cable_1 must have shape \(1,\), got shape \(2,\)"),
+        (np.zeros((1, 1)), ValueError, r"shape \(1, 1\)"),
+        (np.array(["a"]), TypeError, r"action of cable_1 must be a real number, got dtype <U1"),
+        (np.array([1 + 2j]), TypeError, r"dtype complex128"),
+        (True, TypeError, r"boolean"),
+        ("0.5", TypeError, r"must be a real number"),
+        (None, TypeError, r"cable_1"),
+    ],
+)
+def test_malformed_actions_name_the_agent(action, error, message):
+    env = marl.parallel_env()
+    env.reset(seed=0)
+    actions = _zero(env)
+    actions["cable_1"] = action
+    with pytest.raises(error, match=message):
+        env.step(actions)
+
+
+@pytest.mark.parametrize("value", [np.nan, np.inf, -np.inf])
+def test_non_finite_actions_raise(value):
+    env = marl.parallel_env()
+    env.reset(seed=0)
+    actions = _zero(env)
+    actions["cable_3"] = np.array([value], np.float32)
+    with pytest.raises(ValueError, match=r"actions of \['cable_3'\] are not finite"):
+        env.step(actions)
+    # The env is still usable after a refused step.
+    env.step(_zero(env))
+
+
+def test_scalars_and_int_arrays_are_accepted():
+    env = marl.parallel_env(obs_noise=0.0)
+    env.reset(seed=0)
+    env.step({"cable_0": 0.1, "cable_1": np.float64(0.1), "cable_2": np.array([0], np.int64), "cable_3": np.array(0.1)})
+
+
+def test_out_of_range_actions_are_clipped():
+    make = lambda: marl.parallel_env(obs_noise=0.0)  # noqa: E731
+    big, clipped = make(), make()
+    big.reset(seed=0)
+    clipped.reset(seed=0)
+    obs_big, *_ = big.step({a: np.array([5.0]) for a in big.agents})
+    obs_one, *_ = clipped.step({a: np.array([1.0]) for a in clipped.agents})
+    for agent in obs_big:
+        np.testing.assert_array_equal(obs_big[agent], obs_one[agent])
+
+
+def test_bad_seed():
+    env = marl.parallel_env()
+    with pytest.raises(ValueError, match=r"seed must be a non-negative integer"):
+        env.reset(seed=-1)
+
+
+def test_robot_methods_reject_bad_input():
+    robot = marl.Robot("cdpr4")
+    with pytest.raises(ValueError, match=r"position must have 2 coordinates"):
+        robot.inverse_kinematics([1.0, 2.0, 3.0])
+    with pytest.raises(ValueError, match=r"cable length 1 must be a finite non-negative number"):
+        robot.forward_kinematics([1.0, np.nan, 1.0, 1.0])
+    with pytest.raises(ValueError, match=r"no cable tensions within the current limits"):
+        robot.static_tensions([3.41, 2.6])
