@@ -1,0 +1,88 @@
+"""The ``marl`` command line (also ``python -m marl``).
+
+    marl rollout [--robots cdpr4 cdpr8 ...] [--trajectory spiral] [--out out/rollout]
+
+runs the naive per-cable controller (:class:`marl.rollout.CableLengthController`) on
+each robot, prints tracking statistics and writes one rendered picture per robot plus a
+``summary.csv``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+from pathlib import Path
+
+from tqdm import tqdm
+
+import marl
+from marl.rollout import CableLengthController, rollout, summarize
+
+__all__ = ["main"]
+
+
+def _rollout_command(args: argparse.Namespace) -> int:
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    trajectory = {"kind": args.trajectory}
+    if args.trajectory == "spiral":
+        trajectory["j_max"] = args.j_max
+    controller = CableLengthController(gain=args.gain)
+    envs = [
+        marl.parallel_env(robot=robot, trajectory=trajectory, max_cycles=args.steps, render_mode="rgb_array")
+        for robot in args.robots
+    ]
+    rows = []
+    with tqdm(total=sum(env.episode_length for env in envs), desc="rollout", unit="step", disable=args.quiet) as bar:
+        for env in envs:
+            bar.set_postfix_str(env.robot.name)
+            result = rollout(env, controller, seed=args.seed, picture=out / f"rollout_{env.robot.name}.png", progress=bar)
+            rows.append(summarize(result) | {"picture": str(result.picture)})
+            env.close()
+    header = f"{'robot':<14}{'steps':>6}{'mean':>9}{'median':>9}{'p95':>9}{'max':>9}{'|I| A':>8}{'sat.':>7}  ended early"
+    print(f"\nTracking error (m) of the naive cable-length controller (gain {args.gain}) on '{args.trajectory}':")
+    print(header)
+    for r in rows:
+        print(
+            f"{r['robot']:<14}{r['steps']:>6}{r['error_mean_m']:>9.4f}{r['error_median_m']:>9.4f}"
+            f"{r['error_p95_m']:>9.4f}{r['error_max_m']:>9.4f}{r['current_mean_a']:>8.2f}"
+            f"{r['saturated_share']:>7.2f}  {'yes' if r['terminated'] else 'no'}"
+        )
+    with open(out / "summary.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    print(f"\nPictures and summary.csv written to {out}/")
+    return 0
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="marl", description="Cable-driven parallel robot environments and tools.")
+    parser.add_argument("--version", action="version", version=f"marl {marl.__version__}")
+    commands = parser.add_subparsers(dest="command", required=True)
+
+    ro = commands.add_parser("rollout", help="roll out the naive per-cable controller and report tracking statistics")
+    ro.add_argument("--robots", nargs="+", default=marl.shipped_robots(), metavar="ROBOT", help="robot names or YAML paths (default: all shipped)")
+    ro.add_argument("--trajectory", default="spiral", choices=marl.trajectory_names(), help="target trajectory (default: spiral)")
+    ro.add_argument("--j-max", type=int, default=12, help="spiral turns (default 12, the real-robot-safe spiral)")
+    ro.add_argument("--steps", type=int, default=1000, help="episode length cap in control steps (default 1000)")
+    ro.add_argument("--gain", type=float, default=CableLengthController.gain, help="controller gain on normalised length errors")
+    ro.add_argument("--seed", type=int, default=0)
+    ro.add_argument("--out", default="out/rollout", help="output folder (default out/rollout)")
+    ro.add_argument("--quiet", action="store_true", help="no progress bar")
+    ro.set_defaults(run=_rollout_command)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        return args.run(args)
+    except (marl.ConfigError, ValueError) as error:
+        print(f"marl {args.command}: error: {error}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,36 @@
+"""The `marl` command line."""
+
+import csv
+import subprocess
+import sys
+
+import matplotlib.image
+import numpy as np
+
+from marl.cli import main
+
+
+def test_rollout_writes_summary_and_pictures(tmp_path, capsys):
+    code = main(["rollout", "--robots", "cdpr4", "cdpr12", "--steps", "120", "--out", str(tmp_path), "--quiet"])
+    assert code == 0
+    printed = capsys.readouterr().out
+    assert "cdpr4" in printed and "cdpr12" in printed
+    with open(tmp_path / "summary.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert [r["robot"] for r in rows] == ["cdpr4", "cdpr12"]
+    for row in rows:
+        assert int(row["steps"]) == 120
+        assert 0.0 < float(row["error_mean_m"]) < 0.2
+        image = matplotlib.image.imread(tmp_path / f"rollout_{row['robot']}.png")
+        assert image.ndim == 3 and np.ptp(image[..., :3]) > 0.5  # not blank
+
+
+def test_bad_arguments_give_a_clear_error(tmp_path, capsys):
+    code = main(["rollout", "--robots", "cdpr5", "--out", str(tmp_path), "--quiet"])
+    assert code == 2
+    assert 'unknown robot "cdpr5"' in capsys.readouterr().err
+
+
+def test_python_dash_m_entry_point():
+    result = subprocess.run([sys.executable, "-m", "marl", "--version"], capture_output=True, text=True, check=True)
+    assert result.stdout.startswith("marl ")
