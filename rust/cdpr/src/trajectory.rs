@@ -434,9 +434,10 @@ pub struct InsectParams {
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Flight {
-    Hover,
-    Dash { goal: Vec3, speed: f64 },
-    Cruise { velocity: Vec3 },
+    /// Nearly still around `anchor`, with a slight random drift.
+    Hover { anchor: Vec3 },
+    /// Fly to `goal` at `speed` (a dash near the speed limit, or slow cruising).
+    Move { goal: Vec3, speed: f64 },
 }
 
 /// Synthesise an insect-like track: hover phases with slight drift, sudden dashes to a
@@ -450,21 +451,22 @@ pub fn synthesize_insect(params: &InsectParams) -> Track {
     let steps = (params.duration / dt).round() as usize;
     let mut position = b.centre();
     let mut velocity = Vec3::zeros();
-    let mut flight = Flight::Hover;
-    let mut phase_left = rng.random_range(0.4..1.2);
+    let mut flight = Flight::Hover { anchor: position };
+    let mut phase_left: f64 = rng.random_range(0.4..1.2);
     let mut drift = Vec3::zeros();
     let mut track = Track { time: Vec::with_capacity(steps + 1), position: Vec::with_capacity(steps + 1) };
     for i in 0..=steps {
         track.time.push(i as f64 * dt);
         track.position.push(position);
         let desired = match flight {
-            Flight::Hover => {
+            Flight::Hover { anchor } => {
                 if i % 10 == 0 {
                     drift = Vec3::from_fn(|_, _| rng.random_range(-0.05..0.05));
                 }
-                drift
+                // The drift is pulled back to where the hover began, so hovering stays put.
+                drift + (anchor - position) * 2.0
             }
-            Flight::Dash { goal, speed } => {
+            Flight::Move { goal, speed } => {
                 let to_goal = goal - position;
                 let distance = to_goal.norm();
                 // Brake in time: never faster than what max_acceleration can stop.
@@ -475,7 +477,6 @@ pub fn synthesize_insect(params: &InsectParams) -> Track {
                     Vec3::zeros()
                 }
             }
-            Flight::Cruise { velocity } => velocity,
         };
         let mut dv = desired - velocity;
         let dv_max = params.max_acceleration * dt;
@@ -487,32 +488,25 @@ pub fn synthesize_insect(params: &InsectParams) -> Track {
             velocity *= params.max_speed / velocity.norm();
         }
         position += velocity * dt;
+        // Goals lie inside the box, so this clamp only guards against round-off.
         for axis in 0..3 {
-            if position[axis] < b.min[axis] || position[axis] > b.max[axis] {
-                position[axis] = position[axis].clamp(b.min[axis], b.max[axis]);
-                velocity[axis] = 0.0;
-            }
+            position[axis] = position[axis].clamp(b.min[axis], b.max[axis]);
         }
         phase_left -= dt;
-        let arrived = matches!(flight, Flight::Dash { goal, .. } if (goal - position).norm() < 0.05);
+        let arrived = matches!(flight, Flight::Move { goal, .. } if (goal - position).norm() < 0.02);
         if phase_left <= 0.0 || arrived {
-            let draw: f64 = rng.random();
             flight = match flight {
-                Flight::Hover if draw < 0.6 => {
+                Flight::Hover { .. } => {
                     let goal = Vec3::from_fn(|axis, _| rng.random_range(b.min[axis]..=b.max[axis]));
-                    Flight::Dash { goal, speed: rng.random_range(0.6..1.0) * params.max_speed }
+                    let dash = rng.random::<f64>() < 0.6;
+                    let speed = if dash { rng.random_range(0.7..1.0) } else { rng.random_range(0.15..0.35) };
+                    Flight::Move { goal, speed: speed * params.max_speed }
                 }
-                Flight::Hover => {
-                    let dir = Vec3::from_fn(|_, _| rng.random_range(-1.0..1.0));
-                    let dir = if dir.norm() > 1e-9 { dir / dir.norm() } else { Vec3::x() };
-                    Flight::Cruise { velocity: dir * rng.random_range(0.2..0.5) * params.max_speed }
-                }
-                _ => Flight::Hover,
+                Flight::Move { .. } => Flight::Hover { anchor: position },
             };
             phase_left = match flight {
-                Flight::Hover => rng.random_range(0.4..1.5),
-                Flight::Dash { .. } => 1.5,
-                Flight::Cruise { .. } => rng.random_range(0.5..1.5),
+                Flight::Hover { .. } => rng.random_range(0.4..1.5),
+                Flight::Move { .. } => 4.0,
             };
         }
     }
