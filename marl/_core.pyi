@@ -1,0 +1,72 @@
+"""Type stubs of the compiled core (rust/py). Use the public API in `marl` instead."""
+
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+OBS_DIM: int
+
+class ConfigError(ValueError): ...
+class EnvStateError(RuntimeError): ...
+
+StepResult = tuple[
+    npt.NDArray[np.float32],  # observation (n, OBS_DIM)
+    npt.NDArray[np.float64],  # reward (n,)
+    npt.NDArray[np.float64],  # (7, n): cable_length, target_length, current, tension, set_speed, action, saturated
+    npt.NDArray[np.float64],  # (3, dof): ee_position, ee_velocity, target_position
+    float,  # tracking_error
+    bool,  # terminated
+    bool,  # truncated
+]
+
+class Robot:
+    def __init__(self, robot: str, overrides: dict[str, Any] | None = None) -> None: ...
+    name: str
+    source: str
+    description: str
+    dof: int
+    n_cables: int
+    anchors: npt.NDArray[np.float64]
+    attachments: npt.NDArray[np.float64]
+    frame: npt.NDArray[np.float64]
+    workspace: npt.NDArray[np.float64]
+    target_box: npt.NDArray[np.float64]
+    start: npt.NDArray[np.float64]
+    mass: float
+    tension_limits: tuple[float, float]
+    tension_per_amp: float
+    def config(self) -> dict[str, Any]: ...
+    def to_yaml(self) -> str: ...
+    def inverse_kinematics(self, position: list[float]) -> npt.NDArray[np.float64]: ...
+    def jacobian(self, position: list[float]) -> npt.NDArray[np.float64]: ...
+    def forward_kinematics(self, lengths: list[float]) -> npt.NDArray[np.float64]: ...
+    def static_tensions(self, position: list[float]) -> npt.NDArray[np.float64]: ...
+    def trajectory_path(self, trajectory: str) -> npt.NDArray[np.float64] | None: ...
+
+class Env:
+    def __init__(self, robot: Robot, reward_mode: str, trajectory: str, max_cycles: int, seed: int) -> None: ...
+    def reset(self, seed: int | None = None) -> StepResult: ...
+    def step(self, actions: npt.NDArray[np.float64]) -> StepResult: ...
+    def state(self) -> npt.NDArray[np.float32]: ...
+    def central_observation(self) -> npt.NDArray[np.float32]: ...
+    steps: int
+    episode_length: int
+    max_cycles: int
+    trajectory: str
+    reward_mode: str
+
+def shipped_robots() -> list[str]: ...
+def shipped_robot_yaml(name: str) -> str: ...
+def trajectory_names() -> list[str]: ...
+def reward_modes() -> list[str]: ...
+def central_dims(n: int, dof: int) -> tuple[int, int]: ...
+def synthesize_insect_csv(
+    seed: int,
+    duration: float,
+    dt: float,
+    bounds_min: tuple[float, float, float],
+    bounds_max: tuple[float, float, float],
+    max_speed: float,
+    max_acceleration: float,
+) -> str: ...
