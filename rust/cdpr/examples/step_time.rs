@@ -18,19 +18,28 @@ const STEPS: usize = 20_000;
 const REPEATS: usize = 7;
 
 fn main() {
-    let robots: Vec<_> = shipped::names().into_iter().map(|name| {
-        let robot = Robot::new(shipped::load(name, None).expect("shipped config")).expect("valid robot");
-        (name, Arc::new(robot))
-    }).collect();
+    let robots: Vec<_> = shipped::names()
+        .into_iter()
+        .map(|name| {
+            let robot = Robot::new(shipped::load(name, None).expect("shipped config")).expect("valid robot");
+            (name, Arc::new(robot))
+        })
+        .collect();
     let mut samples: Vec<Vec<f64>> = vec![Vec::new(); robots.len()];
     // Interleave robots inside each repeat so machine noise affects all alike.
     for _ in 0..REPEATS {
         for (i, (_, robot)) in robots.iter().enumerate() {
-            let options = EnvOptions { reward_mode: RewardMode::Collaborative, trajectory: TrajectoryKind::Random, max_cycles: 1000, seed: 0 };
+            let options = EnvOptions {
+                reward_mode: RewardMode::Collaborative,
+                trajectory: TrajectoryKind::Random,
+                max_cycles: 1000,
+                seed: 0,
+            };
             let mut env = Env::new(Arc::clone(robot), options, None).expect("env");
             env.reset(Some(0)).expect("reset");
             let mut rng = ChaCha8Rng::seed_from_u64(1);
-            let actions: Vec<Vec<f64>> = (0..1000).map(|_| (0..robot.n_cables()).map(|_| rng.random_range(-0.1..0.1)).collect()).collect();
+            let actions: Vec<Vec<f64>> =
+                (0..1000).map(|_| (0..robot.n_cables()).map(|_| rng.random_range(-0.1..0.1)).collect()).collect();
             let start = Instant::now();
             for s in 0..STEPS {
                 let out = env.step(&actions[s % actions.len()]).expect("step");

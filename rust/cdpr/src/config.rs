@@ -234,14 +234,20 @@ impl RobotConfig {
     /// Parse YAML text, merge `overrides` (a mapping of top-level keys or aliases, nested
     /// mappings merge recursively), deserialise and validate.
     pub fn from_yaml_str(text: &str, overrides: Option<&Value>) -> Result<Self, ConfigError> {
-        let mut value: Value = serde_norway::from_str(text)
-            .map_err(|e| ConfigError::new("<yaml>", format!("cannot parse YAML: {e}")))?;
+        let mut value: Value =
+            serde_norway::from_str(text).map_err(|e| ConfigError::new("<yaml>", format!("cannot parse YAML: {e}")))?;
         if let Some(overrides) = overrides {
             apply_overrides(&mut value, overrides)?;
         }
         let config: RobotConfig = serde_path_to_error::deserialize(value).map_err(|e| {
             let path = e.path().to_string();
-            ConfigError::new(if path == "." { "<root>" } else { &path }, e.into_inner().to_string())
+            let message = e.into_inner().to_string();
+            let mut field = if path == "." { String::new() } else { path };
+            // serde reports a missing key at the enclosing mapping: name the key itself.
+            if let Some(name) = message.strip_prefix("missing field `").and_then(|m| m.split('`').next()) {
+                field = if field.is_empty() { name.to_owned() } else { format!("{field}.{name}") };
+            }
+            ConfigError::new(if field.is_empty() { "<root>" } else { &field }, message)
         })?;
         config.validate()?;
         Ok(config)
@@ -269,7 +275,10 @@ impl RobotConfig {
         check_vec("end_effector.half_extents", &self.end_effector.half_extents, dof)?;
         for (i, h) in self.end_effector.half_extents.iter().enumerate() {
             if *h < 0.0 {
-                return Err(ConfigError::new(format!("end_effector.half_extents[{i}]"), format!("must be >= 0, got {h}")));
+                return Err(ConfigError::new(
+                    format!("end_effector.half_extents[{i}]"),
+                    format!("must be >= 0, got {h}"),
+                ));
             }
         }
         check_non_negative("cable_radius", self.cable_radius)?;
@@ -406,9 +415,7 @@ fn apply_overrides(value: &mut Value, overrides: &Value) -> Result<(), ConfigErr
 }
 
 fn descend<'a>(root: &'a mut Mapping, path: &[&str], name: &str) -> Result<&'a mut Value, ConfigError> {
-    let mut slot = root
-        .get_mut(path[0])
-        .ok_or_else(|| ConfigError::new(name, "unknown config key"))?;
+    let mut slot = root.get_mut(path[0]).ok_or_else(|| ConfigError::new(name, "unknown config key"))?;
     for part in &path[1..] {
         let Value::Mapping(map) = slot else {
             return Err(ConfigError::new(name, format!("cannot set `{part}` inside a non-mapping")));
@@ -499,16 +506,14 @@ fn check_box(field: &str, b: &BoxConfig, dof: usize) -> Result<(), ConfigError> 
 }
 
 fn check_box_inside(field: &str, inner: &BoxConfig, outer_name: &str, outer: &BoxConfig) -> Result<(), ConfigError> {
-    let ok = inner.min.iter().zip(&outer.min).all(|(a, b)| a >= b) && inner.max.iter().zip(&outer.max).all(|(a, b)| a <= b);
+    let ok =
+        inner.min.iter().zip(&outer.min).all(|(a, b)| a >= b) && inner.max.iter().zip(&outer.max).all(|(a, b)| a <= b);
     if ok {
         Ok(())
     } else {
         Err(ConfigError::new(
             field,
-            format!(
-                "{:?}..{:?} must lie inside {outer_name} {:?}..{:?}",
-                inner.min, inner.max, outer.min, outer.max
-            ),
+            format!("{:?}..{:?} must lie inside {outer_name} {:?}..{:?}", inner.min, inner.max, outer.min, outer.max),
         ))
     }
 }

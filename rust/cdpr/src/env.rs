@@ -253,9 +253,9 @@ impl Env {
         self.ee = EeState::at_rest(start);
         self.previous_position = start;
         self.steps = 0;
-        for k in 0..robot.n_cables() {
+        for (k, t) in tension.iter().enumerate() {
             // At rest (v = 0) the hold current i = T / (K_c / r) needs the set speed i / K_motor.
-            let hold_current = tension[k] / robot.tension_per_amp;
+            let hold_current = t / robot.tension_per_amp;
             self.out.set_speed[k] = hold_current / motor.speed_gain;
             self.out.action[k] = 0.0;
             self.out.saturated[k] = false;
@@ -296,8 +296,8 @@ impl Env {
         let robot = Arc::clone(&self.robot);
         let motor = &robot.config.motor;
         // self.winding holds the measured winding speeds of time t (from measure()).
-        for k in 0..n {
-            let a = actions[k].clamp(-1.0, 1.0);
+        for (k, action) in actions.iter().enumerate() {
+            let a = action.clamp(-1.0, 1.0);
             let sat = saturate(motor, a, self.winding[k]);
             self.out.action[k] = a;
             self.out.set_speed[k] = sat.applied;
@@ -326,10 +326,8 @@ impl Env {
             action: &self.out.action,
             applied: &self.applied_normalised,
         };
-        let scales = RewardScales {
-            length_scale: robot.config.observation.length_scale,
-            current_limits: motor.current_limits,
-        };
+        let scales =
+            RewardScales { length_scale: robot.config.observation.length_scale, current_limits: motor.current_limits };
         reward::compute(self.options.reward_mode, &robot.config.reward, scales, &inputs, &mut self.out.reward);
 
         let position = self.ee.position;
@@ -382,7 +380,11 @@ impl Env {
                 amps(self.out.current[k]),
             ];
             for (j, value) in row.into_iter().enumerate() {
-                let value = if noisy { (value + truncated_normal(&mut self.noise_rng, std, trunc)).clamp(-1.0, 1.0) } else { value };
+                let value = if noisy {
+                    (value + truncated_normal(&mut self.noise_rng, std, trunc)).clamp(-1.0, 1.0)
+                } else {
+                    value
+                };
                 self.out.observation[k * OBS_DIM + j] = value as f32;
             }
         }

@@ -176,9 +176,8 @@ fn sphere_intersection(robot: &Robot, i: usize, j: usize, k: usize, lengths: &[f
 /// Levenberg-Marquardt on the length residuals, starting from `x0`.
 fn refine(robot: &Robot, lengths: &[f64], x0: Vec3) -> Vec3 {
     let axes = axes(robot.dof);
-    let residual_sq = |x: &Vec3| -> f64 {
-        robot.pivots.iter().zip(lengths).map(|(p, l)| ((p - x).norm() - l).powi(2)).sum()
-    };
+    let residual_sq =
+        |x: &Vec3| -> f64 { robot.pivots.iter().zip(lengths).map(|(p, l)| ((p - x).norm() - l).powi(2)).sum() };
     let mut x = x0;
     let mut cost = residual_sq(&x);
     let mut lambda = 1e-6;

@@ -21,7 +21,10 @@ pub fn names() -> Vec<&'static str> {
 /// YAML text of a shipped robot.
 pub fn yaml(name: &str) -> Result<&'static str, ConfigError> {
     ROBOTS.iter().find(|(n, _)| *n == name).map(|(_, text)| *text).ok_or_else(|| {
-        ConfigError::new("robot", format!("unknown robot {name:?}; shipped robots are {}, or pass a path to a YAML file", names().join(", ")))
+        ConfigError::new(
+            "robot",
+            format!("unknown robot {name:?}; shipped robots are {}, or pass a path to a YAML file", names().join(", ")),
+        )
     })
 }
 

@@ -59,8 +59,8 @@ pub fn tension_distribution(robot: &Robot, x: &Vec3, required_force: &Vec3) -> R
     let mut b = Vec::with_capacity(rows);
     let target = required_force - robot.weight;
     b.extend(axes.iter().map(|&axis| target[axis]));
-    b.extend(std::iter::repeat(t_max).take(n));
-    b.extend(std::iter::repeat(-t_min).take(n));
+    b.extend(std::iter::repeat_n(t_max, n));
+    b.extend(std::iter::repeat_n(-t_min, n));
 
     let p = CscMatrix::identity(n);
     let q = vec![0.0; n];

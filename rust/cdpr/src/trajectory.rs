@@ -93,7 +93,8 @@ impl Trajectory {
         let bounds = robot.target_box;
         let dt = robot.config.dt;
         // Unset centres default to the workspace centre (thesis 3.7.1: "the center of the workspace").
-        let centre_or = |c: &Option<Vec<f64>>| c.as_ref().map(|v| embed(v, dof)).unwrap_or_else(|| robot.workspace.centre());
+        let centre_or =
+            |c: &Option<Vec<f64>>| c.as_ref().map(|v| embed(v, dof)).unwrap_or_else(|| robot.workspace.centre());
         let mode = match kind {
             TrajectoryKind::Random => {
                 Mode::Random { cfg: cfg.random.clone(), position: bounds.centre(), velocity: Vec3::zeros() }
@@ -151,7 +152,10 @@ impl Trajectory {
                 } else {
                     ("trajectories.recorded.track", &cfg.recorded)
                 };
-                Mode::Path { points: recorded_points(rc, field, dof, robot.workspace.centre(), dt, config_dir)?, index: 0 }
+                Mode::Path {
+                    points: recorded_points(rc, field, dof, robot.workspace.centre(), dt, config_dir)?,
+                    index: 0,
+                }
             }
             TrajectoryKind::NoisyFixed => {
                 let nf = &cfg.noisy_fixed;
@@ -265,11 +269,17 @@ impl Trajectory {
             }
         }
     }
-
 }
 
 /// `noisy_fixed`: x = base + U[-amplitude, amplitude], redrawn every `hold_steps` steps.
-fn noisy_fixed_target<R: Rng>(base: &Vec3, amplitude: f64, hold_steps: usize, step: usize, target: &mut Vec3, rng: &mut R) -> Vec3 {
+fn noisy_fixed_target<R: Rng>(
+    base: &Vec3,
+    amplitude: f64,
+    hold_steps: usize,
+    step: usize,
+    target: &mut Vec3,
+    rng: &mut R,
+) -> Vec3 {
     if step % hold_steps == 0 {
         let offset = if amplitude > 0.0 { rng.random_range(-amplitude..=amplitude) } else { 0.0 };
         *target = *base + Vec3::new(offset, 0.0, 0.0);
@@ -322,17 +332,26 @@ pub fn parse_track_csv(text: &str, source: &str) -> Result<Track, ConfigError> {
             if time.is_empty() && position.is_empty() && line_no == 0 {
                 continue; // header
             }
-            return Err(ConfigError::new(source, format!("line {}: expected numbers t, x, y, z, got {line:?}", line_no + 1)));
+            return Err(ConfigError::new(
+                source,
+                format!("line {}: expected numbers t, x, y, z, got {line:?}", line_no + 1),
+            ));
         };
         if values.len() != 4 {
-            return Err(ConfigError::new(source, format!("line {}: expected 4 columns t, x, y, z, got {}", line_no + 1, values.len())));
+            return Err(ConfigError::new(
+                source,
+                format!("line {}: expected 4 columns t, x, y, z, got {}", line_no + 1, values.len()),
+            ));
         }
         if values.iter().any(|v| !v.is_finite()) {
             return Err(ConfigError::new(source, format!("line {}: values must be finite, got {line:?}", line_no + 1)));
         }
         if let Some(&last) = time.last() {
             if values[0] <= last {
-                return Err(ConfigError::new(source, format!("line {}: time must increase strictly ({} after {last})", line_no + 1, values[0])));
+                return Err(ConfigError::new(
+                    source,
+                    format!("line {}: time must increase strictly ({} after {last})", line_no + 1, values[0]),
+                ));
             }
         }
         time.push(values[0]);

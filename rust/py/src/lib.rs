@@ -10,7 +10,10 @@ use std::sync::Arc;
 
 use cdpr::env::{central_observation_dim, state_dim};
 use cdpr::robot::{to_coords, Aabb};
-use cdpr::{kinematics, shipped, statics, trajectory, ConfigError as CoreConfigError, Env, EnvError, EnvOptions, RewardMode, Robot, RobotConfig, TrajectoryKind, Vec3, OBS_DIM};
+use cdpr::{
+    kinematics, shipped, statics, trajectory, ConfigError as CoreConfigError, Env, EnvError, EnvOptions, RewardMode,
+    Robot, RobotConfig, TrajectoryKind, Vec3, OBS_DIM,
+};
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
 use pyo3::create_exception;
@@ -19,8 +22,18 @@ use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 use serde_norway::{Mapping, Value};
 
-create_exception!(_core, ConfigError, PyValueError, "An invalid robot or environment configuration; the message names the field.");
-create_exception!(_core, EnvStateError, PyRuntimeError, "An env method called in the wrong state (step before reset, step after the episode ended).");
+create_exception!(
+    _core,
+    ConfigError,
+    PyValueError,
+    "An invalid robot or environment configuration; the message names the field."
+);
+create_exception!(
+    _core,
+    EnvStateError,
+    PyRuntimeError,
+    "An env method called in the wrong state (step before reset, step after the episode ended)."
+);
 
 fn config_err(e: CoreConfigError) -> PyErr {
     ConfigError::new_err(e.to_string())
@@ -57,16 +70,15 @@ fn to_value(obj: &Bound<'_, PyAny>, path: &str) -> PyResult<Value> {
     if let Ok(d) = obj.cast::<PyDict>() {
         let mut map = Mapping::new();
         for (k, v) in d.iter() {
-            let key: String = k
-                .extract()
-                .map_err(|_| ConfigError::new_err(format!("`{path}`: keys must be strings, got {k}")))?;
+            let key: String =
+                k.extract().map_err(|_| ConfigError::new_err(format!("`{path}`: keys must be strings, got {k}")))?;
             let child = if path.is_empty() { key.clone() } else { format!("{path}.{key}") };
             map.insert(Value::String(key), to_value(&v, &child)?);
         }
         return Ok(Value::Mapping(map));
     }
     // numpy scalars and arrays, tuples, lists: anything with tolist() or iterable.
-    if obj.hasattr("tolist")? && !obj.cast::<PyList>().is_ok() {
+    if obj.hasattr("tolist")? && obj.cast::<PyList>().is_err() {
         return to_value(&obj.call_method0("tolist")?, path);
     }
     if obj.cast::<PyList>().is_ok() || obj.cast::<PyTuple>().is_ok() {
@@ -79,10 +91,7 @@ fn to_value(obj: &Bound<'_, PyAny>, path: &str) -> PyResult<Value> {
     if let Ok(x) = obj.extract::<f64>() {
         return Ok(Value::from(x));
     }
-    Err(ConfigError::new_err(format!(
-        "`{path}`: cannot use a value of type {} in a config",
-        obj.get_type().name()?
-    )))
+    Err(ConfigError::new_err(format!("`{path}`: cannot use a value of type {} in a config", obj.get_type().name()?)))
 }
 
 /// YAML value -> Python object.
@@ -235,7 +244,8 @@ impl PyRobot {
     }
     /// The validated configuration as YAML text (loadable as a robot file).
     fn to_yaml(&self) -> PyResult<String> {
-        serde_norway::to_string(&self.inner.config).map_err(|e| PyRuntimeError::new_err(format!("cannot serialise config: {e}")))
+        serde_norway::to_string(&self.inner.config)
+            .map_err(|e| PyRuntimeError::new_err(format!("cannot serialise config: {e}")))
     }
 
     /// Cable lengths IK(X) at end-effector centre `position`, m.
@@ -255,14 +265,16 @@ impl PyRobot {
     }
     /// End-effector centre from cable lengths (least squares for inconsistent lengths).
     fn forward_kinematics<'py>(&self, py: Python<'py>, lengths: Vec<f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let x = kinematics::forward_kinematics(&self.inner, &lengths).map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let x =
+            kinematics::forward_kinematics(&self.inner, &lengths).map_err(|e| PyValueError::new_err(e.to_string()))?;
         Ok(PyArray1::from_vec(py, to_coords(&x, self.inner.dof)))
     }
     /// Minimum-norm cable tensions (N) within the limits that hold the end effector at
     /// `position`; raises ValueError where none exist.
     fn static_tensions<'py>(&self, py: Python<'py>, position: Vec<f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let x = vec3_from(&position, self.inner.dof, "position")?;
-        let t = statics::tension_distribution(&self.inner, &x, &Vec3::zeros()).map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let t = statics::tension_distribution(&self.inner, &x, &Vec3::zeros())
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
         Ok(PyArray1::from_vec(py, t))
     }
     /// Target positions (steps + 1, dof) of a precomputed trajectory, or None for
@@ -421,14 +433,18 @@ fn synthesize_insect_csv(
     max_speed: f64,
     max_acceleration: f64,
 ) -> PyResult<String> {
-    for (name, v) in [("duration", duration), ("dt", dt), ("max_speed", max_speed), ("max_acceleration", max_acceleration)] {
+    for (name, v) in
+        [("duration", duration), ("dt", dt), ("max_speed", max_speed), ("max_acceleration", max_acceleration)]
+    {
         if !(v.is_finite() && v > 0.0) {
             return Err(PyValueError::new_err(format!("{name} must be positive and finite, got {v}")));
         }
     }
     let bounds = Aabb { min: Vec3::from(bounds_min), max: Vec3::from(bounds_max) };
-    if (0..3).any(|i| !(bounds.min[i] < bounds.max[i])) {
-        return Err(PyValueError::new_err(format!("bounds_min {bounds_min:?} must be below bounds_max {bounds_max:?}")));
+    if (0..3).any(|i| bounds.min[i].partial_cmp(&bounds.max[i]) != Some(std::cmp::Ordering::Less)) {
+        return Err(PyValueError::new_err(format!(
+            "bounds_min {bounds_min:?} must be below bounds_max {bounds_max:?}"
+        )));
     }
     let params = trajectory::InsectParams { duration, dt, bounds, max_speed, max_acceleration, seed };
     Ok(trajectory::track_to_csv(&trajectory::synthesize_insect(&params)))
