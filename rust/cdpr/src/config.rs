@@ -281,6 +281,21 @@ impl RobotConfig {
                 ));
             }
         }
+        // The end-effector body must fit in the frame wherever its centre may go.
+        let body_fits = (0..dof).all(|i| {
+            let h = self.end_effector.half_extents[i];
+            self.workspace.min[i] - h >= self.frame.min[i] - 1e-12
+                && self.workspace.max[i] + h <= self.frame.max[i] + 1e-12
+        });
+        if !body_fits {
+            return Err(ConfigError::new(
+                "workspace",
+                format!(
+                    "with end-effector half-extents {:?} the body would leave the frame {:?}..{:?}; shrink the workspace by the half-extents",
+                    self.end_effector.half_extents, self.frame.min, self.frame.max
+                ),
+            ));
+        }
         check_non_negative("cable_radius", self.cable_radius)?;
 
         let n = self.cables.len();

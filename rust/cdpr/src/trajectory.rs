@@ -321,6 +321,7 @@ pub struct Track {
 pub fn parse_track_csv(text: &str, source: &str) -> Result<Track, ConfigError> {
     let mut time = Vec::new();
     let mut position = Vec::new();
+    let mut seen_header = false;
     for (line_no, line) in text.lines().enumerate() {
         let line = line.trim();
         if line.is_empty() || line.starts_with('#') {
@@ -329,8 +330,9 @@ pub fn parse_track_csv(text: &str, source: &str) -> Result<Track, ConfigError> {
         let fields: Vec<&str> = line.split(',').map(str::trim).collect();
         let parsed: Result<Vec<f64>, _> = fields.iter().map(|f| f.parse::<f64>()).collect();
         let Ok(values) = parsed else {
-            if time.is_empty() && position.is_empty() && line_no == 0 {
-                continue; // header
+            if time.is_empty() && !seen_header {
+                seen_header = true; // the first non-comment line may name the columns
+                continue;
             }
             return Err(ConfigError::new(
                 source,

@@ -1,0 +1,275 @@
+//! Rewards (model.md §7, thesis eq. 3.11 and 5.11).
+
+mod common;
+
+use cdpr::config::RewardConfig;
+use cdpr::reward::{compute, RewardInputs, RewardMode, RewardScales};
+use cdpr::{Env, EnvOptions, TrajectoryKind};
+use common::{arc_robot, rng, robot, ROBOTS};
+use rand::Rng;
+
+const MODES: [RewardMode; 2] = [RewardMode::Collaborative, RewardMode::Individual];
+
+/// Rounding slack on the range check: the reward is a sum of a few O(scale) terms.
+const EPS: f64 = 1e-9;
+
+struct Sample {
+    position_error: f64,
+    previous_position_error: f64,
+    cable_error: Vec<f64>,
+    previous_cable_error: Vec<f64>,
+    current: Vec<f64>,
+    action: Vec<f64>,
+    applied: Vec<f64>,
+}
+
+impl Sample {
+    fn inputs(&self) -> RewardInputs<'_> {
+        RewardInputs {
+            position_error: self.position_error,
+            previous_position_error: self.previous_position_error,
+            cable_error: &self.cable_error,
+            previous_cable_error: &self.previous_cable_error,
+            current: &self.current,
+            action: &self.action,
+            applied: &self.applied,
+        }
+    }
+}
+
+/// Random inputs well beyond the normal ranges (errors past the length scale, negative
+/// currents and currents past i_max, applied set speeds past the action range).
+fn random_sample<R: Rng>(rng: &mut R, n: usize) -> Sample {
+    let mut v = |lo: f64, hi: f64| -> Vec<f64> { (0..n).map(|_| rng.random_range(lo..hi)).collect() };
+    let (cable_error, previous_cable_error) = (v(0.0, 12.0), v(0.0, 12.0));
+    let (current, action, applied) = (v(-3.0, 10.0), v(-1.0, 1.0), v(-3.0, 3.0));
+    Sample {
+        position_error: rng.random_range(0.0..12.0),
+        previous_position_error: rng.random_range(0.0..12.0),
+        cable_error,
+        previous_cable_error,
+        current,
+        action,
+        applied,
+    }
+}
+
+fn scales(robot: &cdpr::Robot) -> RewardScales {
+    RewardScales {
+        length_scale: robot.config.observation.length_scale,
+        current_limits: robot.config.motor.current_limits,
+    }
+}
+
+/// With the default alphas (alpha_2 = 0) every reward lies in [-scale, 0], both modes,
+/// and the collaborative reward is the same for every cable.
+#[test]
+fn rewards_lie_in_minus_scale_to_zero_for_random_inputs() {
+    let mut rng = rng(21);
+    for name in ROBOTS {
+        let robot = robot(name);
+        let cfg = &robot.config.reward;
+        assert_eq!(cfg.alpha[1], 0.0, "{name}: the default alpha_2 is 0");
+        let n = robot.n_cables();
+        let mut out = vec![f64::NAN; n];
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for _ in 0..2000 {
+            let s = random_sample(&mut rng, n);
+            for mode in MODES {
+                compute(mode, cfg, scales(&robot), &s.inputs(), &mut out);
+                for r in &out {
+                    assert!(*r >= -cfg.scale - EPS && *r <= EPS, "{name} {mode:?}: reward {r}");
+                    lo = lo.min(*r);
+                    hi = hi.max(*r);
+                }
+                if mode == RewardMode::Collaborative {
+                    assert!(out.iter().all(|r| *r == out[0]), "{name}: collaborative rewards differ: {out:?}");
+                }
+            }
+        }
+        // The random inputs reach deep into the range (not a vacuous check).
+        assert!(lo < -0.5 * cfg.scale && hi > -0.5 * cfg.scale, "{name}: rewards only in [{lo}, {hi}]");
+    }
+}
+
+/// The worst case reaches -scale exactly: every term at its maximum.
+#[test]
+fn worst_case_reward_is_minus_scale() {
+    let robot = robot("cdpr4");
+    let cfg = &robot.config.reward;
+    let n = 4;
+    let s = Sample {
+        position_error: 100.0,
+        previous_position_error: 100.0,
+        cable_error: vec![100.0; n],
+        previous_cable_error: vec![100.0; n],
+        current: vec![6.0; n],
+        action: vec![1.0; n],
+        applied: vec![-1.0; n],
+    };
+    let mut out = vec![0.0; n];
+    for mode in MODES {
+        compute(mode, cfg, scales(&robot), &s.inputs(), &mut out);
+        for r in &out {
+            assert!((r + cfg.scale).abs() < 1e-12, "{mode:?}: {r}");
+        }
+    }
+}
+
+/// Perfect tracking with no saturation gap: only the (tiny, alpha_3 = 0.001) current term
+/// remains, so the reward is within 0.1 % of the range from the top; at i_min it is 0.
+#[test]
+fn perfect_tracking_rewards_near_the_top() {
+    let robot = robot("cdpr8");
+    let cfg = &robot.config.reward;
+    let n = robot.n_cables();
+    let mut s = Sample {
+        position_error: 0.0,
+        previous_position_error: 0.0,
+        cable_error: vec![0.0; n],
+        previous_cable_error: vec![0.0; n],
+        current: vec![1.4; n], // a typical hold current, A
+        action: vec![0.03; n],
+        applied: vec![0.03; n],
+    };
+    let mut out = vec![0.0; n];
+    for mode in MODES {
+        compute(mode, cfg, scales(&robot), &s.inputs(), &mut out);
+        for r in &out {
+            assert!(*r <= 0.0 && *r > -1e-3 * cfg.scale, "{mode:?}: perfect tracking gave {r}");
+        }
+    }
+    s.current = vec![robot.config.motor.current_limits[0]; n];
+    for mode in MODES {
+        compute(mode, cfg, scales(&robot), &s.inputs(), &mut out);
+        assert!(out.iter().all(|r| *r == 0.0), "{mode:?}: {out:?}");
+    }
+}
+
+/// Each term alone, at its normalisation: the reward is -scale * alpha_i / sum(alpha).
+#[test]
+fn terms_are_normalised_as_documented() {
+    let robot = robot("cdpr4");
+    let cfg = &robot.config.reward;
+    let [a1, a2, a3, a4] = cfg.alpha;
+    let sum = a1 + a2 + a3 + a4;
+    let ls = robot.config.observation.length_scale;
+    let [i_min, i_max] = robot.config.motor.current_limits;
+    let base = Sample {
+        position_error: 0.0,
+        previous_position_error: 0.0,
+        cable_error: vec![0.0; 4],
+        previous_cable_error: vec![0.0; 4],
+        current: vec![i_min; 4],
+        action: vec![0.0; 4],
+        applied: vec![0.0; 4],
+    };
+    let mut out = vec![0.0; 4];
+    let check = |mode, s: &Sample, expected: f64, out: &mut Vec<f64>| {
+        compute(mode, cfg, scales(&robot), &s.inputs(), out);
+        assert!((out[0] - expected).abs() < 1e-12, "{mode:?}: {} vs {expected}", out[0]);
+    };
+    // Error of half the length scale: term 0.5.
+    let s = Sample { position_error: 0.5 * ls, cable_error: vec![0.5 * ls; 4], ..clone(&base) };
+    check(RewardMode::Collaborative, &s, -cfg.scale * a1 * 0.5 / sum, &mut out);
+    check(RewardMode::Individual, &s, -cfg.scale * a1 * 0.5 / sum, &mut out);
+    // Current halfway up the range: term 0.5 (collaborative), 0.25 (individual, squared).
+    let s = Sample { current: vec![0.5 * (i_min + i_max); 4], ..clone(&base) };
+    check(RewardMode::Collaborative, &s, -cfg.scale * a3 * 0.5 / sum, &mut out);
+    check(RewardMode::Individual, &s, -cfg.scale * a3 * 0.25 / sum, &mut out);
+    // Gap of 1 action unit: term 0.5 (divided by the width 2 of the action range).
+    let s = Sample { action: vec![0.5; 4], applied: vec![-0.5; 4], ..clone(&base) };
+    check(RewardMode::Collaborative, &s, -cfg.scale * a4 * 0.5 / sum, &mut out);
+    check(RewardMode::Individual, &s, -cfg.scale * a4 * 0.5 / sum, &mut out);
+}
+
+fn clone(s: &Sample) -> Sample {
+    Sample {
+        position_error: s.position_error,
+        previous_position_error: s.previous_position_error,
+        cable_error: s.cable_error.clone(),
+        previous_cable_error: s.previous_cable_error.clone(),
+        current: s.current.clone(),
+        action: s.action.clone(),
+        applied: s.applied.clone(),
+    }
+}
+
+/// Individual rewards follow each cable's own error; collaborative ones do not.
+#[test]
+fn individual_rewards_are_per_cable() {
+    let robot = robot("cdpr4");
+    let cfg = &robot.config.reward;
+    let s = Sample {
+        position_error: 0.1,
+        previous_position_error: 0.1,
+        cable_error: vec![0.0, 0.1, 0.2, 0.4],
+        previous_cable_error: vec![0.0; 4],
+        current: vec![1.0; 4],
+        action: vec![0.0; 4],
+        applied: vec![0.0; 4],
+    };
+    let mut out = vec![0.0; 4];
+    compute(RewardMode::Individual, cfg, scales(&robot), &s.inputs(), &mut out);
+    assert!(out[0] > out[1] && out[1] > out[2] && out[2] > out[3], "{out:?}");
+    compute(RewardMode::Collaborative, cfg, scales(&robot), &s.inputs(), &mut out);
+    assert!(out.iter().all(|r| *r == out[0]));
+}
+
+/// With alpha_2 > 0 the error-change term can reward progress: the range becomes
+/// [-scale, scale * alpha_2 / sum(alpha)].
+#[test]
+fn error_change_term_bounds() {
+    let robot = robot("cdpr4");
+    let cfg = RewardConfig { alpha: [1.0, 0.5, 0.001, 0.5], scale: 20.0 };
+    let sum: f64 = cfg.alpha.iter().sum();
+    let mut rng = rng(22);
+    let mut out = vec![0.0; 4];
+    for _ in 0..2000 {
+        let s = random_sample(&mut rng, 4);
+        for mode in MODES {
+            compute(mode, &cfg, scales(&robot), &s.inputs(), &mut out);
+            for r in &out {
+                assert!(*r >= -cfg.scale - EPS && *r <= cfg.scale * 0.5 / sum + EPS, "{mode:?}: {r}");
+            }
+        }
+    }
+}
+
+/// Env rollouts with random actions (episodes end quickly: reset and go on): every
+/// reward in [-scale, 0], collaborative rewards equal across cables. The reward scale is
+/// an override here (10) to check it reaches the env.
+#[test]
+fn env_rollout_rewards_lie_in_range() {
+    let mut rng = rng(23);
+    for name in ROBOTS {
+        let robot = arc_robot(name, Some("reward: {scale: 10.0}"));
+        let scale = robot.config.reward.scale;
+        assert_eq!(scale, 10.0);
+        for mode in MODES {
+            let options =
+                EnvOptions { reward_mode: mode, trajectory: TrajectoryKind::Random, max_cycles: 1000, seed: 5 };
+            let mut env = Env::new(robot.clone(), options, None).unwrap();
+            env.reset(None).unwrap();
+            let n = robot.n_cables();
+            let (mut lo, mut episodes) = (0.0_f64, 0);
+            for _ in 0..150 {
+                let actions: Vec<f64> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
+                let out = env.step(&actions).unwrap();
+                for r in &out.reward {
+                    assert!(*r >= -scale - EPS && *r <= EPS, "{name} {mode:?}: reward {r}");
+                    lo = lo.min(*r);
+                }
+                if mode == RewardMode::Collaborative {
+                    assert!(out.reward.iter().all(|r| *r == out.reward[0]));
+                }
+                if out.terminated || out.truncated {
+                    episodes += 1;
+                    env.reset(None).unwrap();
+                }
+            }
+            assert!(lo < -0.05 * scale, "{name} {mode:?}: rewards never left the top ({lo})");
+            println!("{name} {mode:?}: {episodes} episodes ended, lowest reward {lo:.2}");
+        }
+    }
+}
