@@ -5,12 +5,24 @@
 runs the naive per-cable controller (:class:`marl.rollout.CableLengthController`) on
 each robot, prints tracking statistics and writes one rendered picture per robot plus a
 ``summary.csv``.
+
+    marl evaluate --controller pid [NAME=actuator:PATH ...] --robot cdpr4 cdpr8 cdpr12
+        --trajectory spiral cardioid insect noisy_fixed [--mass 0.5 1.45 2.0]
+        [--dynamics elastic] [--pose-noise 0.01] [--seed 0 1] --out results/
+
+runs every controller on every combination and writes the artefacts of
+:mod:`marl.eval.artifacts`;
+
+    marl report --results results/ [more/ ...] --out report.md
+
+builds the robustness table (thesis table 5.1) from them.
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import shlex
 import sys
 from pathlib import Path
 
@@ -57,6 +69,74 @@ def _rollout_command(args: argparse.Namespace) -> int:
     return 0
 
 
+def _evaluate_command(args: argparse.Namespace) -> int:
+    from marl.eval import controller_from_spec, run_evaluation
+
+    controllers = [controller_from_spec(spec) for spec in args.controller]
+    evaluation = run_evaluation(
+        controllers,
+        args.robot,
+        args.trajectory,
+        masses=args.mass,
+        dynamics=args.dynamics,
+        pose_noise=args.pose_noise,
+        seeds=args.seed,
+        j_max=args.j_max,
+        max_cycles=args.max_cycles,
+        progress=not args.quiet,
+        on_incompatible="record",
+    )
+    evaluation.config["command"] = "marl " + shlex.join(args.argv)
+    out = evaluation.write(args.out, plots=not args.no_plots, step_records=not args.no_steps)
+    summary = evaluation.summary
+    print(f"\n{len(evaluation.runs)} runs in {evaluation.elapsed_s:.1f} s (episodes only)")
+    columns = ["controller", "robot", "trajectory", "mass_kg", "status", "error_mean_m", "error_p95_m", "current_mean_a", "saturation_share"]
+    print(summary[columns].to_string(index=False, float_format=lambda x: f"{x:.4f}"))
+    for run in evaluation.runs:
+        if run.status == "incompatible":
+            print(f"warning: {run.controller} on {run.robot}: {run.message}", file=sys.stderr)
+    print(f"\nArtefacts written to {out}/ (summary.md, summary.csv, mann_whitney.csv, steps/, plots/)")
+    return 0
+
+
+def _report_command(args: argparse.Namespace) -> int:
+    from marl.eval.report import write_report
+
+    path = write_report(args.results, args.out, trained_robot=args.trained_robot, error_bound=args.error_bound)
+    print(path.read_text().split("## The numbers behind every mark")[0].rstrip())
+    print(f"\nReport written to {path}")
+    return 0
+
+
+def _add_evaluate_parsers(commands) -> None:
+    from marl.eval.controllers import CONTROLLER_KINDS
+    from marl.eval.harness import DEFAULT_TRAJECTORIES
+    from marl.eval.report import DEFAULT_ERROR_BOUND_M
+
+    ev = commands.add_parser("evaluate", help="evaluate controllers on every combination of robot, trajectory, mass, ...")
+    ev.add_argument("--controller", "--controllers", nargs="+", default=["pid"], metavar="SPEC", help=f"[NAME=]KIND with KIND one of {', '.join(CONTROLLER_KINDS)} (default: pid)")
+    ev.add_argument("--robot", "--robots", nargs="+", default=["cdpr4"], metavar="ROBOT", help="robot names or YAML paths (default: cdpr4)")
+    ev.add_argument("--trajectory", "--trajectories", nargs="+", default=list(DEFAULT_TRAJECTORIES), metavar="NAME", help="trajectories (default: spiral cardioid insect noisy_fixed)")
+    ev.add_argument("--mass", nargs="+", type=float, default=None, metavar="KG", help="end-effector masses (default: each robot's own)")
+    ev.add_argument("--dynamics", nargs="+", default=None, metavar="MODEL", help="dynamics models, passed to the robot config (default: the robot's)")
+    ev.add_argument("--pose-noise", nargs="+", type=float, default=[0.0], metavar="M", help="std of the PID's pose-estimation error, m (default 0)")
+    ev.add_argument("--seed", "--seeds", nargs="+", type=int, default=[0], help="env seeds (default 0)")
+    ev.add_argument("--j-max", type=int, default=None, help="spiral turns (default: the robot config's, 24)")
+    ev.add_argument("--max-cycles", type=int, default=1000, help="episode length cap in steps (default 1000)")
+    ev.add_argument("--out", default="results", help="output folder (default results/)")
+    ev.add_argument("--no-plots", action="store_true", help="skip the pictures")
+    ev.add_argument("--no-steps", action="store_true", help="skip the per-step CSV records")
+    ev.add_argument("--quiet", action="store_true", help="no progress bar")
+    ev.set_defaults(run=_evaluate_command)
+
+    rep = commands.add_parser("report", help="robustness table (thesis table 5.1) from evaluation results")
+    rep.add_argument("--results", nargs="+", default=["results"], metavar="DIR", help="folders written by `marl evaluate` (default results/)")
+    rep.add_argument("--out", default="report.md", help="markdown file to write (default report.md)")
+    rep.add_argument("--trained-robot", default="cdpr4", help="the configuration the controllers were designed for (default cdpr4)")
+    rep.add_argument("--error-bound", type=float, default=DEFAULT_ERROR_BOUND_M, help=f"largest mean tracking error of a passing run, m (default {DEFAULT_ERROR_BOUND_M})")
+    rep.set_defaults(run=_report_command)
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="marl", description="Cable-driven parallel robot environments and tools.")
     parser.add_argument("--version", action="version", version=f"marl {marl.__version__}")
@@ -72,11 +152,13 @@ def _parser() -> argparse.ArgumentParser:
     ro.add_argument("--out", default="out/rollout", help="output folder (default out/rollout)")
     ro.add_argument("--quiet", action="store_true", help="no progress bar")
     ro.set_defaults(run=_rollout_command)
+    _add_evaluate_parsers(commands)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    args.argv = sys.argv[1:] if argv is None else list(argv)
     try:
         return args.run(args)
     except (marl.ConfigError, ValueError) as error:

@@ -239,16 +239,7 @@ impl RobotConfig {
         if let Some(overrides) = overrides {
             apply_overrides(&mut value, overrides)?;
         }
-        let config: RobotConfig = serde_path_to_error::deserialize(value).map_err(|e| {
-            let path = e.path().to_string();
-            let message = e.into_inner().to_string();
-            let mut field = if path == "." { String::new() } else { path };
-            // serde reports a missing key at the enclosing mapping: name the key itself.
-            if let Some(name) = message.strip_prefix("missing field `").and_then(|m| m.split('`').next()) {
-                field = if field.is_empty() { name.to_owned() } else { format!("{field}.{name}") };
-            }
-            ConfigError::new(if field.is_empty() { "<root>" } else { &field }, message)
-        })?;
+        let config: RobotConfig = deserialize_named(value)?;
         config.validate()?;
         Ok(config)
     }
@@ -400,6 +391,21 @@ impl RobotConfig {
     }
 }
 
+/// Deserialise a config value; an error names the field at fault (also used by the
+/// controller configs of `control`).
+pub(crate) fn deserialize_named<T: serde::de::DeserializeOwned>(value: Value) -> Result<T, ConfigError> {
+    serde_path_to_error::deserialize(value).map_err(|e| {
+        let path = e.path().to_string();
+        let message = e.into_inner().to_string();
+        let mut field = if path == "." { String::new() } else { path };
+        // serde reports a missing key at the enclosing mapping: name the key itself.
+        if let Some(name) = message.strip_prefix("missing field `").and_then(|m| m.split('`').next()) {
+            field = if field.is_empty() { name.to_owned() } else { format!("{field}.{name}") };
+        }
+        ConfigError::new(if field.is_empty() { "<root>" } else { &field }, message)
+    })
+}
+
 /// Merge `overrides` into the config value. Keys must be top-level config keys or one of
 /// [`ALIASES`]; anything else is reported with the list of valid keys.
 fn apply_overrides(value: &mut Value, overrides: &Value) -> Result<(), ConfigError> {
@@ -441,7 +447,7 @@ fn descend<'a>(root: &'a mut Mapping, path: &[&str], name: &str) -> Result<&'a m
 }
 
 /// Recursive merge: mappings merge key by key, anything else replaces.
-fn merge(slot: &mut Value, new: Value) {
+pub(crate) fn merge(slot: &mut Value, new: Value) {
     match (slot, new) {
         (Value::Mapping(old), Value::Mapping(new)) => {
             for (k, v) in new {
@@ -465,7 +471,7 @@ fn check_finite(field: &str, x: f64) -> Result<(), ConfigError> {
     }
 }
 
-fn check_positive(field: &str, x: f64) -> Result<(), ConfigError> {
+pub(crate) fn check_positive(field: &str, x: f64) -> Result<(), ConfigError> {
     check_finite(field, x)?;
     if x > 0.0 {
         Ok(())
@@ -474,7 +480,7 @@ fn check_positive(field: &str, x: f64) -> Result<(), ConfigError> {
     }
 }
 
-fn check_non_negative(field: &str, x: f64) -> Result<(), ConfigError> {
+pub(crate) fn check_non_negative(field: &str, x: f64) -> Result<(), ConfigError> {
     check_finite(field, x)?;
     if x >= 0.0 {
         Ok(())
@@ -495,7 +501,7 @@ fn check_range(field: &str, r: [f64; 2], allow_zero_low: bool) -> Result<(), Con
     Ok(())
 }
 
-fn check_vec(field: &str, v: &[f64], dof: usize) -> Result<(), ConfigError> {
+pub(crate) fn check_vec(field: &str, v: &[f64], dof: usize) -> Result<(), ConfigError> {
     if v.len() != dof {
         let axes = if dof == 2 { "(x, z)" } else { "(x, y, z)" };
         return Err(ConfigError::new(field, format!("must have {dof} coordinates {axes}, got {}", v.len())));

@@ -208,6 +208,14 @@ impl Env {
         &self.out
     }
 
+    // --- issue 5 (evaluation harness): measured winding speeds for the PID baseline ---
+    /// Measured winding speeds of time t, rps (positive when reeling in): the v_k of
+    /// i_k = K_motor (u_k - v_k) that the next step's saturation uses.
+    pub fn winding_speed(&self) -> &[f64] {
+        &self.winding
+    }
+    // --- end issue 5 ---
+
     /// Control steps taken in this episode.
     pub fn steps(&self) -> usize {
         self.steps

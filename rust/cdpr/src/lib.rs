@@ -8,10 +8,12 @@
 //!
 //! Module map: [`config`] (schema, validation) -> [`robot`] (validated geometry) ->
 //! [`kinematics`], [`actuator`], [`dynamics`], [`statics`] -> [`trajectory`], [`reward`]
-//! -> [`env`]. [`shipped`] holds the robot configs compiled into the library.
+//! -> [`env`]; [`control`] is the PID baseline that drives an env from its measurements.
+//! [`shipped`] holds the robot configs compiled into the library.
 
 pub mod actuator;
 pub mod config;
+pub mod control;
 pub mod dynamics;
 pub mod env;
 pub mod error;
@@ -23,6 +25,7 @@ pub mod statics;
 pub mod trajectory;
 
 pub use config::RobotConfig;
+pub use control::{PidConfig, PidController};
 pub use env::{Env, EnvOptions, Outputs, OBS_DIM};
 pub use error::{ConfigError, EnvError};
 pub use reward::RewardMode;

@@ -10,9 +10,10 @@ use std::sync::Arc;
 
 use cdpr::env::{central_observation_dim, state_dim};
 use cdpr::robot::{to_coords, Aabb};
+use cdpr::control::{ControlError, DEFAULT_PID_YAML};
 use cdpr::{
-    kinematics, shipped, statics, trajectory, ConfigError as CoreConfigError, Env, EnvError, EnvOptions, RewardMode,
-    Robot, RobotConfig, TrajectoryKind, Vec3, OBS_DIM,
+    kinematics, shipped, statics, trajectory, ConfigError as CoreConfigError, Env, EnvError, EnvOptions, PidConfig,
+    PidController, RewardMode, Robot, RobotConfig, TrajectoryKind, Vec3, OBS_DIM,
 };
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
@@ -367,6 +368,10 @@ impl PyEnv {
         Ok(self.pack(py))
     }
 
+    /// Measured winding speeds of time t, rps (positive when reeling in).
+    fn winding_speed<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.inner.winding_speed())
+    }
     /// Centralised state (eq. 5.1 plus the target), float32, noise-free.
     fn state<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
         PyArray1::from_slice(py, &self.inner.outputs().state)
@@ -399,6 +404,94 @@ impl PyEnv {
     fn reward_mode(&self) -> &'static str {
         self.inner.options().reward_mode.name()
     }
+}
+
+fn control_err(e: ControlError) -> PyErr {
+    match e {
+        ControlError::Config(c) => config_err(c),
+        ControlError::Measurement(msg) => PyValueError::new_err(msg),
+    }
+}
+
+/// The PID baseline for one env (see `cdpr::control`).
+#[pyclass(name = "PidController", module = "marl._core")]
+struct PyPidController {
+    inner: PidController,
+    actions: Vec<f64>,
+}
+
+#[pymethods]
+impl PyPidController {
+    #[new]
+    #[pyo3(signature = (robot, overrides=None, seed=0))]
+    fn new(robot: &PyRobot, overrides: Option<&Bound<'_, PyDict>>, seed: u64) -> PyResult<Self> {
+        let overrides = overrides.map(|d| to_value(d.as_any(), "")).transpose()?;
+        let config = PidConfig::shipped(overrides.as_ref()).map_err(|e| ConfigError::new_err(format!("pid: {e}")))?;
+        let inner = PidController::new(Arc::clone(&robot.inner), config, seed)
+            .map_err(|e| ConfigError::new_err(format!("pid: {e}")))?;
+        let actions = vec![0.0; robot.inner.n_cables()];
+        Ok(Self { inner, actions })
+    }
+
+    #[pyo3(signature = (seed=None))]
+    fn reset(&mut self, seed: Option<u64>) {
+        self.inner.reset(seed);
+    }
+
+    /// Normalised actions (n,) from measured cable lengths (n,) m, winding speeds (n,)
+    /// rps and the target position (dof,) m.
+    fn act<'py>(
+        &mut self,
+        py: Python<'py>,
+        cable_length: PyReadonlyArray1<'py, f64>,
+        winding_speed: PyReadonlyArray1<'py, f64>,
+        target_position: PyReadonlyArray1<'py, f64>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let dof = self.inner.robot().dof;
+        let target = vec3_from(target_position.as_slice()?, dof, "target_position")?;
+        self.inner
+            .act(cable_length.as_slice()?, winding_speed.as_slice()?, &target, &mut self.actions)
+            .map_err(control_err)?;
+        Ok(PyArray1::from_slice(py, &self.actions))
+    }
+
+    /// Pose estimate of the last step (FK plus configured bias and noise), m.
+    #[getter]
+    fn pose_estimate<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_vec(py, to_coords(&self.inner.pose_estimate(), self.inner.robot().dof))
+    }
+    /// End-effector velocity command of the last step, m/s.
+    #[getter]
+    fn velocity_command<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_vec(py, to_coords(&self.inner.velocity_command(), self.inner.robot().dof))
+    }
+    /// Currents the last command asks for at the measured winding speeds, A.
+    #[getter]
+    fn commanded_current<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.inner.commanded_current())
+    }
+    /// Steps of this episode where the QP fell back to per-cable clipping.
+    #[getter]
+    fn qp_fallbacks(&self) -> usize {
+        self.inner.qp_fallbacks()
+    }
+}
+
+/// The shipped PID settings with `overrides`, validated, as a dict.
+#[pyfunction]
+#[pyo3(signature = (overrides=None))]
+fn pid_config<'py>(py: Python<'py>, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<Bound<'py, PyAny>> {
+    let overrides = overrides.map(|d| to_value(d.as_any(), "")).transpose()?;
+    let config = PidConfig::shipped(overrides.as_ref()).map_err(|e| ConfigError::new_err(format!("pid: {e}")))?;
+    let value = serde_norway::to_value(&config)
+        .map_err(|e| PyRuntimeError::new_err(format!("cannot serialise PID config: {e}")))?;
+    from_value(py, &value)
+}
+
+/// The shipped PID settings file (configs/controllers/pid.yaml), as text.
+#[pyfunction]
+fn default_pid_yaml() -> &'static str {
+    DEFAULT_PID_YAML
 }
 
 #[pyfunction]
@@ -454,6 +547,9 @@ fn synthesize_insect_csv(
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyRobot>()?;
     m.add_class::<PyEnv>()?;
+    m.add_class::<PyPidController>()?;
+    m.add_function(wrap_pyfunction!(default_pid_yaml, m)?)?;
+    m.add_function(wrap_pyfunction!(pid_config, m)?)?;
     m.add("ConfigError", m.py().get_type::<ConfigError>())?;
     m.add("EnvStateError", m.py().get_type::<EnvStateError>())?;
     m.add("OBS_DIM", OBS_DIM)?;

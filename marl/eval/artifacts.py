@@ -1,0 +1,174 @@
+"""Writing an evaluation to a folder.
+
+    out/
+      config.json          seeds, controllers' settings, robots, trajectories, ...
+      robots/*.yaml        the full validated config of every robot variant
+      summary.csv          one row per run: condition and metrics
+      summary.md           the same as tables, the Mann-Whitney marks, the pictures
+      mann_whitney.csv     every comparison against the PID (U, both p-values, mark)
+      steps/<run>.csv      per-step records (first line: the run's condition as JSON)
+      plots/violin_*.png   tracking error and current per trajectory and controller
+      plots/paths_*.png    target vs actual paths
+      timing.json          wall time of the suite (kept out of the reproducible files)
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import pandas as pd
+
+from marl.eval.metrics import METRIC_COLUMNS
+from marl.eval.plots import overlay_figure, violin_figure
+from marl.eval.stats import GROUP_KEYS, compare_to_baseline
+
+if TYPE_CHECKING:
+    from marl.eval.harness import Evaluation, Run
+
+__all__ = ["markdown_table", "write_artifacts"]
+
+
+def _write_json(path: Path, data: Any) -> None:
+    path.write_text(json.dumps(data, indent=2, sort_keys=True, default=str) + "\n")
+
+
+def _format(value: Any) -> str:
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, float):
+        if math.isnan(value):
+            return "-"
+        return f"{value:.4g}"
+    if value is None:
+        return "-"
+    return str(value)
+
+
+def markdown_table(frame: pd.DataFrame, columns: Sequence[str] | None = None) -> str:
+    """A pandas frame as a GitHub markdown table (no extra dependency)."""
+    columns = list(columns or frame.columns)
+    lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+    for _, row in frame[columns].iterrows():
+        lines.append("| " + " | ".join(_format(None if pd.isna(v) and not isinstance(v, str) else v) for v in row) + " |")
+    return "\n".join(lines)
+
+
+def _plot_groups(runs: Sequence[Run]) -> dict[tuple, list[Run]]:
+    """Runs by what one picture shows: a condition but for its trajectory and seed."""
+    groups: dict[tuple, list[Run]] = {}
+    for run in runs:
+        groups.setdefault((run.robot, run.mass_kg, run.dynamics, run.pose_noise_m), []).append(run)
+    return groups
+
+
+def _group_name(key: tuple) -> str:
+    robot, mass, dynamics, noise = key
+    return f"{robot}_m{mass:g}_{dynamics}_pn{noise:g}"
+
+
+def write_artifacts(evaluation: Evaluation, out: Path, *, plots: bool = True, step_records: bool = True) -> Path:
+    """Write the artefacts listed in the module docs; returns ``out``."""
+    out.mkdir(parents=True, exist_ok=True)
+    config = evaluation.config
+    _write_json(out / "config.json", config)
+    _write_json(out / "timing.json", {"elapsed_s": round(evaluation.elapsed_s, 3), "runs": len(evaluation.runs)})
+    robots_dir = out / "robots"
+    robots_dir.mkdir(exist_ok=True)
+    for name, text in evaluation.robot_yaml.items():
+        (robots_dir / f"{name}.yaml").write_text(text)
+
+    summary = evaluation.summary
+    summary.to_csv(out / "summary.csv", index=False)
+    comparisons = compare_to_baseline(evaluation.runs)
+    comparisons.to_csv(out / "mann_whitney.csv", index=False)
+
+    if step_records:
+        steps_dir = out / "steps"
+        steps_dir.mkdir(exist_ok=True)
+        for run in evaluation.runs:
+            if run.tracking_error.size:
+                path = steps_dir / f"{run.run_id}.csv"
+                with open(path, "w", newline="") as f:
+                    f.write("# " + json.dumps(run.condition_row() | {"dt_s": run.dt}) + "\n")
+                    run.steps_frame().to_csv(f, index=False, float_format="%.7g")
+
+    pictures: list[Path] = []
+    if plots:
+        plots_dir = out / "plots"
+        plots_dir.mkdir(exist_ok=True)
+        seeds = ", ".join(str(s) for s in config["seeds"])
+        for key, runs in _plot_groups(evaluation.runs).items():
+            if not any(r.tracking_error.size for r in runs):
+                continue
+            robot, mass, dynamics, noise = key
+            label = f"{robot}, m = {mass:g} kg, {dynamics}, pose noise {noise:g} m, seeds {seeds}"
+            selection = comparisons
+            if len(comparisons):
+                selection = comparisons[
+                    (comparisons["robot"] == robot)
+                    & (comparisons["mass_kg"] == mass)
+                    & (comparisons["dynamics"] == dynamics)
+                    & (comparisons["pose_noise_m"] == noise)
+                ]
+            name = _group_name(key)
+            pictures.append(violin_figure(runs, selection, label, plots_dir / f"violin_{name}.png"))
+            pictures.append(overlay_figure(runs, label, plots_dir / f"paths_{name}.png"))
+
+    (out / "summary.md").write_text(_summary_markdown(evaluation, summary, comparisons, pictures, out))
+    return out
+
+
+def _summary_markdown(
+    evaluation: Evaluation, summary: pd.DataFrame, comparisons: pd.DataFrame, pictures: list[Path], out: Path
+) -> str:
+    config = evaluation.config
+    condition = ["controller", "robot", "trajectory", "j_max", "mass_kg", "dynamics", "pose_noise_m", "seed", "status"]
+    metrics = [c for c in METRIC_COLUMNS if c in summary.columns]
+    lines = [
+        "# Evaluation summary",
+        "",
+        f"marl {config['marl_version']}; seeds {config['seeds']}; robots {config['robots']}; "
+        f"trajectories {config['trajectories']}; masses {config['masses_kg']} kg; dynamics {config['dynamics']}; "
+        f"pose-estimation noise {config['pose_noise_m']} m; spiral j_max {config['j_max'] or 'from the robot config'}; "
+        f"episode cap {config['max_cycles']} steps. Controllers and their settings: `config.json`; "
+        "robot configs: `robots/`.",
+        "",
+    ]
+    if "command" in config:
+        lines += [f"Command: `{config['command']}`", ""]
+    lines += [
+        "## Metrics per run",
+        "",
+        markdown_table(summary, condition + metrics),
+        "",
+        "Columns: " + "; ".join(f"`{k}`: {v}" for k, v in METRIC_COLUMNS.items()) + ". Slack-cable and collision "
+        "counts are not reported: the ideal dynamics model has neither.",
+        "",
+    ]
+    incompatible = [r for r in evaluation.runs if r.status == "incompatible"]
+    if incompatible:
+        lines += ["## Runs that could not start", ""]
+        lines += [f"- {r.controller} on {r.robot} ({r.trajectory}, seed {r.seed}): {r.message}" for r in incompatible]
+        lines.append("")
+    lines += ["## Mann-Whitney U against the PID (per-step tracking errors, seeds pooled)", ""]
+    if len(comparisons):
+        lines += [
+            markdown_table(comparisons, [*GROUP_KEYS, "controller", "n_baseline", "n_controller", "u_statistic", "p_less", "p_greater", "mark"]),
+            "",
+            "x = the PID's errors, y = the controller's. `-***`: alternative 'less' at p < 0.001 (the PID's "
+            "errors are stochastically smaller); `+***`: alternative 'greater' at p < 0.001 (the controller's "
+            "are); `**` p < 0.01, `*` p < 0.05, `n.s.` neither.",
+        ]
+    else:
+        lines.append("No comparison: evaluate the PID (`pid`) together with another controller.")
+    lines.append("")
+    if pictures:
+        lines += ["## Pictures", ""]
+        lines += [f"![{p.stem}]({p.relative_to(out).as_posix()})" for p in pictures]
+        lines.append("")
+    return "\n".join(lines)
+

@@ -1,0 +1,366 @@
+"""One interface for every controller the harness compares.
+
+A controller is reset for a robot, then maps an :class:`ObservationBatch` (what the
+robot's sensors and the env report at one control step, for a batch of ``B`` envs of
+that robot) to normalised actions ``(B, n_cables)`` in [-1, 1]:
+
+    controller.reset(robot, seeds=(0,))
+    actions = controller.act(batch)
+
+Implementations: :class:`PIDController` (the thesis's baseline, computed in the Rust
+core), :class:`ActuatorPolicy` (one torch module shared by every winch),
+:class:`CentralPolicy` (the conventional centralised torch policy) and
+:class:`CallableController` (any Python function). torch is imported only when a torch
+controller is built or run.
+"""
+
+from __future__ import annotations
+
+import importlib
+from abc import ABC, abstractmethod
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from marl import _core
+from marl.robot import Robot
+
+__all__ = [
+    "ActuatorPolicy",
+    "CallableController",
+    "CentralPolicy",
+    "Controller",
+    "IncompatibleRobotError",
+    "ObservationBatch",
+    "PIDController",
+    "as_controller",
+    "controller_from_spec",
+]
+
+
+class IncompatibleRobotError(ValueError):
+    """A controller cannot drive this robot (e.g. a centralised policy built for another
+    number of cables)."""
+
+
+@dataclass(frozen=True)
+class ObservationBatch:
+    """Everything a controller may use at one control step, for ``B`` envs of one robot
+    with ``n`` cables and ``dof`` coordinates ((x, z) planar, (x, y, z) spatial).
+
+    Attributes:
+        observation: (B, n, 6) float32, each cable's own observation (thesis eq. 5.2,
+            normalised to [-1, 1], observation noise included): L_t-3, L_t-2, L_t-1, L_t,
+            L_target,t, I_t. What an actuator-level policy sees.
+        central_observation: (B, 4 dof + n) float32, the centralised observation
+            (eq. 5.1: X_t, X_t-1, e_t, e_t-1, I_t, normalised, noise included). What the
+            conventional policy sees.
+        cable_length: (B, n) measured cable lengths, m.
+        current: (B, n) measured motor currents, A.
+        set_speed: (B, n) set speeds the motors received over the last step, rps.
+        winding_speed: (B, n) measured winding speeds, rps (positive when reeling in).
+        target_position: (B, dof) the target of this step, m.
+
+    The raw measurements (cable lengths, currents, speeds, target) are what the PID
+    baseline uses; they are noise-free (the pose-estimation robustness test adds its
+    error inside the PID).
+    """
+
+    observation: np.ndarray
+    central_observation: np.ndarray
+    cable_length: np.ndarray
+    current: np.ndarray
+    set_speed: np.ndarray
+    winding_speed: np.ndarray
+    target_position: np.ndarray
+
+    @property
+    def batch_size(self) -> int:
+        return self.observation.shape[0]
+
+    @property
+    def n_cables(self) -> int:
+        return self.observation.shape[1]
+
+
+class Controller(ABC):
+    """Base class of the controllers the harness runs.
+
+    ``reset`` is called before every episode with the robot (a :class:`marl.Robot`),
+    one seed per env of the batch, and the standard deviation of the pose-estimation
+    error of the evaluation condition (m; only controllers that estimate the pose,
+    ``uses_pose_estimate = True``, apply it). ``act`` returns (B, n) actions in [-1, 1].
+    """
+
+    #: Label used in tables, file names and plots.
+    name: str = "controller"
+    #: Whether the controller estimates the end-effector pose (so that a pose-estimation
+    #: error applies to it).
+    uses_pose_estimate: bool = False
+
+    @abstractmethod
+    def reset(self, robot: Robot, *, seeds: Sequence[int] = (0,), pose_noise_std: float = 0.0) -> None: ...
+
+    @abstractmethod
+    def act(self, batch: ObservationBatch) -> np.ndarray: ...
+
+    def describe(self) -> dict[str, Any]:
+        """Settings recorded in the evaluation artefacts."""
+        return {"type": type(self).__name__}
+
+
+class PIDController(Controller):
+    """The PID baseline of thesis 2.5 (fig. 2.7), computed in the Rust core
+    (``rust/cdpr/src/control.rs``): forward kinematics of the cable lengths, PID on the
+    position error giving an end-effector speed, the Jacobian mapping it to winding
+    speeds, and a QP (Clarabel) adding the smallest correction that keeps every motor
+    current within its limits.
+
+    Args:
+        name: label in the artefacts.
+        **settings: overrides of the shipped settings (``configs/controllers/pid.yaml``):
+            ``kp``, ``ki``, ``kd``, ``feedforward``, ``integral_limit``, ``max_speed``,
+            ``current_margin``, ``force_weight``, ``pose_noise_std``, ``pose_bias``.
+            A ``pose_noise_std`` given here wins over the evaluation condition's.
+
+    Raises:
+        marl.ConfigError: an unknown setting or an invalid value (named), at ``reset``.
+    """
+
+    uses_pose_estimate = True
+
+    def __init__(self, name: str = "pid", **settings: Any) -> None:
+        self.name = name
+        self.settings = dict(settings)
+        self.config: dict[str, Any] = _core.pid_config(self.settings or None)  # validates now
+        self._cores: list[_core.PidController] = []
+        self._dof = 0
+
+    def reset(self, robot: Robot, *, seeds: Sequence[int] = (0,), pose_noise_std: float = 0.0) -> None:
+        settings = dict(self.settings)
+        if pose_noise_std and "pose_noise_std" not in settings:
+            settings["pose_noise_std"] = float(pose_noise_std)
+        self._cores = [_core.PidController(robot._core, settings or None, int(seed)) for seed in seeds]
+        self._dof = robot.dof
+
+    def act(self, batch: ObservationBatch) -> np.ndarray:
+        if len(self._cores) != batch.batch_size:
+            raise ValueError(f"{self.name}: reset for {len(self._cores)} envs, got a batch of {batch.batch_size}")
+        return np.stack(
+            [
+                core.act(batch.cable_length[b], batch.winding_speed[b], batch.target_position[b])
+                for b, core in enumerate(self._cores)
+            ]
+        )
+
+    @property
+    def commanded_current(self) -> np.ndarray:
+        """(B, n) currents the last command asks for at the measured winding speeds, A."""
+        return np.stack([core.commanded_current for core in self._cores])
+
+    @property
+    def pose_estimate(self) -> np.ndarray:
+        """(B, dof) pose estimates of the last step, m."""
+        return np.stack([core.pose_estimate for core in self._cores])
+
+    @property
+    def qp_fallbacks(self) -> int:
+        """Steps of the current episodes where the QP fell back to per-cable clipping."""
+        return sum(core.qp_fallbacks for core in self._cores)
+
+    def describe(self) -> dict[str, Any]:
+        return {"type": "PIDController", "settings": self.config}
+
+
+class CallableController(Controller):
+    """Any Python function as a controller.
+
+    With ``per_cable=False`` (default) ``fn(batch)`` receives the whole
+    :class:`ObservationBatch` and returns (B, n) actions. With ``per_cable=True``
+    ``fn(observation)`` receives the per-cable observations (B, n, 6) and returns
+    (B, n, 1) or (B, n): one law shared by every winch.
+    """
+
+    def __init__(self, fn: Callable[..., Any], *, per_cable: bool = False, name: str | None = None) -> None:
+        if not callable(fn):
+            raise TypeError(f"CallableController needs a callable, got {type(fn).__name__}")
+        self.fn = fn
+        self.per_cable = per_cable
+        self.name = name or getattr(fn, "__name__", type(fn).__name__)
+
+    def reset(self, robot: Robot, *, seeds: Sequence[int] = (0,), pose_noise_std: float = 0.0) -> None:
+        pass
+
+    def act(self, batch: ObservationBatch) -> np.ndarray:
+        actions = self.fn(batch.observation if self.per_cable else batch)
+        return np.asarray(actions, dtype=np.float64).reshape(batch.batch_size, batch.n_cables)
+
+    def describe(self) -> dict[str, Any]:
+        return {"type": "CallableController", "function": repr(self.fn), "per_cable": self.per_cable}
+
+
+def _torch():
+    try:
+        import torch
+    except ImportError as error:  # pragma: no cover - depends on the environment
+        raise ImportError("torch controllers need torch: pip install torch") from error
+    return torch
+
+
+def _run_module(module: Any, inputs: np.ndarray) -> np.ndarray:
+    """Evaluate a torch module on a float32 array without gradients."""
+    torch = _torch()
+    parameter = next(iter(module.parameters()), None) if hasattr(module, "parameters") else None
+    device = parameter.device if parameter is not None else "cpu"
+    dtype = parameter.dtype if parameter is not None and parameter.is_floating_point() else torch.float32
+    with torch.no_grad():
+        out = module(torch.as_tensor(inputs, device=device, dtype=dtype))
+    return out.detach().to("cpu", torch.float64).numpy()
+
+
+class ActuatorPolicy(Controller):
+    """A shared actuator-level torch policy (the thesis's "multiRL"): one module maps each
+    cable's observation [..., 6] to its action [..., 1], so the same weights drive 4, 8
+    or 12 cables. The module is put in eval mode and run without gradients."""
+
+    def __init__(self, module: Any, *, name: str = "actuator_policy") -> None:
+        _torch()
+        self.module = module.eval() if hasattr(module, "eval") else module
+        self.name = name
+
+    def reset(self, robot: Robot, *, seeds: Sequence[int] = (0,), pose_noise_std: float = 0.0) -> None:
+        pass
+
+    def act(self, batch: ObservationBatch) -> np.ndarray:
+        out = _run_module(self.module, batch.observation)
+        if out.shape not in ((batch.batch_size, batch.n_cables, 1), (batch.batch_size, batch.n_cables)):
+            raise ValueError(
+                f"{self.name}: the module maps observations {batch.observation.shape} to {out.shape}; "
+                "an actuator-level policy must map [..., 6] to [..., 1]"
+            )
+        return out.reshape(batch.batch_size, batch.n_cables)
+
+    def describe(self) -> dict[str, Any]:
+        return {"type": "ActuatorPolicy", "module": repr(self.module)}
+
+
+def _linear_sizes(module: Any) -> tuple[int, int] | None:
+    """(in_features of the first, out_features of the last) nn.Linear of a module."""
+    linears = [m for m in module.modules() if hasattr(m, "in_features") and hasattr(m, "out_features")]
+    if not linears:
+        return None
+    return int(linears[0].in_features), int(linears[-1].out_features)
+
+
+class CentralPolicy(Controller):
+    """The conventional centralised torch policy (thesis 5.2): the observation of eq. 5.1
+    (length 4 dof + n) to n actions. It is tied to one number of cables: ``reset`` on a
+    robot with another number raises :class:`IncompatibleRobotError`.
+
+    Args:
+        module: maps [..., 4 dof + n] to [..., n].
+        n_cables, dof: what the policy was built for; inferred from the module's first and
+            last ``nn.Linear`` layers when omitted.
+    """
+
+    def __init__(self, module: Any, *, n_cables: int | None = None, dof: int | None = None, name: str = "central_policy") -> None:
+        _torch()
+        self.module = module.eval() if hasattr(module, "eval") else module
+        self.name = name
+        if n_cables is None or dof is None:
+            sizes = _linear_sizes(module) if hasattr(module, "modules") else None
+            if sizes is None:
+                raise ValueError(f"{name}: cannot infer the policy's sizes from {type(module).__name__}; pass n_cables= and dof=")
+            obs_dim, out_dim = sizes
+            n_cables = out_dim if n_cables is None else n_cables
+            if dof is None:
+                dof, rest = divmod(obs_dim - n_cables, 4)
+                if rest or dof not in (2, 3):
+                    raise ValueError(
+                        f"{name}: a module with {obs_dim} inputs and {out_dim} outputs is not a centralised "
+                        f"policy (inputs must be 4 dof + n with dof 2 or 3); pass n_cables= and dof="
+                    )
+        self.n_cables = int(n_cables)
+        self.dof = int(dof)
+
+    def reset(self, robot: Robot, *, seeds: Sequence[int] = (0,), pose_noise_std: float = 0.0) -> None:
+        if (robot.n_cables, robot.dof) != (self.n_cables, self.dof):
+            raise IncompatibleRobotError(
+                f"{self.name} is a centralised policy for {self.n_cables} cables and {self.dof} DOF "
+                f"(observation of {4 * self.dof + self.n_cables}, {self.n_cables} actions); robot "
+                f"{robot.name!r} has {robot.n_cables} cables and {robot.dof} DOF. A centralised policy "
+                "cannot drive another number of cables without retraining; use an actuator-level policy"
+            )
+
+    def act(self, batch: ObservationBatch) -> np.ndarray:
+        out = _run_module(self.module, batch.central_observation)
+        if out.shape != (batch.batch_size, self.n_cables):
+            raise ValueError(f"{self.name}: the module returned shape {out.shape}, expected {(batch.batch_size, self.n_cables)}")
+        return out
+
+    def describe(self) -> dict[str, Any]:
+        return {"type": "CentralPolicy", "n_cables": self.n_cables, "dof": self.dof, "module": repr(self.module)}
+
+
+def as_controller(obj: Any, name: str | None = None) -> Controller:
+    """A :class:`Controller` from a controller, ``"pid"`` or a callable of the batch."""
+    if isinstance(obj, Controller):
+        if name:
+            obj.name = name
+        return obj
+    if isinstance(obj, str):
+        return controller_from_spec(obj if name is None else f"{name}={obj}")
+    if callable(obj):
+        return CallableController(obj, name=name)
+    raise TypeError(f"cannot use a {type(obj).__name__} as a controller: pass a marl.eval.Controller, 'pid' or a callable")
+
+
+CONTROLLER_KINDS = ("pid", "actuator:PATH", "central:PATH", "callable:MODULE:ATTR")
+
+
+def controller_from_spec(spec: str) -> Controller:
+    """A controller from a command-line spec ``[NAME=]KIND``:
+
+    - ``pid``: the PID baseline with the shipped gains;
+    - ``actuator:PATH``: a TorchScript or pickled torch module, shared by every cable;
+    - ``central:PATH``: a centralised torch module;
+    - ``callable:MODULE:ATTR``: ``MODULE.ATTR``, a Controller (instance or class) or a
+      function of the :class:`ObservationBatch`.
+    """
+    name, _, kind = spec.rpartition("=")
+    head, _, rest = kind.partition(":")
+    label = name or None
+    if kind == "pid":
+        return PIDController(name=label or "pid")
+    if head in ("actuator", "central") and rest:
+        module = _load_module(rest)
+        default = Path(rest).stem
+        if head == "actuator":
+            return ActuatorPolicy(module, name=label or default)
+        return CentralPolicy(module, name=label or default)
+    if head == "callable" and ":" in rest:
+        module_name, _, attr = rest.partition(":")
+        try:
+            target = getattr(importlib.import_module(module_name), attr)
+        except (ImportError, AttributeError) as error:
+            raise ValueError(f"controller {spec!r}: cannot import {module_name}:{attr}: {error}") from error
+        if isinstance(target, type) and issubclass(target, Controller):
+            target = target()
+        return as_controller(target, name=label or attr)
+    raise ValueError(f"unknown controller {spec!r}; use [NAME=]KIND with KIND one of {', '.join(CONTROLLER_KINDS)}")
+
+
+def _load_module(path: str) -> Any:
+    """A torch module from a TorchScript archive or a pickled module (your own file:
+    unpickling runs code, so load only files you trust)."""
+    torch = _torch()
+    if not Path(path).is_file():
+        raise ValueError(f"controller file {path!r} does not exist")
+    try:
+        return torch.jit.load(path, map_location="cpu")
+    except RuntimeError:
+        return torch.load(path, map_location="cpu", weights_only=False)
+

@@ -1,0 +1,377 @@
+"""The evaluation harness: every controller on every condition, through one code path.
+
+A *condition* is one robot variant (name, end-effector mass, dynamics model), one
+trajectory, one pose-estimation error and one seed. :func:`run_evaluation` runs every
+controller on every combination (the full product of the lists it is given) and returns
+an :class:`Evaluation` holding the per-step records; :func:`evaluate` does the same and
+returns the summary table, writing every artefact when given a folder.
+
+Episodes are stepped through the core (``marl._core.Env``) directly, not the PettingZoo
+dict layer; one env per condition, a batch of one. The controllers already take a batch
+(:class:`marl.eval.ObservationBatch`), so a batched core can replace the loop in
+:func:`_run_episode` without touching them.
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+import sys
+import time
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from tqdm import tqdm
+
+import marl
+from marl import _core
+from marl.eval.controllers import Controller, IncompatibleRobotError, ObservationBatch, as_controller
+from marl.eval.metrics import summarize_run
+from marl.robot import Robot
+
+__all__ = ["DEFAULT_TRAJECTORIES", "Evaluation", "Run", "evaluate", "run_evaluation"]
+
+#: The thesis's test trajectories and the robustness target (design evaluation.md).
+DEFAULT_TRAJECTORIES = ("spiral", "cardioid", "insect", "noisy_fixed")
+#: Reward mode of the evaluation envs (rewards are not part of the metrics).
+_REWARD_MODE = "collaborative"
+
+
+@dataclass
+class Run:
+    """One controller on one condition: the condition and the per-step records (one row
+    per control step, after the step)."""
+
+    controller: str
+    robot: str
+    n_cables: int
+    dof: int
+    trajectory: str
+    j_max: int | None
+    mass_kg: float
+    dynamics: str
+    pose_noise_m: float
+    seed: int
+    dt: float
+    status: str = "completed"  # completed | terminated | incompatible
+    message: str = ""
+    tracking_error: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    ee_position: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    target_position: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    current: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    tension: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    set_speed: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    action: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    saturated: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), dtype=bool))
+
+    @property
+    def terminated(self) -> bool:
+        return self.status == "terminated"
+
+    def condition_row(self) -> dict[str, Any]:
+        """The columns that identify this run in every table."""
+        return {
+            "controller": self.controller,
+            "robot": self.robot,
+            "n_cables": self.n_cables,
+            "trajectory": self.trajectory,
+            "j_max": self.j_max,
+            "mass_kg": self.mass_kg,
+            "dynamics": self.dynamics,
+            "pose_noise_m": self.pose_noise_m,
+            "seed": self.seed,
+            "status": self.status,
+        }
+
+    @property
+    def run_id(self) -> str:
+        """A file-name-safe identifier of the run."""
+        trajectory = self.trajectory if self.j_max is None else f"{self.trajectory}{self.j_max}"
+        return (
+            f"{self.controller}__{self.robot}__{trajectory}__m{self.mass_kg:g}__{self.dynamics}"
+            f"__pn{self.pose_noise_m:g}__s{self.seed}"
+        )
+
+    def steps_frame(self) -> pd.DataFrame:
+        """Per-step records as a table: time, end-effector and target coordinates, error,
+        and per cable current, tension, applied set speed, action and saturation."""
+        axes = ("x", "z") if self.dof == 2 else ("x", "y", "z")
+        steps = self.tracking_error.size
+        columns: dict[str, Any] = {"step": np.arange(1, steps + 1), "t_s": np.arange(1, steps + 1) * self.dt}
+        columns |= {f"ee_{a}_m": self.ee_position[:, i] for i, a in enumerate(axes)}
+        columns |= {f"target_{a}_m": self.target_position[:, i] for i, a in enumerate(axes)}
+        columns["error_m"] = self.tracking_error
+        for name, values in (
+            ("current_a", self.current),
+            ("tension_n", self.tension),
+            ("set_speed_rps", self.set_speed),
+            ("action", self.action),
+            ("saturated", self.saturated.astype(np.int8)),
+        ):
+            columns |= {f"{name}_{k}": values[:, k] for k in range(self.n_cables)}
+        return pd.DataFrame(columns)
+
+
+@dataclass
+class Evaluation:
+    """What :func:`run_evaluation` produced: the runs, the configuration that produced
+    them (seeds, controllers' settings, robots' full configs) and the suite time."""
+
+    runs: list[Run]
+    config: dict[str, Any]
+    robot_yaml: dict[str, str]
+    elapsed_s: float
+
+    @property
+    def summary(self) -> pd.DataFrame:
+        """One row per run: the condition and the metrics of :mod:`marl.eval.metrics`."""
+        return pd.DataFrame([summarize_run(run) for run in self.runs])
+
+    def write(self, out: str | os.PathLike[str], *, plots: bool = True, step_records: bool = True) -> Path:
+        """Write every artefact to ``out`` (see :func:`marl.eval.artifacts.write_artifacts`)."""
+        from marl.eval.artifacts import write_artifacts
+
+        return write_artifacts(self, Path(out), plots=plots, step_records=step_records)
+
+
+def _as_list(values: Any, what: str) -> list:
+    if values is None:
+        return [None]
+    if isinstance(values, (str, bytes, os.PathLike)) or not isinstance(values, Iterable):
+        return [values]
+    values = list(values)
+    if not values:
+        raise ValueError(f"{what}: give at least one value")
+    return values
+
+
+def _controllers(controllers: Any) -> list[Controller]:
+    if isinstance(controllers, Mapping):
+        resolved = [as_controller(c, name=str(name)) for name, c in controllers.items()]
+    else:
+        resolved = [as_controller(c) for c in _as_list(controllers, "controllers")]
+    names = [c.name for c in resolved]
+    duplicated = sorted({n for n in names if names.count(n) > 1})
+    if duplicated:
+        raise ValueError(f"controller names must be unique, got {duplicated} more than once; name them (NAME=KIND)")
+    return resolved
+
+
+def _robot_overrides(mass: float | None, dynamics: str | None, j_max: int | None) -> dict[str, Any]:
+    overrides: dict[str, Any] = {}
+    if mass is not None:
+        overrides["mass"] = mass
+    if dynamics is not None:
+        overrides["dynamics"] = dynamics
+    if j_max is not None:
+        overrides["trajectories"] = {"spiral": {"j_max": j_max}}
+    return overrides
+
+
+def run_evaluation(
+    controllers: Any = "pid",
+    robots: str | Sequence[str] = "cdpr4",
+    trajectories: str | Sequence[str] = DEFAULT_TRAJECTORIES,
+    *,
+    masses: float | Sequence[float] | None = None,
+    dynamics: str | Sequence[str] | None = None,
+    pose_noise: float | Sequence[float] = 0.0,
+    seeds: int | Sequence[int] = 0,
+    j_max: int | None = None,
+    max_cycles: int = 1000,
+    progress: bool = True,
+    on_incompatible: str = "raise",
+) -> Evaluation:
+    """Run every controller on every combination of robot, mass, dynamics, trajectory,
+    pose-estimation error and seed.
+
+    Args:
+        controllers: ``"pid"``, a :class:`Controller`, a callable of the batch, a list of
+            these, or a mapping of names to them.
+        robots: shipped robot names or YAML paths.
+        trajectories: trajectory names (default: spiral, cardioid, insect, noisy_fixed).
+        masses: end-effector masses, kg (default: each robot's own).
+        dynamics: dynamics models passed to the robot config (default: each robot's own).
+        pose_noise: standard deviations of the pose-estimation error, m (applies to
+            controllers that estimate the pose: the PID).
+        seeds: env seeds (targets of ``noisy_fixed``, observation noise, pose noise).
+        j_max: spiral turns (default: the robot config's, 24 for the shipped robots).
+        max_cycles: episode length cap, steps (unbounded targets run exactly this long).
+        progress: show a progress bar.
+        on_incompatible: ``"raise"`` (default) or ``"record"``: what to do when a
+            controller cannot drive a robot (a centralised policy on another number of
+            cables); recorded runs have status ``incompatible`` and no steps.
+
+    Raises:
+        marl.ConfigError: an unknown robot or trajectory, an invalid mass, an
+            unimplemented dynamics model; the message names it.
+        ValueError: an unknown controller, or bad actions from a controller.
+        IncompatibleRobotError: with ``on_incompatible="raise"``.
+    """
+    if on_incompatible not in ("raise", "record"):
+        raise ValueError(f"on_incompatible must be 'raise' or 'record', got {on_incompatible!r}")
+    if isinstance(max_cycles, bool) or not isinstance(max_cycles, (int, np.integer)) or max_cycles < 1:
+        raise ValueError(f"max_cycles must be a positive integer, got {max_cycles!r}")
+    resolved = _controllers(controllers)
+    trajectory_list = [str(t) for t in _as_list(trajectories, "trajectories")]
+    unknown = [t for t in trajectory_list if t not in marl.trajectory_names()]
+    if unknown:
+        raise marl.ConfigError(f"`trajectory`: unknown trajectory {unknown[0]!r}; choose from {', '.join(marl.trajectory_names())}")
+    seed_list = [int(s) for s in _as_list(seeds, "seeds")]
+    noise_list = [float(p) for p in _as_list(pose_noise, "pose_noise")]
+    if any(not np.isfinite(p) or p < 0 for p in noise_list):
+        raise ValueError(f"pose_noise must be finite and >= 0, got {noise_list}")
+
+    # Build (and so validate) every robot variant and env before running anything.
+    variants = []
+    for robot_name, mass, model in itertools.product(
+        _as_list(robots, "robots"), _as_list(masses, "masses"), _as_list(dynamics, "dynamics")
+    ):
+        robot = Robot(robot_name, **_robot_overrides(mass, model, j_max))
+        envs = {t: _core.Env(robot._core, _REWARD_MODE, t, int(max_cycles), 0) for t in trajectory_list}
+        variants.append((robot, envs))
+
+    jobs = [
+        (controller, robot, envs, trajectory, noise, seed)
+        for robot, envs in variants
+        for trajectory in trajectory_list
+        for noise in noise_list
+        for seed in seed_list
+        for controller in resolved
+    ]
+    runs: list[Run] = []
+    started = time.perf_counter()
+    with tqdm(total=len(jobs), desc="evaluate", unit="run", disable=not progress, file=sys.stderr) as bar:
+        for controller, robot, envs, trajectory, noise, seed in jobs:
+            run = Run(
+                controller=controller.name,
+                robot=robot.name,
+                n_cables=robot.n_cables,
+                dof=robot.dof,
+                trajectory=trajectory,
+                j_max=int(robot.config["trajectories"]["spiral"]["j_max"]) if trajectory == "spiral" else None,
+                mass_kg=robot.mass,
+                dynamics=robot.dynamics,
+                pose_noise_m=noise,
+                seed=seed,
+                dt=robot.dt,
+            )
+            bar.set_postfix_str(run.run_id, refresh=False)
+            try:
+                controller.reset(robot, seeds=(seed,), pose_noise_std=noise)
+            except IncompatibleRobotError as error:
+                if on_incompatible == "raise":
+                    raise
+                run.status, run.message = "incompatible", str(error)
+            else:
+                _run_episode(controller, envs[trajectory], run)
+            runs.append(run)
+            bar.update(1)
+    elapsed = time.perf_counter() - started
+
+    config = {
+        "marl_version": marl.__version__,
+        "controllers": {c.name: c.describe() for c in resolved},
+        "robots": [robot.name for robot, _ in variants],
+        "trajectories": trajectory_list,
+        "masses_kg": sorted({robot.mass for robot, _ in variants}),
+        "dynamics": sorted({robot.dynamics for robot, _ in variants}),
+        "pose_noise_m": noise_list,
+        "seeds": seed_list,
+        "j_max": j_max,
+        "max_cycles": int(max_cycles),
+        "reward_mode": _REWARD_MODE,
+    }
+    robot_yaml = {f"{robot.name}__m{robot.mass:g}__{robot.dynamics}": robot.to_yaml() for robot, _ in variants}
+    return Evaluation(runs=runs, config=config, robot_yaml=robot_yaml, elapsed_s=elapsed)
+
+
+def evaluate(
+    controllers: Any = "pid",
+    robots: str | Sequence[str] = "cdpr4",
+    trajectories: str | Sequence[str] = DEFAULT_TRAJECTORIES,
+    *,
+    out: str | os.PathLike[str] | None = None,
+    plots: bool = True,
+    step_records: bool = True,
+    **options: Any,
+) -> pd.DataFrame:
+    """Evaluate controllers and return the summary table (one row per run).
+
+    Takes the arguments of :func:`run_evaluation`; with ``out``, also writes the
+    artefacts there: per-step CSV records, ``summary.csv``, ``summary.md``,
+    ``mann_whitney.csv``, violin plots and path overlays, ``config.json`` and the robots'
+    full configs (see :func:`marl.eval.artifacts.write_artifacts`).
+
+    Example::
+
+        summary = marl.eval.evaluate("pid", robots=["cdpr4", "cdpr8"], trajectories="spiral", j_max=12)
+    """
+    evaluation = run_evaluation(controllers, robots, trajectories, **options)
+    if out is not None:
+        evaluation.write(out, plots=plots, step_records=step_records)
+    return evaluation.summary
+
+
+def _run_episode(controller: Controller, env: _core.Env, run: Run) -> None:
+    """One episode of ``controller`` on ``env`` (reset with the run's seed), recorded in
+    ``run``."""
+    n, dof = run.n_cables, run.dof
+    steps = env.episode_length
+    error = np.empty(steps)
+    ee = np.empty((steps, dof))
+    target = np.empty((steps, dof))
+    per_cable = {name: np.empty((steps, n)) for name in ("current", "tension", "set_speed", "action", "saturated")}
+    packed = env.reset(run.seed)
+    done = 0
+    terminated = False
+    while done < steps:
+        observation, _, cable, ee_block, _, _, _ = packed
+        batch = ObservationBatch(
+            observation=observation[None],
+            central_observation=env.central_observation()[None],
+            cable_length=cable[0][None],
+            current=cable[2][None],
+            set_speed=cable[4][None],
+            winding_speed=env.winding_speed()[None],
+            target_position=ee_block[2][None],
+        )
+        actions = _checked_actions(controller, controller.act(batch), n)
+        packed = env.step(actions)
+        _, _, cable, ee_block, tracking_error, terminated, truncated = packed
+        error[done] = tracking_error
+        ee[done] = ee_block[0]
+        target[done] = ee_block[2]
+        per_cable["current"][done] = cable[2]
+        per_cable["tension"][done] = cable[3]
+        per_cable["set_speed"][done] = cable[4]
+        per_cable["action"][done] = cable[5]
+        per_cable["saturated"][done] = cable[6]
+        done += 1
+        if terminated or truncated:
+            break
+    run.status = "terminated" if terminated else "completed"
+    run.tracking_error = error[:done]
+    run.ee_position = ee[:done]
+    run.target_position = target[:done]
+    run.current = per_cable["current"][:done]
+    run.tension = per_cable["tension"][:done]
+    run.set_speed = per_cable["set_speed"][:done]
+    run.action = per_cable["action"][:done]
+    run.saturated = per_cable["saturated"][:done] > 0.5
+
+
+def _checked_actions(controller: Controller, actions: Any, n: int) -> np.ndarray:
+    """The controller's (1, n) actions as a contiguous float64 (n,) array, or a clear error."""
+    array = np.asarray(actions, dtype=np.float64)
+    if array.shape != (1, n):
+        raise ValueError(f"controller {controller.name!r} returned actions of shape {array.shape}, expected (1, {n})")
+    if not np.isfinite(array).all():
+        bad = np.flatnonzero(~np.isfinite(array[0])).tolist()
+        raise ValueError(f"controller {controller.name!r} returned non-finite actions for cables {bad}: {array[0, bad].tolist()}")
+    return np.ascontiguousarray(array[0])
+

@@ -1,0 +1,55 @@
+"""Per-run metrics of the evaluation protocol (``docs/results.md``, design evaluation.md).
+
+Every number is computed from the per-step records the core reported; nothing here
+evaluates the robot model.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from marl.eval.harness import Run
+
+__all__ = ["METRIC_COLUMNS", "summarize_run"]
+
+#: Metric columns of ``summary.csv``, with their meaning.
+METRIC_COLUMNS = {
+    "steps": "control steps run",
+    "terminated": "the episode ended early (end effector left the workspace)",
+    "error_mean_m": "mean tracking error |X_target - X|, m",
+    "error_median_m": "median tracking error, m",
+    "error_p95_m": "95th percentile of the tracking error, m",
+    "error_max_m": "largest tracking error, m",
+    "current_mean_a": "mean |i| over steps and cables, A",
+    "energy_a2s": "energy proxy: sum over steps and cables of i^2 dt, A^2 s",
+    "saturation_share": "share of (step, cable) commands the current limits changed",
+    "zero_tension_share": "share of (step, cable) measurements with zero tension (a cable not pulling)",
+    "smoothness_rps": "command smoothness: mean |u_t - u_t-1| of the applied set speeds, rps",
+}
+
+
+def summarize_run(run: Run) -> dict[str, Any]:
+    """One row of ``summary.csv``: the run's condition and its metrics (NaN where the run
+    has no steps, e.g. a controller that cannot drive the robot)."""
+    row: dict[str, Any] = run.condition_row()
+    e = run.tracking_error
+    if e.size == 0:
+        return row | {"steps": 0, "terminated": False} | {k: float("nan") for k in list(METRIC_COLUMNS)[2:]}
+    current = run.current
+    smoothness = float(np.abs(np.diff(run.set_speed, axis=0)).mean()) if len(run.set_speed) > 1 else 0.0
+    return row | {
+        "steps": int(e.size),
+        "terminated": bool(run.terminated),
+        "error_mean_m": float(e.mean()),
+        "error_median_m": float(np.median(e)),
+        "error_p95_m": float(np.percentile(e, 95)),
+        "error_max_m": float(e.max()),
+        "current_mean_a": float(np.abs(current).mean()),
+        "energy_a2s": float((current**2).sum() * run.dt),
+        "saturation_share": float(run.saturated.mean()),
+        "zero_tension_share": float((run.tension <= 0.0).mean()),
+        "smoothness_rps": smoothness,
+    }

@@ -1,0 +1,191 @@
+"""The robustness table of thesis table 5.1, built from evaluation results.
+
+Each row is a set of runs (selected from ``summary.csv`` of one or more result folders)
+and each column a controller. A cell **passes** (✓) when the row has runs for that
+controller and every one of them
+
+1. started (the controller could drive the robot),
+2. finished without early termination (the end effector stayed in the workspace), and
+3. kept its mean tracking error within the stated bound;
+
+otherwise it fails (×), and a row without runs for a controller reads "not run": nothing
+is ever marked as passed without runs behind it. Slack cables are part of the thesis's
+criterion; the ideal dynamics model has none, so they are not checked until the env
+reports them. The numbers behind every mark are listed under the table.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import pandas as pd
+
+from marl.eval.artifacts import markdown_table
+from marl.robot import Robot
+
+__all__ = ["DEFAULT_ERROR_BOUND_M", "ROWS", "load_results", "robustness_table", "write_report"]
+
+#: Default bound on a run's mean tracking error for a pass, m.
+DEFAULT_ERROR_BOUND_M = 0.05
+#: Trajectories of the tracking rows (the thesis's three test trajectories).
+TRACKING = ("spiral", "cardioid", "insect")
+
+
+@dataclass(frozen=True)
+class Row:
+    """One row of the table: a label, and which runs of ``summary.csv`` belong to it."""
+
+    label: str
+    how: str
+    select: Callable[[pd.DataFrame, str, int, float], pd.Series]
+
+
+def _nominal(df: pd.DataFrame, trained: str, mass: float) -> pd.Series:
+    return (df["robot"] == trained) & (df["mass_kg"] == mass) & (df["dynamics"] == "ideal") & (df["pose_noise_m"] == 0)
+
+
+ROWS = (
+    Row(
+        "trained configuration",
+        "the trained robot at its own mass on spiral, cardioid, insect",
+        lambda df, trained, n, mass: _nominal(df, trained, mass) & df["trajectory"].isin(TRACKING),
+    ),
+    Row(
+        "different mass",
+        "the trained robot at any other mass on spiral, cardioid, insect",
+        lambda df, trained, n, mass: (df["robot"] == trained)
+        & (df["mass_kg"] != mass)
+        & (df["dynamics"] == "ideal")
+        & (df["pose_noise_m"] == 0)
+        & df["trajectory"].isin(TRACKING),
+    ),
+    Row(
+        "noisy fixed target",
+        "the trained robot at its own mass on noisy_fixed",
+        lambda df, trained, n, mass: _nominal(df, trained, mass) & (df["trajectory"] == "noisy_fixed"),
+    ),
+    Row(
+        "different number of cables",
+        "robots with another number of cables (any mass, ideal, no pose noise) on spiral, cardioid, insect",
+        lambda df, trained, n, mass: (df["n_cables"] != n)
+        & (df["dynamics"] == "ideal")
+        & (df["pose_noise_m"] == 0)
+        & df["trajectory"].isin(TRACKING),
+    ),
+    Row(
+        "error in position estimation",
+        "the trained robot at its own mass with pose-estimation noise > 0 on spiral, cardioid, insect",
+        lambda df, trained, n, mass: (df["robot"] == trained)
+        & (df["mass_kg"] == mass)
+        & (df["dynamics"] == "ideal")
+        & (df["pose_noise_m"] > 0)
+        & df["trajectory"].isin(TRACKING),
+    ),
+    Row(
+        "model mismatch",
+        "any robot with `dynamics: elastic` on spiral, cardioid, insect",
+        lambda df, trained, n, mass: (df["dynamics"] == "elastic") & df["trajectory"].isin(TRACKING),
+    ),
+)
+
+
+def load_results(folders: Sequence[str | os.PathLike[str]]) -> pd.DataFrame:
+    """The ``summary.csv`` of every folder, concatenated, with a ``source`` column."""
+    frames = []
+    for folder in folders:
+        path = Path(folder) / "summary.csv"
+        if not path.is_file():
+            raise ValueError(f"{path} does not exist: run `marl evaluate --out {folder}` first")
+        frame = pd.read_csv(path)
+        frame["source"] = str(folder)
+        frames.append(frame)
+    return pd.concat(frames, ignore_index=True)
+
+
+def _cell(runs: pd.DataFrame, bound: float) -> tuple[str, str]:
+    """(mark, numbers) of one controller on one row."""
+    if runs.empty:
+        return "not run", ""
+    started = runs[runs["status"] != "incompatible"]
+    failures = []
+    if len(started) < len(runs):
+        failures.append(f"{len(runs) - len(started)} could not start")
+    terminated = int((started["status"] == "terminated").sum())
+    if terminated:
+        failures.append(f"{terminated} terminated")
+    over = int((started["error_mean_m"] > bound).sum())
+    if over:
+        failures.append(f"{over} over the bound")
+    numbers = f"{len(runs)} runs"
+    if len(started):
+        worst = started.loc[started["error_mean_m"].idxmax()]
+        numbers += (
+            f"; worst mean error {worst['error_mean_m']:.3f} m ({worst['robot']}, {worst['trajectory']}, "
+            f"m = {worst['mass_kg']:g} kg); worst p95 {started['error_p95_m'].max():.3f} m"
+        )
+    if failures:
+        numbers += "; " + ", ".join(failures)
+    return ("✓" if not failures else "×"), numbers
+
+
+def robustness_table(
+    results: pd.DataFrame, *, trained_robot: str = "cdpr4", error_bound: float = DEFAULT_ERROR_BOUND_M
+) -> pd.DataFrame:
+    """One row per table-5.1 condition, per controller: the mark and its numbers."""
+    trained = Robot(trained_robot)
+    controllers = list(dict.fromkeys(results["controller"]))
+    rows = []
+    for row in ROWS:
+        selected = results[row.select(results, trained.name, trained.n_cables, trained.mass)]
+        entry = {"condition": row.label, "runs": row.how}
+        for controller in controllers:
+            mark, numbers = _cell(selected[selected["controller"] == controller], error_bound)
+            entry[controller] = mark
+            entry[f"{controller} (numbers)"] = numbers
+        rows.append(entry)
+    return pd.DataFrame(rows)
+
+
+def write_report(
+    folders: Sequence[str | os.PathLike[str]],
+    out: str | os.PathLike[str],
+    *,
+    trained_robot: str = "cdpr4",
+    error_bound: float = DEFAULT_ERROR_BOUND_M,
+) -> Path:
+    """Write the robustness report (markdown) built from the result folders."""
+    if not error_bound > 0:
+        raise ValueError(f"error_bound must be positive, got {error_bound}")
+    results = load_results(folders)
+    table = robustness_table(results, trained_robot=trained_robot, error_bound=error_bound)
+    controllers = list(dict.fromkeys(results["controller"]))
+    lines = [
+        "# Robustness (thesis table 5.1), from measured runs",
+        "",
+        f"Results: {', '.join(f'`{f}`' for f in folders)}; trained configuration: `{trained_robot}`.",
+        "",
+        f"**Pass rule.** A cell passes (✓) when the row has runs for the controller and every run started, "
+        f"finished without early termination, and kept its mean tracking error within **{error_bound:g} m**. "
+        "Otherwise it fails (×); a row without runs reads *not run*. Slack cables are not checked: the ideal "
+        "dynamics model has none.",
+        "",
+        markdown_table(table, ["condition", *controllers]),
+        "",
+        "## The numbers behind every mark",
+        "",
+    ]
+    for _, entry in table.iterrows():
+        lines.append(f"- **{entry['condition']}** ({entry['runs']}):")
+        for controller in controllers:
+            numbers = entry[f"{controller} (numbers)"] or "no runs"
+            lines.append(f"  - {controller}: {entry[controller]}, {numbers}")
+    lines += ["", "## Runs", ""]
+    columns = ["controller", "robot", "trajectory", "j_max", "mass_kg", "dynamics", "pose_noise_m", "seed", "status", "error_mean_m", "error_p95_m", "error_max_m", "current_mean_a", "saturation_share"]
+    lines += [markdown_table(results, columns), ""]
+    path = Path(out)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("\n".join(lines))
+    return path

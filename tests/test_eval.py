@@ -1,0 +1,221 @@
+"""The evaluation harness (marl.eval): the PID baseline, statistics, artefacts, report."""
+
+import json
+
+import matplotlib.image
+import numpy as np
+import pandas as pd
+import pytest
+from scipy.stats import mannwhitneyu
+
+import marl
+from marl.eval import (
+    CallableController,
+    Controller,
+    IncompatibleRobotError,
+    PIDController,
+    compare_to_baseline,
+    controller_from_spec,
+    evaluate,
+    mark,
+    run_evaluation,
+)
+from marl.eval.report import robustness_table, write_report
+from marl.rollout import CableLengthController
+
+#: Mean tracking error of the shipped PID on cdpr4's spiral with j_max 12 stays below
+#: this (the same bound as rust/cdpr/tests/control.rs; measured value in docs/results.md).
+SPIRAL12_MEAN_ERROR_BOUND_M = 0.03
+
+
+def naive(name="naive"):
+    """A second controller to compare with the PID: the per-cable law of marl.rollout."""
+    return CallableController(CableLengthController(), per_cable=True, name=name)
+
+
+class RecordingPID(Controller):
+    """The PID, recording the currents each command asks for."""
+
+    name = "pid"
+    uses_pose_estimate = True
+
+    def __init__(self):
+        self.pid = PIDController()
+        self.commanded = []
+
+    def reset(self, robot, *, seeds=(0,), pose_noise_std=0.0):
+        self.pid.reset(robot, seeds=seeds, pose_noise_std=pose_noise_std)
+
+    def act(self, batch):
+        actions = self.pid.act(batch)
+        self.commanded.append(self.pid.commanded_current.copy())
+        return actions
+
+
+def test_pid_tracks_the_real_robot_safe_spiral_within_the_current_limits():
+    controller = RecordingPID()
+    evaluation = run_evaluation(controller, "cdpr4", "spiral", j_max=12, progress=False)
+    (run,) = evaluation.runs
+    assert run.status == "completed" and run.tracking_error.size == 960
+    assert run.tracking_error.mean() < SPIRAL12_MEAN_ERROR_BOUND_M
+    commanded = np.concatenate(controller.commanded)
+    robot = marl.Robot("cdpr4")
+    assert commanded.shape == (960, 4)
+    assert commanded.min() >= robot.current_limits[0] and commanded.max() <= robot.current_limits[1]
+    assert not run.saturated.any()  # the env never had to clip a PID command
+    summary = evaluation.summary.iloc[0]
+    assert summary["saturation_share"] == 0.0
+    assert summary["error_mean_m"] == pytest.approx(run.tracking_error.mean())
+
+
+def test_the_same_pid_drives_every_shipped_robot():
+    summary = evaluate("pid", marl.shipped_robots(), "cardioid", max_cycles=300, progress=False)
+    assert list(summary["robot"]) == marl.shipped_robots()
+    assert (summary["status"] == "completed").all()
+    assert (summary["error_mean_m"] < 0.1).all(), summary[["robot", "error_mean_m"]]
+
+
+def test_statistics_agree_with_scipy():
+    evaluation = run_evaluation(["pid", naive()], "cdpr4", ["spiral", "cardioid"], max_cycles=200, progress=False)
+    table = compare_to_baseline(evaluation.runs)
+    assert len(table) == 2
+    for _, row in table.iterrows():
+        errors = {r.controller: r.tracking_error for r in evaluation.runs if r.trajectory == row["trajectory"]}
+        less = mannwhitneyu(errors["pid"], errors["naive"], alternative="less")
+        greater = mannwhitneyu(errors["pid"], errors["naive"], alternative="greater")
+        assert row["u_statistic"] == less.statistic
+        assert row["p_less"] == less.pvalue and row["p_greater"] == greater.pvalue
+        assert row["mark"] == mark(less.pvalue, greater.pvalue)
+
+
+@pytest.mark.parametrize(
+    ("p_less", "p_greater", "expected"),
+    [(1e-5, 1.0, "-***"), (0.005, 0.995, "-**"), (0.03, 0.97, "-*"), (0.5, 0.5, "n.s."), (0.9999, 2e-4, "+***"), (0.99, 0.008, "+**"), (0.96, 0.04, "+*")],
+)
+def test_star_notation(p_less, p_greater, expected):
+    assert mark(p_less, p_greater) == expected
+
+
+@pytest.fixture(scope="module")
+def small_results(tmp_path_factory):
+    """A small evaluation written to disk: PID and the naive controller on cdpr4 (two
+    masses) and cdpr8, every default trajectory, 150 steps."""
+    out = tmp_path_factory.mktemp("results")
+    summary = evaluate(
+        ["pid", naive()], ["cdpr4", "cdpr8"], masses=[1.0, 1.45], max_cycles=150, out=out, progress=False
+    )
+    return out, summary
+
+
+def test_artifacts_are_written_with_seeds_and_configuration(small_results):
+    out, summary = small_results
+    assert len(summary) == 2 * 2 * 2 * 4  # controllers x robots x masses x trajectories
+    assert (pd.read_csv(out / "summary.csv")["seed"] == 0).all()
+    config = json.loads((out / "config.json").read_text())
+    assert config["seeds"] == [0] and config["controllers"]["pid"]["settings"]["kp"] > 0
+    assert sorted(p.name for p in (out / "robots").iterdir())[0].startswith("cdpr4__m1.45")
+    steps = sorted((out / "steps").iterdir())
+    assert len(steps) == len(summary)
+    first_line = steps[0].read_text().splitlines()[0]
+    assert json.loads(first_line.lstrip("# "))["seed"] == 0
+    records = pd.read_csv(steps[0], comment="#")
+    assert len(records) == 150 and {"error_m", "current_a_0", "set_speed_rps_3", "saturated_0"} <= set(records.columns)
+    text = (out / "summary.md").read_text()
+    assert "Mann-Whitney" in text and "| pid | cdpr4 |" in text and "naive" in text
+    assert len(pd.read_csv(out / "mann_whitney.csv")) == 16
+
+
+def test_plots_are_produced_and_not_blank(small_results):
+    out, _ = small_results
+    pictures = sorted((out / "plots").iterdir())
+    assert len(pictures) == 2 * 3  # violin + paths for each (robot, mass)
+    for picture in pictures:
+        image = matplotlib.image.imread(picture)[..., :3]
+        non_white = (image < 0.9).any(axis=-1).mean()
+        assert non_white > 0.02, f"{picture.name} is nearly blank"
+
+
+def test_a_rerun_with_the_same_seeds_gives_identical_summaries(tmp_path):
+    for folder in ("a", "b"):
+        evaluate(["pid", naive()], "cdpr4", ["noisy_fixed", "insect"], seeds=[3, 4], max_cycles=120, out=tmp_path / folder, plots=False, progress=False)
+    for name in ("summary.csv", "mann_whitney.csv", "config.json"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
+    summary = pd.read_csv(tmp_path / "a" / "summary.csv")
+    noisy = summary[(summary["trajectory"] == "noisy_fixed") & (summary["controller"] == "pid")]
+    assert noisy["error_mean_m"].nunique() == 2  # the seeds draw different noisy targets
+
+
+def test_pose_noise_applies_to_the_pid_only():
+    summary = evaluate(["pid", naive()], "cdpr4", "cardioid", pose_noise=[0.0, 0.01], max_cycles=200, progress=False)
+    by = summary.set_index(["controller", "pose_noise_m"])["error_mean_m"]
+    assert by[("pid", 0.01)] > by[("pid", 0.0)]
+    assert by[("naive", 0.01)] == by[("naive", 0.0)]
+
+
+def test_robustness_report_marks_come_from_runs(small_results, tmp_path):
+    out, _ = small_results
+    table = robustness_table(pd.read_csv(out / "summary.csv"), error_bound=1.0).set_index("condition")
+    assert table.loc["trained configuration", "pid"] == "✓"
+    assert table.loc["noisy fixed target", "pid"] == "✓"
+    assert table.loc["different mass", "pid"] == "✓"
+    assert table.loc["different number of cables", "pid"] == "✓"
+    assert table.loc["error in position estimation", "pid"] == "not run"
+    assert table.loc["model mismatch", "pid"] == "not run"
+    strict = robustness_table(pd.read_csv(out / "summary.csv"), error_bound=1e-6).set_index("condition")
+    assert strict.loc["trained configuration", "pid"] == "×"
+    assert "over the bound" in strict.loc["trained configuration", "pid (numbers)"]
+    path = write_report([out], tmp_path / "report.md")
+    text = path.read_text()
+    assert "Pass rule" in text and "not run" in text and "worst mean error" in text
+
+
+def test_bad_input_gives_clear_errors():
+    with pytest.raises(ValueError, match="unknown controller 'pdi'"):
+        controller_from_spec("pdi")
+    with pytest.raises(marl.ConfigError, match='unknown robot "cdpr5"'):
+        evaluate("pid", "cdpr5", "spiral", progress=False)
+    with pytest.raises(marl.ConfigError, match="unknown trajectory 'spirale'"):
+        evaluate("pid", "cdpr4", "spirale", progress=False)
+    with pytest.raises(marl.ConfigError, match="mass"):
+        evaluate("pid", "cdpr4", "spiral", masses=[-1.0], progress=False)
+    with pytest.raises(marl.ConfigError, match="`dynamics`.*elastic"):
+        evaluate("pid", "cdpr4", "spiral", dynamics="elastic", progress=False)
+    with pytest.raises(marl.ConfigError, match="kp"):
+        PIDController(kp=-2.0)
+    with pytest.raises(marl.ConfigError, match="unknown field `kq`"):
+        PIDController(kq=2.0)
+    with pytest.raises(ValueError, match="unique"):
+        evaluate(["pid", "pid"], "cdpr4", "spiral", progress=False)
+    wrong_shape = CallableController(lambda batch: np.zeros(3), name="short")
+    with pytest.raises(ValueError, match=r"cannot reshape|shape"):
+        evaluate(wrong_shape, "cdpr4", "spiral", max_cycles=5, progress=False)
+    nan = CallableController(lambda batch: np.full((1, 4), np.nan), name="nan")
+    with pytest.raises(ValueError, match="'nan' returned non-finite actions for cables"):
+        evaluate(nan, "cdpr4", "spiral", max_cycles=5, progress=False)
+
+
+def test_the_pid_never_imports_torch():
+    import subprocess
+    import sys
+
+    code = "import sys, marl.eval; marl.eval.evaluate('pid', 'cdpr4', 'spiral', max_cycles=10, progress=False); print('torch' in sys.modules)"
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert result.stdout.strip() == "False"
+
+
+def test_incompatible_controllers_are_recorded_when_asked():
+    class FourCablesOnly(Controller):
+        name = "four"
+
+        def reset(self, robot, *, seeds=(0,), pose_noise_std=0.0):
+            if robot.n_cables != 4:
+                raise IncompatibleRobotError(f"built for 4 cables, {robot.name} has {robot.n_cables}")
+
+        def act(self, batch):
+            return np.zeros((1, 4))
+
+    with pytest.raises(IncompatibleRobotError, match="cdpr8 has 8"):
+        evaluate(FourCablesOnly(), "cdpr8", "spiral", progress=False)
+    summary = evaluate(FourCablesOnly(), ["cdpr4", "cdpr8"], "spiral", max_cycles=10, on_incompatible="record", progress=False)
+    assert list(summary["status"]) == ["completed", "incompatible"]
+    assert summary["steps"].tolist() == [10, 0] and np.isnan(summary["error_mean_m"].iloc[1])
