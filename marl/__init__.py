@@ -34,6 +34,16 @@ __all__ = [
 ]
 
 
+def __getattr__(name: str):
+    # `marl.eval` (the evaluation harness) imports pandas, scipy and matplotlib: load it
+    # on first use so that `import marl` stays light.
+    if name == "eval":
+        import importlib
+
+        return importlib.import_module("marl.eval")
+    raise AttributeError(f"module 'marl' has no attribute {name!r}")
+
+
 def trajectory_names() -> list[str]:
     """Names accepted by the ``trajectory`` argument."""
     return list(_core.trajectory_names())

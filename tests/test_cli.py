@@ -34,3 +34,28 @@ def test_bad_arguments_give_a_clear_error(tmp_path, capsys):
 def test_python_dash_m_entry_point():
     result = subprocess.run([sys.executable, "-m", "marl", "--version"], capture_output=True, text=True, check=True)
     assert result.stdout.startswith("marl ")
+
+
+def test_evaluate_and_report_commands(tmp_path, capsys):
+    results = tmp_path / "results"
+    code = main(["evaluate", "--controller", "pid", "--robot", "cdpr4", "cdpr8", "--trajectory", "spiral", "noisy_fixed", "--max-cycles", "60", "--out", str(results), "--quiet"])
+    assert code == 0
+    printed = capsys.readouterr().out
+    assert "4 runs" in printed and "cdpr8" in printed
+    assert (results / "summary.md").is_file() and len(list((results / "plots").glob("*.png"))) == 4
+    config = (results / "config.json").read_text()
+    assert "marl evaluate --controller pid --robot cdpr4 cdpr8" in config
+    code = main(["report", "--results", str(results), "--out", str(tmp_path / "report.md")])
+    assert code == 0
+    report = (tmp_path / "report.md").read_text()
+    assert "| model mismatch | not run |" in report
+    assert "| noisy fixed target |" in report
+
+
+def test_evaluate_reports_bad_input_clearly(tmp_path, capsys):
+    assert main(["evaluate", "--controller", "lqr", "--out", str(tmp_path), "--quiet"]) == 2
+    assert "unknown controller 'lqr'" in capsys.readouterr().err
+    assert main(["evaluate", "--dynamics", "elastic", "--out", str(tmp_path), "--quiet"]) == 2
+    assert "`dynamics`" in capsys.readouterr().err
+    assert main(["report", "--results", str(tmp_path / "nothing")]) == 2
+    assert "does not exist" in capsys.readouterr().err

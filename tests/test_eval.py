@@ -25,7 +25,7 @@ from marl.rollout import CableLengthController
 
 #: Mean tracking error of the shipped PID on cdpr4's spiral with j_max 12 stays below
 #: this (the same bound as rust/cdpr/tests/control.rs; measured value in docs/results.md).
-SPIRAL12_MEAN_ERROR_BOUND_M = 0.03
+SPIRAL12_MEAN_ERROR_BOUND_M = 0.018
 
 
 def naive(name="naive"):
@@ -128,7 +128,7 @@ def test_artifacts_are_written_with_seeds_and_configuration(small_results):
 def test_plots_are_produced_and_not_blank(small_results):
     out, _ = small_results
     pictures = sorted((out / "plots").iterdir())
-    assert len(pictures) == 2 * 3  # violin + paths for each (robot, mass)
+    assert len(pictures) == 2 * 4  # violin + paths for each of 2 robots x 2 masses
     for picture in pictures:
         image = matplotlib.image.imread(picture)[..., :3]
         non_white = (image < 0.9).any(axis=-1).mean()

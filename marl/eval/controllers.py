@@ -210,6 +210,14 @@ def _torch():
     return torch
 
 
+def _eval_mode(module: Any) -> Any:
+    """The module in eval mode (a loaded torch.export program has no train mode)."""
+    try:
+        return module.eval()
+    except (AttributeError, NotImplementedError):
+        return module
+
+
 def _run_module(module: Any, inputs: np.ndarray) -> np.ndarray:
     """Evaluate a torch module on a float32 array without gradients."""
     torch = _torch()
@@ -228,7 +236,7 @@ class ActuatorPolicy(Controller):
 
     def __init__(self, module: Any, *, name: str = "actuator_policy") -> None:
         _torch()
-        self.module = module.eval() if hasattr(module, "eval") else module
+        self.module = _eval_mode(module)
         self.name = name
 
     def reset(self, robot: Robot, *, seeds: Sequence[int] = (0,), pose_noise_std: float = 0.0) -> None:
@@ -248,11 +256,12 @@ class ActuatorPolicy(Controller):
 
 
 def _linear_sizes(module: Any) -> tuple[int, int] | None:
-    """(in_features of the first, out_features of the last) nn.Linear of a module."""
-    linears = [m for m in module.modules() if hasattr(m, "in_features") and hasattr(m, "out_features")]
-    if not linears:
+    """(inputs of the first, outputs of the last) weight matrix of a module: the sizes of
+    a multilayer perceptron (an nn.Module or a loaded torch.export program)."""
+    weights = [p for p in module.parameters() if p.ndim == 2] if hasattr(module, "parameters") else []
+    if not weights:
         return None
-    return int(linears[0].in_features), int(linears[-1].out_features)
+    return int(weights[0].shape[1]), int(weights[-1].shape[0])
 
 
 class CentralPolicy(Controller):
@@ -263,15 +272,15 @@ class CentralPolicy(Controller):
     Args:
         module: maps [..., 4 dof + n] to [..., n].
         n_cables, dof: what the policy was built for; inferred from the module's first and
-            last ``nn.Linear`` layers when omitted.
+            last weight matrices when omitted.
     """
 
     def __init__(self, module: Any, *, n_cables: int | None = None, dof: int | None = None, name: str = "central_policy") -> None:
         _torch()
-        self.module = module.eval() if hasattr(module, "eval") else module
+        self.module = _eval_mode(module)
         self.name = name
         if n_cables is None or dof is None:
-            sizes = _linear_sizes(module) if hasattr(module, "modules") else None
+            sizes = _linear_sizes(module)
             if sizes is None:
                 raise ValueError(f"{name}: cannot infer the policy's sizes from {type(module).__name__}; pass n_cables= and dof=")
             obs_dim, out_dim = sizes
@@ -325,7 +334,8 @@ def controller_from_spec(spec: str) -> Controller:
     """A controller from a command-line spec ``[NAME=]KIND``:
 
     - ``pid``: the PID baseline with the shipped gains;
-    - ``actuator:PATH``: a TorchScript or pickled torch module, shared by every cable;
+    - ``actuator:PATH``: a torch module (``.pt2`` from ``torch.export``, or pickled),
+      shared by every cable;
     - ``central:PATH``: a centralised torch module;
     - ``callable:MODULE:ATTR``: ``MODULE.ATTR``, a Controller (instance or class) or a
       function of the :class:`ObservationBatch`.
@@ -354,13 +364,15 @@ def controller_from_spec(spec: str) -> Controller:
 
 
 def _load_module(path: str) -> Any:
-    """A torch module from a TorchScript archive or a pickled module (your own file:
+    """A torch module from a ``torch.export`` archive (``.pt2``, exported with a dynamic
+    number of cables for an actuator policy) or a pickled module (``torch.save(module)``;
     unpickling runs code, so load only files you trust)."""
     torch = _torch()
     if not Path(path).is_file():
         raise ValueError(f"controller file {path!r} does not exist")
-    try:
-        return torch.jit.load(path, map_location="cpu")
-    except RuntimeError:
-        return torch.load(path, map_location="cpu", weights_only=False)
-
+    if path.endswith(".pt2"):
+        return torch.export.load(path).module()
+    module = torch.load(path, map_location="cpu", weights_only=False)
+    if not callable(module):
+        raise ValueError(f"{path!r} holds a {type(module).__name__}, not a module: save the module itself (torch.save(module, path))")
+    return module

@@ -12,8 +12,8 @@ use cdpr::{Env, EnvOptions, PidConfig, PidController, RewardMode, Robot, Traject
 use common::{arc_robot, ROBOTS};
 
 /// Mean tracking error of the shipped PID on cdpr4's spiral with j_max 12 is below this
-/// (measured 0.0XXX m when the gains were tuned; see configs/controllers/pid.yaml).
-const SPIRAL12_MEAN_ERROR_BOUND_M: f64 = 0.03;
+/// (measured: 0.0161 m with the shipped gains, configs/controllers/pid.yaml).
+const SPIRAL12_MEAN_ERROR_BOUND_M: f64 = 0.018;
 
 fn pid(robot: &Arc<Robot>, overrides: Option<&str>) -> PidController {
     let value: Option<serde_norway::Value> = overrides.map(|o| serde_norway::from_str(o).expect("override YAML"));
@@ -122,7 +122,8 @@ fn pose_noise_is_seeded_and_reaches_the_estimate() {
 #[test]
 fn at_rest_the_qp_adds_internal_tension_only() {
     // On target and at rest the PID asks for no motion; the currents must still reach
-    // i_min, and the correction must not push the end effector: sum_k i_k n_k = 0.
+    // i_min, and the correction must not push the end effector: sum_k i_k n_k = 0, up to
+    // the force term being a penalty (weight 1e4) rather than a hard constraint.
     for name in ROBOTS {
         let robot = arc_robot(name, None);
         let mut controller = pid(&robot, None);
@@ -137,7 +138,7 @@ fn at_rest_the_qp_adds_internal_tension_only() {
         let j = jacobian(&robot, &x);
         for c in 0..axes(robot.dof).len() {
             let force: f64 = (0..robot.n_cables()).map(|k| j[(k, c)] * currents[k]).sum();
-            assert!(force.abs() < 1e-5, "{name}: the correction pushes along axis {c}: {force}");
+            assert!(force.abs() < 1e-3, "{name}: the correction pushes along axis {c}: {force} A");
         }
     }
 }

@@ -1,0 +1,72 @@
+"""The torch controllers of marl.eval: a shared actuator-level policy runs on any number
+of cables, a centralised policy only on its own, and both load from files."""
+
+import pytest
+import torch
+
+from marl.eval import ActuatorPolicy, CentralPolicy, IncompatibleRobotError, controller_from_spec, evaluate
+
+
+def actuator_module():
+    torch.manual_seed(0)
+    return torch.nn.Sequential(torch.nn.Linear(6, 16), torch.nn.Tanh(), torch.nn.Linear(16, 1), torch.nn.Tanh())
+
+
+def central_module(n_cables=4, dof=2):
+    torch.manual_seed(0)
+    return torch.nn.Sequential(torch.nn.Linear(4 * dof + n_cables, 32), torch.nn.Tanh(), torch.nn.Linear(32, n_cables), torch.nn.Tanh())
+
+
+def test_one_actuator_policy_drives_4_8_and_12_cables():
+    policy = ActuatorPolicy(actuator_module(), name="shared")
+    summary = evaluate(["pid", policy], ["cdpr4", "cdpr8", "cdpr12"], "spiral", max_cycles=30, progress=False)
+    shared = summary[summary["controller"] == "shared"]
+    assert list(shared["n_cables"]) == [4, 8, 12]
+    assert (shared["steps"] > 0).all()
+
+
+def test_actuator_policy_actions_are_the_module_applied_per_cable():
+    from marl.eval import ObservationBatch
+
+    module = actuator_module()
+    policy = ActuatorPolicy(module)
+    observation = torch.rand(1, 8, 6).numpy() * 2 - 1
+    batch = ObservationBatch(observation, observation[:, 0], *([observation[..., 0]] * 4), observation[:, 0, :3])
+    with torch.no_grad():
+        expected = module(torch.from_numpy(observation)).numpy()[..., 0]
+    assert policy.act(batch) == pytest.approx(expected, abs=1e-6)
+
+
+def test_central_policy_refuses_a_robot_with_another_number_of_cables():
+    policy = CentralPolicy(central_module(), name="central4")
+    assert (policy.n_cables, policy.dof) == (4, 2)  # inferred from the Linear layers
+    summary = evaluate(policy, "cdpr4", "cardioid", max_cycles=20, progress=False)
+    assert summary["steps"].iloc[0] == 20
+    with pytest.raises(IncompatibleRobotError, match=r"central4 is a centralised policy for 4 cables.*'cdpr8' has 8 cables"):
+        evaluate(policy, "cdpr8", "cardioid", progress=False)
+    recorded = evaluate(policy, ["cdpr4", "cdpr12"], "cardioid", max_cycles=20, on_incompatible="record", progress=False)
+    assert list(recorded["status"]) == ["completed", "incompatible"]
+
+
+def test_a_module_that_is_no_centralised_policy_is_rejected():
+    with pytest.raises(ValueError, match="not a centralised policy"):
+        CentralPolicy(torch.nn.Linear(7, 4))
+
+
+def test_policies_load_from_files(tmp_path):
+    exported = tmp_path / "actuator.pt2"
+    cables = torch.export.Dim("cables", min=4, max=64)
+    program = torch.export.export(actuator_module(), (torch.zeros(1, 4, 6),), dynamic_shapes=({1: cables},))
+    torch.export.save(program, str(exported))
+    pickled = tmp_path / "central.pt"
+    torch.save(central_module(), pickled)
+    actuator = controller_from_spec(f"multi=actuator:{exported}")
+    central = controller_from_spec(f"central:{pickled}")
+    assert isinstance(actuator, ActuatorPolicy) and actuator.name == "multi"
+    assert isinstance(central, CentralPolicy) and central.name == "central" and central.n_cables == 4
+    summary = evaluate([actuator, central], "cdpr4", "insect", max_cycles=15, progress=False)
+    assert (summary["steps"] == 15).all()
+    summary = evaluate(actuator, "cdpr12", "insect", max_cycles=15, progress=False)
+    assert (summary["steps"] == 15).all()
+    with pytest.raises(ValueError, match="does not exist"):
+        controller_from_spec(f"actuator:{tmp_path / 'missing.pt'}")
