@@ -122,7 +122,7 @@ def _add_evaluate_parsers(commands) -> None:
     ev.add_argument("--pose-noise", nargs="+", type=float, default=[0.0], metavar="M", help="std of the PID's pose-estimation error, m (default 0)")
     ev.add_argument("--seed", "--seeds", nargs="+", type=int, default=[0], help="env seeds (default 0)")
     ev.add_argument("--j-max", type=int, default=None, help="spiral turns (default: the robot config's, 24)")
-    ev.add_argument("--max-cycles", type=int, default=1000, help="episode length cap in steps (default 1000)")
+    ev.add_argument("--max-cycles", type=int, default=None, help="episode length cap in steps (default: paths run to their end, noisy_fixed 1000 steps)")
     ev.add_argument("--out", default="results", help="output folder (default results/)")
     ev.add_argument("--no-plots", action="store_true", help="skip the pictures")
     ev.add_argument("--no-steps", action="store_true", help="skip the per-step CSV records")

@@ -134,7 +134,7 @@ def _summary_markdown(
         f"marl {config['marl_version']}; seeds {config['seeds']}; robots {config['robots']}; "
         f"trajectories {config['trajectories']}; masses {config['masses_kg']} kg; dynamics {config['dynamics']}; "
         f"pose-estimation noise {config['pose_noise_m']} m; spiral j_max {config['j_max'] or 'from the robot config'}; "
-        f"episode cap {config['max_cycles']} steps. Controllers and their settings: `config.json`; "
+        f"episode cap {config['max_cycles'] or 'none (paths run to their end, others 1000 steps)'}. Controllers and their settings: `config.json`; "
         "robot configs: `robots/`.",
         "",
     ]

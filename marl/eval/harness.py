@@ -37,6 +37,8 @@ __all__ = ["DEFAULT_TRAJECTORIES", "Evaluation", "Run", "evaluate", "run_evaluat
 
 #: The thesis's test trajectories and the robustness target (design evaluation.md).
 DEFAULT_TRAJECTORIES = ("spiral", "cardioid", "insect", "noisy_fixed")
+#: Episode length of trajectories without an end (noisy_fixed, random), steps.
+_UNBOUNDED_STEPS = 1000
 #: Reward mode of the evaluation envs (rewards are not part of the metrics).
 _REWARD_MODE = "collaborative"
 
@@ -182,7 +184,7 @@ def run_evaluation(
     pose_noise: float | Sequence[float] = 0.0,
     seeds: int | Sequence[int] = 0,
     j_max: int | None = None,
-    max_cycles: int = 1000,
+    max_cycles: int | None = None,
     progress: bool = True,
     on_incompatible: str = "raise",
 ) -> Evaluation:
@@ -200,7 +202,9 @@ def run_evaluation(
             controllers that estimate the pose: the PID).
         seeds: env seeds (targets of ``noisy_fixed``, observation noise, pose noise).
         j_max: spiral turns (default: the robot config's, 24 for the shipped robots).
-        max_cycles: episode length cap, steps (unbounded targets run exactly this long).
+        max_cycles: episode length cap, steps. Default: a path trajectory (spiral,
+            cardioid, insect, recorded) runs to its end, an unbounded one (noisy_fixed,
+            random) for 1000 steps (10 s, the thesis's episode).
         progress: show a progress bar.
         on_incompatible: ``"raise"`` (default) or ``"record"``: what to do when a
             controller cannot drive a robot (a centralised policy on another number of
@@ -214,8 +218,8 @@ def run_evaluation(
     """
     if on_incompatible not in ("raise", "record"):
         raise ValueError(f"on_incompatible must be 'raise' or 'record', got {on_incompatible!r}")
-    if isinstance(max_cycles, bool) or not isinstance(max_cycles, (int, np.integer)) or max_cycles < 1:
-        raise ValueError(f"max_cycles must be a positive integer, got {max_cycles!r}")
+    if max_cycles is not None and (isinstance(max_cycles, bool) or not isinstance(max_cycles, (int, np.integer)) or max_cycles < 1):
+        raise ValueError(f"max_cycles must be a positive integer or None, got {max_cycles!r}")
     resolved = _controllers(controllers)
     trajectory_list = [str(t) for t in _as_list(trajectories, "trajectories")]
     unknown = [t for t in trajectory_list if t not in marl.trajectory_names()]
@@ -232,7 +236,7 @@ def run_evaluation(
         _as_list(robots, "robots"), _as_list(masses, "masses"), _as_list(dynamics, "dynamics")
     ):
         robot = Robot(robot_name, **_robot_overrides(mass, model, j_max))
-        envs = {t: _core.Env(robot._core, _REWARD_MODE, t, int(max_cycles), 0) for t in trajectory_list}
+        envs = {t: _core.Env(robot._core, _REWARD_MODE, t, _episode_cap(robot, t, max_cycles), 0) for t in trajectory_list}
         variants.append((robot, envs))
 
     jobs = [
@@ -283,7 +287,7 @@ def run_evaluation(
         "pose_noise_m": noise_list,
         "seeds": seed_list,
         "j_max": j_max,
-        "max_cycles": int(max_cycles),
+        "max_cycles": max_cycles,
         "reward_mode": _REWARD_MODE,
     }
     robot_yaml = {f"{robot.name}__m{robot.mass:g}__{robot.dynamics}": robot.to_yaml() for robot, _ in variants}
@@ -315,6 +319,14 @@ def evaluate(
     if out is not None:
         evaluation.write(out, plots=plots, step_records=step_records)
     return evaluation.summary
+
+
+def _episode_cap(robot: Robot, trajectory: str, max_cycles: int | None) -> int:
+    """``max_cycles``, or by default a path's whole length and 1000 steps otherwise."""
+    if max_cycles is not None:
+        return int(max_cycles)
+    path = robot.trajectory_path(trajectory)
+    return len(path) - 1 if path is not None else _UNBOUNDED_STEPS
 
 
 def _run_episode(controller: Controller, env: _core.Env, run: Run) -> None:

@@ -14,7 +14,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
+from matplotlib.cbook import violin_stats
 from matplotlib.figure import Figure
+from scipy.stats import gaussian_kde
 
 if TYPE_CHECKING:
     from marl.eval.harness import Run
@@ -27,6 +29,14 @@ _DPI = 90
 def _colours(controllers: Sequence[str]) -> dict[str, str]:
     palette = [f"C{i}" for i in range(10)]
     return {c: palette[i % len(palette)] for i, c in enumerate(controllers)}
+
+
+def _kde(values: np.ndarray, coords: np.ndarray) -> np.ndarray:
+    """Gaussian kernel density (Scott's bandwidth, as matplotlib's own) of ``values`` at
+    ``coords``; scipy's is vectorised, matplotlib's default loops in Python."""
+    if np.ptp(values) == 0:
+        return np.where(coords == values[0], 1.0, 0.0)
+    return gaussian_kde(values)(coords)
 
 
 def violin_figure(runs: Sequence[Run], marks: pd.DataFrame, title: str, path: Path) -> Path:
@@ -47,10 +57,12 @@ def violin_figure(runs: Sequence[Run], marks: pd.DataFrame, title: str, path: Pa
             errors = np.concatenate([r.tracking_error for r in selected]) * 100.0
             currents = np.concatenate([np.abs(r.current).ravel() for r in selected])
             for ax, values in ((ax_error, errors), (ax_current, currents)):
-                parts = ax.violinplot([values], positions=[x], widths=width * 0.9, showmedians=True)
+                parts = ax.violin(violin_stats([values], _kde), positions=[x], widths=width * 0.9, showmedians=True)
                 for body in parts["bodies"]:
                     body.set_facecolor(colours[controller])
                     body.set_alpha(0.6)
+                for line in ("cbars", "cmins", "cmaxes", "cmedians"):
+                    parts[line].set_color(colours[controller])
             row = marks[(marks["trajectory"] == trajectory) & (marks["controller"] == controller)] if len(marks) else marks
             if len(row):
                 ax_error.annotate(
