@@ -17,7 +17,7 @@ reports them. The numbers behind every mark are listed under the table.
 from __future__ import annotations
 
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -36,58 +36,52 @@ TRACKING = ("spiral", "cardioid", "insect")
 
 @dataclass(frozen=True)
 class Row:
-    """One row of the table: a label, and which runs of ``summary.csv`` belong to it."""
+    """One row of the table and which runs of ``summary.csv`` belong to it."""
 
     label: str
     how: str
-    select: Callable[[pd.DataFrame, str, int, float], pd.Series]
+    #: "trained": the trained robot; "other cables": robots with another number of cables.
+    robots: str = "trained"
+    #: "own": the trained robot's mass; "other": any other; "any".
+    mass: str = "own"
+    pose_noise: bool = False
+    dynamics: str = "ideal"
+    trajectories: tuple[str, ...] = TRACKING
 
-
-def _nominal(df: pd.DataFrame, trained: str, mass: float) -> pd.Series:
-    return (df["robot"] == trained) & (df["mass_kg"] == mass) & (df["dynamics"] == "ideal") & (df["pose_noise_m"] == 0)
+    def select(self, df: pd.DataFrame, trained: Robot) -> pd.Series:
+        rows = df["trajectory"].isin(self.trajectories) & (df["dynamics"] == self.dynamics)
+        rows &= (df["pose_noise_m"] > 0) if self.pose_noise else (df["pose_noise_m"] == 0)
+        if self.robots == "trained":
+            rows &= df["robot"] == trained.name
+        else:
+            rows &= df["n_cables"] != trained.n_cables
+        if self.mass == "own":
+            rows &= df["mass_kg"] == trained.mass
+        elif self.mass == "other":
+            rows &= df["mass_kg"] != trained.mass
+        return rows
 
 
 ROWS = (
-    Row(
-        "trained configuration",
-        "the trained robot at its own mass on spiral, cardioid, insect",
-        lambda df, trained, n, mass: _nominal(df, trained, mass) & df["trajectory"].isin(TRACKING),
-    ),
-    Row(
-        "different mass",
-        "the trained robot at any other mass on spiral, cardioid, insect",
-        lambda df, trained, n, mass: (df["robot"] == trained)
-        & (df["mass_kg"] != mass)
-        & (df["dynamics"] == "ideal")
-        & (df["pose_noise_m"] == 0)
-        & df["trajectory"].isin(TRACKING),
-    ),
-    Row(
-        "noisy fixed target",
-        "the trained robot at its own mass on noisy_fixed",
-        lambda df, trained, n, mass: _nominal(df, trained, mass) & (df["trajectory"] == "noisy_fixed"),
-    ),
+    Row("trained configuration", "the trained robot at its own mass on spiral, cardioid, insect"),
+    Row("different mass", "the trained robot at any other mass on spiral, cardioid, insect", mass="other"),
+    Row("noisy fixed target", "the trained robot at its own mass on noisy_fixed", trajectories=("noisy_fixed",)),
     Row(
         "different number of cables",
         "robots with another number of cables (any mass, ideal, no pose noise) on spiral, cardioid, insect",
-        lambda df, trained, n, mass: (df["n_cables"] != n)
-        & (df["dynamics"] == "ideal")
-        & (df["pose_noise_m"] == 0)
-        & df["trajectory"].isin(TRACKING),
+        robots="other cables",
+        mass="any",
     ),
     Row(
         "error in position estimation",
         "the trained robot at its own mass with pose-estimation noise > 0 on spiral, cardioid, insect",
-        lambda df, trained, n, mass: (df["robot"] == trained)
-        & (df["mass_kg"] == mass)
-        & (df["dynamics"] == "ideal")
-        & (df["pose_noise_m"] > 0)
-        & df["trajectory"].isin(TRACKING),
+        pose_noise=True,
     ),
     Row(
         "model mismatch",
-        "any robot with `dynamics: elastic` on spiral, cardioid, insect",
-        lambda df, trained, n, mass: (df["dynamics"] == "elastic") & df["trajectory"].isin(TRACKING),
+        "the trained robot with `dynamics: elastic` (any mass) on spiral, cardioid, insect",
+        mass="any",
+        dynamics="elastic",
     ),
 )
 
@@ -139,7 +133,7 @@ def robustness_table(
     controllers = list(dict.fromkeys(results["controller"]))
     rows = []
     for row in ROWS:
-        selected = results[row.select(results, trained.name, trained.n_cables, trained.mass)]
+        selected = results[row.select(results, trained)]
         entry = {"condition": row.label, "runs": row.how}
         for controller in controllers:
             mark, numbers = _cell(selected[selected["controller"] == controller], error_bound)
