@@ -20,6 +20,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
 import pandas as pd
 
 from marl.eval.metrics import METRIC_COLUMNS
@@ -92,9 +93,12 @@ def write_artifacts(evaluation: Evaluation, out: Path, *, plots: bool = True, st
         for run in evaluation.runs:
             if run.tracking_error.size:
                 path = steps_dir / f"{run.run_id}.csv"
+                frame = run.steps_frame()
                 with open(path, "w", newline="") as f:
                     f.write("# " + json.dumps(run.condition_row() | {"dt_s": run.dt}) + "\n")
-                    run.steps_frame().to_csv(f, index=False, float_format="%.7g")
+                    f.write(",".join(frame.columns) + "\n")
+                    # numpy writes 4x faster than DataFrame.to_csv; every column is numeric.
+                    np.savetxt(f, frame.to_numpy(dtype=float), fmt="%.7g", delimiter=",")
 
     pictures: list[Path] = []
     if plots:

@@ -76,7 +76,7 @@ def violin_figure(runs: Sequence[Run], marks: pd.DataFrame, title: str, path: Pa
     handles = [ax_error.plot([], [], color=colours[c], lw=6, alpha=0.6, label=c)[0] for c in controllers]
     ax_error.legend(handles=handles, loc="upper left", fontsize=8)
     ax_error.set_title(title, fontsize=10)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.1, right=0.98, top=0.94, bottom=0.07, hspace=0.08)  # tight_layout costs a draw
     fig.savefig(path)
     return path
 
@@ -109,6 +109,6 @@ def overlay_figure(runs: Sequence[Run], title: str, path: Path) -> Path:
                 ax.set_title(trajectory, fontsize=10)
     axes[0, 0].legend(fontsize=7, loc="best")
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.07, right=0.98, top=0.88 if spatial else 0.8, bottom=0.1 if spatial else 0.17, wspace=0.35, hspace=0.35)
     fig.savefig(path)
     return path

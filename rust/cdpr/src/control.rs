@@ -22,9 +22,11 @@
 //!    coupling the smallest correction would be a per-cable clip, which is what the env's
 //!    current saturation (eq. 3.4-3.6) already does to any command.
 //!
-//!        min 1/2 |delta|^2 + 1/2 force_weight |s|^2
-//!        s.t. J^T delta - s = 0,   lo_k <= delta_k <= hi_k,
-//!        lo_k = (i_min + margin) / K_motor + v_k - u_kin,k,  hi_k = (i_max - margin) / K_motor + v_k - u_kin,k
+//!    ```text
+//!    min 1/2 |delta|^2 + 1/2 force_weight |s|^2
+//!    s.t. J^T delta - s = 0,   lo_k <= delta_k <= hi_k,
+//!    lo_k = (i_min + margin) / K_motor + v_k - u_kin,k,  hi_k = (i_max - margin) / K_motor + v_k - u_kin,k
+//!    ```
 //!
 //!    (and the set-speed limits where they can be met together with the current limits),
 //!    solved with Clarabel. The actions are u / speed_limit, in [-1, 1].
