@@ -8,9 +8,9 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+use cdpr::control::{ControlError, DEFAULT_PID_YAML};
 use cdpr::env::{central_observation_dim, state_dim};
 use cdpr::robot::{to_coords, Aabb};
-use cdpr::control::{ControlError, DEFAULT_PID_YAML};
 use cdpr::{
     kinematics, shipped, statics, trajectory, ConfigError as CoreConfigError, Env, EnvError, EnvOptions, PidConfig,
     PidController, RewardMode, Robot, RobotConfig, TrajectoryKind, Vec3, OBS_DIM,
