@@ -4,12 +4,16 @@ One agent per winch: ``marl.parallel_env(robot="cdpr4")`` is a PettingZoo parall
 whose agents ``cable_0 ... cable_{n-1}`` each see their own cable and set their own motor
 speed, so one shared policy can drive robots with any number of cables. The physics lives
 in a Rust core (``marl._core``); see ``docs/model.md`` for the model.
+
+For training, ``marl.make_batch(robot="cdpr4", num_envs=1024)`` steps many robots in one
+call (numpy arrays), and ``marl.torchrl.CDPREnv`` is the same batch as a torchrl env.
 """
 
 from pettingzoo import register as _register
 
 from marl import _core
 from marl._core import ConfigError, EnvStateError
+from marl.envs.batch import CDPRBatch, env_seed, make_batch
 from marl.envs.cdpr import INFO_KEYS, CDPRParallelEnv
 from marl.envs.cdpr_v0 import env, parallel_env, raw_env
 from marl.envs.single_agent import CDPRSingleAgentEnv, single_agent_env
@@ -18,6 +22,7 @@ from marl.robot import Robot, shipped_robots
 __version__ = "0.1.0"
 
 __all__ = [
+    "CDPRBatch",
     "CDPRParallelEnv",
     "CDPRSingleAgentEnv",
     "ConfigError",
@@ -25,6 +30,8 @@ __all__ = [
     "INFO_KEYS",
     "Robot",
     "env",
+    "env_seed",
+    "make_batch",
     "parallel_env",
     "raw_env",
     "reward_modes",

@@ -94,8 +94,89 @@ pub fn state_dim(n: usize, dof: usize) -> usize {
     5 * dof + n
 }
 
+/// One env's output buffers as mutable slices: the single [`Env`] points them at its
+/// [`Outputs`], a [`crate::batch::Batch`] at env i's rows of its structure-of-arrays
+/// buffers. Per-cable slices have n entries, 3D vectors 3 (x, y, z; y = 0 for planar robots).
+/// The step only writes these (it never reads back an earlier step's outputs), so whatever
+/// a caller does with the buffers between steps cannot change the physics.
+#[derive(Debug)]
+pub struct OutputsMut<'a> {
+    pub observation: &'a mut [f32],
+    pub reward: &'a mut [f64],
+    pub cable_length: &'a mut [f64],
+    pub target_length: &'a mut [f64],
+    pub current: &'a mut [f64],
+    pub tension: &'a mut [f64],
+    pub set_speed: &'a mut [f64],
+    pub action: &'a mut [f64],
+    pub saturated: &'a mut [bool],
+    pub ee_position: &'a mut [f64],
+    pub ee_velocity: &'a mut [f64],
+    pub target_position: &'a mut [f64],
+    pub tracking_error: &'a mut f64,
+    pub terminated: &'a mut bool,
+    pub truncated: &'a mut bool,
+    pub central_observation: &'a mut [f32],
+    pub state: &'a mut [f32],
+}
+
+impl OutputsMut<'_> {
+    /// Copy every output of `other` (same robot) into `self`.
+    pub fn copy_from(&mut self, other: &OutputsMut<'_>) {
+        self.observation.copy_from_slice(other.observation);
+        self.reward.copy_from_slice(other.reward);
+        self.cable_length.copy_from_slice(other.cable_length);
+        self.target_length.copy_from_slice(other.target_length);
+        self.current.copy_from_slice(other.current);
+        self.tension.copy_from_slice(other.tension);
+        self.set_speed.copy_from_slice(other.set_speed);
+        self.action.copy_from_slice(other.action);
+        self.saturated.copy_from_slice(other.saturated);
+        self.ee_position.copy_from_slice(other.ee_position);
+        self.ee_velocity.copy_from_slice(other.ee_velocity);
+        self.target_position.copy_from_slice(other.target_position);
+        *self.tracking_error = *other.tracking_error;
+        *self.terminated = *other.terminated;
+        *self.truncated = *other.truncated;
+        self.central_observation.copy_from_slice(other.central_observation);
+        self.state.copy_from_slice(other.state);
+    }
+
+    /// Whether the episode ended at this step.
+    #[inline]
+    pub fn done(&self) -> bool {
+        *self.terminated || *self.truncated
+    }
+}
+
+impl Outputs {
+    /// Mutable slices over these outputs, for [`EnvState::reset`] and [`EnvState::step`].
+    pub fn view_mut(&mut self) -> OutputsMut<'_> {
+        OutputsMut {
+            observation: &mut self.observation,
+            reward: &mut self.reward,
+            cable_length: &mut self.cable_length,
+            target_length: &mut self.target_length,
+            current: &mut self.current,
+            tension: &mut self.tension,
+            set_speed: &mut self.set_speed,
+            action: &mut self.action,
+            saturated: &mut self.saturated,
+            ee_position: self.ee_position.as_mut_slice(),
+            ee_velocity: self.ee_velocity.as_mut_slice(),
+            target_position: self.target_position.as_mut_slice(),
+            tracking_error: &mut self.tracking_error,
+            terminated: &mut self.terminated,
+            truncated: &mut self.truncated,
+            central_observation: &mut self.central_observation,
+            state: &mut self.state,
+        }
+    }
+}
+
+/// Where an env is in its episode.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Phase {
+pub enum Phase {
     NotReset,
     Running,
     Over,
@@ -112,15 +193,42 @@ pub struct EnvOptions {
     pub seed: u64,
 }
 
-/// One simulated robot following one trajectory.
+impl EnvOptions {
+    fn check(&self) -> Result<(), EnvError> {
+        check_max_cycles(self.max_cycles)
+    }
+}
+
+fn check_max_cycles(max_cycles: usize) -> Result<(), EnvError> {
+    if max_cycles == 0 {
+        return Err(EnvError::Config(crate::error::ConfigError::new("max_cycles", "must be at least 1")));
+    }
+    Ok(())
+}
+
+/// Check one env's actions: one per cable, all finite.
+pub fn check_actions<A: Copy + Into<f64>>(n_cables: usize, actions: &[A]) -> Result<(), EnvError> {
+    if actions.len() != n_cables {
+        return Err(EnvError::ActionCount { expected: n_cables, got: actions.len() });
+    }
+    if let Some((cable, value)) = actions.iter().map(|&a| a.into()).enumerate().find(|(_, a)| !a.is_finite()) {
+        return Err(EnvError::NonFiniteAction { cable, value });
+    }
+    Ok(())
+}
+
+/// Everything one env carries from one step to the next: the end effector, the target
+/// generator, the RNGs and the histories the observations and rewards need. The step
+/// logic lives here, once, and writes its results into an [`OutputsMut`]; the robot and
+/// options are passed in, so that a batch shares one copy of them.
 #[derive(Debug, Clone)]
-pub struct Env {
-    robot: Arc<Robot>,
-    options: EnvOptions,
+pub struct EnvState {
     trajectory: Trajectory,
     target_rng: ChaCha8Rng,
     noise_rng: ChaCha8Rng,
     ee: EeState,
+    target: Vec3,
+    position_error: f64,
     previous_position: Vec3,
     previous_error: Vec3,
     previous_position_error: f64,
@@ -134,19 +242,16 @@ pub struct Env {
     phase: Phase,
     /// Where the next `random` episode may start (the last pose of a finished episode).
     continue_from: Option<Vec3>,
-    out: Outputs,
 }
 
-impl Env {
-    /// Build an env; fails if the trajectory does not fit the robot or a start pose
-    /// cannot be held within the current limits.
-    pub fn new(robot: Arc<Robot>, options: EnvOptions, config_dir: Option<&Path>) -> Result<Self, EnvError> {
-        if options.max_cycles == 0 {
-            return Err(EnvError::Config(crate::error::ConfigError::new("max_cycles", "must be at least 1")));
-        }
-        let trajectory = Trajectory::new(&robot, options.trajectory, config_dir)?;
+impl EnvState {
+    /// Build the state of an env; fails if the trajectory does not fit the robot or a
+    /// start pose cannot be held within the current limits.
+    pub fn new(robot: &Robot, options: &EnvOptions, config_dir: Option<&Path>) -> Result<Self, EnvError> {
+        options.check()?;
+        let trajectory = Trajectory::new(robot, options.trajectory, config_dir)?;
         let start = trajectory.fixed_start().unwrap_or(robot.start);
-        if let Err(e) = tension_distribution(&robot, &start, &Vec3::zeros()) {
+        if let Err(e) = tension_distribution(robot, &start, &Vec3::zeros()) {
             let field = if trajectory.fixed_start().is_some() {
                 format!("trajectories.{}", options.trajectory.name())
             } else {
@@ -158,12 +263,13 @@ impl Env {
             )));
         }
         let n = robot.n_cables();
-        let dof = robot.dof;
-        let mut env = Self {
+        let mut state = Self {
             trajectory,
             target_rng: ChaCha8Rng::seed_from_u64(0),
             noise_rng: ChaCha8Rng::seed_from_u64(0),
             ee: EeState::at_rest(start),
+            target: start,
+            position_error: 0.0,
             previous_position: start,
             previous_error: Vec3::zeros(),
             previous_position_error: 0.0,
@@ -175,15 +281,13 @@ impl Env {
             steps: 0,
             phase: Phase::NotReset,
             continue_from: None,
-            out: Outputs::new(n, dof),
-            options,
-            robot,
         };
-        env.seed(env.options.seed);
-        Ok(env)
+        state.seed(options.seed);
+        Ok(state)
     }
 
-    fn seed(&mut self, seed: u64) {
+    /// Restart the RNGs from `seed`.
+    pub fn seed(&mut self, seed: u64) {
         // Separate streams: switching observation noise on or off leaves targets unchanged.
         self.target_rng = ChaCha8Rng::seed_from_u64(seed);
         self.target_rng.set_stream(1);
@@ -191,21 +295,8 @@ impl Env {
         self.noise_rng.set_stream(2);
     }
 
-    pub fn robot(&self) -> &Arc<Robot> {
-        &self.robot
-    }
-
-    pub fn options(&self) -> &EnvOptions {
-        &self.options
-    }
-
     pub fn trajectory(&self) -> &Trajectory {
         &self.trajectory
-    }
-
-    /// Outputs of the last `reset` or `step`.
-    pub fn outputs(&self) -> &Outputs {
-        &self.out
     }
 
     /// Control steps taken in this episode.
@@ -213,35 +304,39 @@ impl Env {
         self.steps
     }
 
+    pub fn phase(&self) -> Phase {
+        self.phase
+    }
+
     /// Steps an episode lasts at most: `max_cycles`, or less for a shorter path.
-    pub fn episode_length(&self) -> usize {
+    pub fn episode_length(&self, max_cycles: usize) -> usize {
         match self.trajectory.steps() {
-            Some(steps) => steps.min(self.options.max_cycles),
-            None => self.options.max_cycles,
+            Some(steps) => steps.min(max_cycles),
+            None => max_cycles,
         }
     }
 
-    pub fn set_max_cycles(&mut self, max_cycles: usize) -> Result<(), EnvError> {
-        if max_cycles == 0 {
-            return Err(EnvError::Config(crate::error::ConfigError::new("max_cycles", "must be at least 1")));
+    /// Whether `step` may be called now.
+    pub fn check_running(&self) -> Result<(), EnvError> {
+        match self.phase {
+            Phase::NotReset => Err(EnvError::NotReset),
+            Phase::Over => Err(EnvError::EpisodeOver),
+            Phase::Running => Ok(()),
         }
-        self.options.max_cycles = max_cycles;
-        Ok(())
     }
 
     /// Start an episode. With a seed, the RNGs restart and the robot starts at its
     /// configured start; without, `random` episodes continue from where the last one
     /// ended when that pose is valid (thesis 3.3).
-    pub fn reset(&mut self, seed: Option<u64>) -> Result<&Outputs, EnvError> {
+    pub fn reset(&mut self, robot: &Robot, seed: Option<u64>, out: &mut OutputsMut<'_>) -> Result<(), EnvError> {
         if let Some(seed) = seed {
             self.seed(seed);
             self.continue_from = None;
         }
-        let robot = Arc::clone(&self.robot);
         let candidates = [self.trajectory.fixed_start(), self.continue_from.take(), Some(robot.start)];
         let mut start_and_tension = None;
         for start in candidates.into_iter().flatten() {
-            if let Ok(tension) = tension_distribution(&robot, &start, &Vec3::zeros()) {
+            if let Ok(tension) = tension_distribution(robot, &start, &Vec3::zeros()) {
                 start_and_tension = Some((start, tension));
                 break;
             }
@@ -256,113 +351,106 @@ impl Env {
         for (k, t) in tension.iter().enumerate() {
             // At rest (v = 0) the hold current i = T / (K_c / r) needs the set speed i / K_motor.
             let hold_current = t / robot.tension_per_amp;
-            self.out.set_speed[k] = hold_current / motor.speed_gain;
-            self.out.action[k] = 0.0;
-            self.out.saturated[k] = false;
-            self.applied_normalised[k] = self.out.set_speed[k] / motor.speed_limit;
+            out.set_speed[k] = hold_current / motor.speed_gain;
+            out.action[k] = 0.0;
+            out.saturated[k] = false;
+            self.applied_normalised[k] = out.set_speed[k] / motor.speed_limit;
         }
-        let target = self.trajectory.reset(&start, &mut self.target_rng);
-        self.out.target_position = target;
-        self.measure();
-        for (history, &length) in self.length_history.iter_mut().zip(&self.out.cable_length) {
+        self.target = self.trajectory.reset(&start, &mut self.target_rng);
+        self.measure(robot, out);
+        for (history, &length) in self.length_history.iter_mut().zip(out.cable_length.iter()) {
             *history = [length; 4];
         }
-        self.previous_error = target - start;
-        self.previous_position_error = self.out.tracking_error;
+        self.previous_error = self.target - start;
+        self.previous_position_error = self.position_error;
         self.previous_cable_error.copy_from_slice(&self.cable_error);
-        self.out.reward.fill(0.0);
-        self.out.terminated = false;
-        self.out.truncated = false;
-        self.observe();
+        out.reward.fill(0.0);
+        *out.terminated = false;
+        *out.truncated = false;
+        self.observe(robot, out);
         self.phase = Phase::Running;
-        Ok(&self.out)
+        Ok(())
     }
 
-    /// Apply one normalised action per cable (values outside [-1, 1] are clipped; NaN or
-    /// infinite values are rejected) and advance one control step.
-    pub fn step(&mut self, actions: &[f64]) -> Result<&Outputs, EnvError> {
-        match self.phase {
-            Phase::NotReset => return Err(EnvError::NotReset),
-            Phase::Over => return Err(EnvError::EpisodeOver),
-            Phase::Running => {}
-        }
-        let n = self.robot.n_cables();
-        if actions.len() != n {
-            return Err(EnvError::ActionCount { expected: n, got: actions.len() });
-        }
-        if let Some((cable, &value)) = actions.iter().enumerate().find(|(_, a)| !a.is_finite()) {
-            return Err(EnvError::NonFiniteAction { cable, value });
-        }
-        let robot = Arc::clone(&self.robot);
+    /// Advance one control step with one normalised action per cable, already checked
+    /// by [`check_actions`] (values outside [-1, 1] are clipped here) while the env is
+    /// running ([`EnvState::check_running`]).
+    pub fn step<A: Copy + Into<f64>>(
+        &mut self,
+        robot: &Robot,
+        options: &EnvOptions,
+        actions: &[A],
+        out: &mut OutputsMut<'_>,
+    ) {
+        debug_assert_eq!(self.phase, Phase::Running);
         let motor = &robot.config.motor;
         // self.winding holds the measured winding speeds of time t (from measure()).
-        for (k, action) in actions.iter().enumerate() {
-            let a = action.clamp(-1.0, 1.0);
+        for (k, &action) in actions.iter().enumerate() {
+            let a = action.into().clamp(-1.0, 1.0);
             let sat = saturate(motor, a, self.winding[k]);
-            self.out.action[k] = a;
-            self.out.set_speed[k] = sat.applied;
-            self.out.saturated[k] = sat.saturated;
+            out.action[k] = a;
+            out.set_speed[k] = sat.applied;
+            out.saturated[k] = sat.saturated;
             self.applied_normalised[k] = sat.applied / motor.speed_limit;
         }
         self.previous_position = self.ee.position;
-        self.previous_error = self.out.target_position - self.ee.position;
-        self.previous_position_error = self.out.tracking_error;
+        self.previous_error = self.target - self.ee.position;
+        self.previous_position_error = self.position_error;
         self.previous_cable_error.copy_from_slice(&self.cable_error);
         let substeps = robot.config.substeps;
-        integrate_ideal(&robot, &mut self.ee, &self.out.set_speed, robot.config.dt / substeps as f64, substeps);
+        integrate_ideal(robot, &mut self.ee, out.set_speed, robot.config.dt / substeps as f64, substeps);
         self.steps += 1;
-        self.out.target_position = self.trajectory.advance(&mut self.target_rng);
-        self.measure();
-        for (history, &length) in self.length_history.iter_mut().zip(&self.out.cable_length) {
+        self.target = self.trajectory.advance(&mut self.target_rng);
+        self.measure(robot, out);
+        for (history, &length) in self.length_history.iter_mut().zip(out.cable_length.iter()) {
             *history = [history[1], history[2], history[3], length];
         }
-        self.observe();
+        self.observe(robot, out);
         let inputs = RewardInputs {
-            position_error: self.out.tracking_error,
+            position_error: self.position_error,
             previous_position_error: self.previous_position_error,
             cable_error: &self.cable_error,
             previous_cable_error: &self.previous_cable_error,
-            current: &self.out.current,
-            action: &self.out.action,
+            current: out.current,
+            action: out.action,
             applied: &self.applied_normalised,
         };
         let scales =
             RewardScales { length_scale: robot.config.observation.length_scale, current_limits: motor.current_limits };
-        reward::compute(self.options.reward_mode, &robot.config.reward, scales, &inputs, &mut self.out.reward);
+        reward::compute(options.reward_mode, &robot.config.reward, scales, &inputs, out.reward);
 
         let position = self.ee.position;
         let escaped = !(position.iter().all(|x| x.is_finite()) && robot.workspace.contains(&position));
-        self.out.terminated = escaped;
-        self.out.truncated = !escaped && self.steps >= self.episode_length();
-        if self.out.terminated || self.out.truncated {
+        *out.terminated = escaped;
+        *out.truncated = !escaped && self.steps >= self.episode_length(options.max_cycles);
+        if out.done() {
             self.phase = Phase::Over;
             self.continue_from = (!escaped && robot.target_box.contains(&position)).then_some(position);
         }
-        Ok(&self.out)
     }
 
     /// Measurements at the current state: lengths, winding speeds, currents, tensions,
-    /// target lengths and errors.
-    fn measure(&mut self) {
-        let robot = &self.robot;
+    /// target lengths and errors. Reads the set speeds of this step from `out`.
+    fn measure(&mut self, robot: &Robot, out: &mut OutputsMut<'_>) {
         let motor = &robot.config.motor;
-        cable_lengths(robot, &self.ee.position, &mut self.out.cable_length);
-        cable_lengths(robot, &self.out.target_position, &mut self.out.target_length);
+        cable_lengths(robot, &self.ee.position, out.cable_length);
+        cable_lengths(robot, &self.target, out.target_length);
         winding_speeds(robot, &self.ee, &mut self.winding);
         for k in 0..robot.n_cables() {
-            let i = current(motor, self.out.set_speed[k], self.winding[k]);
-            self.out.current[k] = i;
-            self.out.tension[k] = robot.tension_per_amp * i.max(0.0);
-            self.cable_error[k] = (self.out.target_length[k] - self.out.cable_length[k]).abs();
+            let i = current(motor, out.set_speed[k], self.winding[k]);
+            out.current[k] = i;
+            out.tension[k] = robot.tension_per_amp * i.max(0.0);
+            self.cable_error[k] = (out.target_length[k] - out.cable_length[k]).abs();
         }
-        self.out.ee_position = self.ee.position;
-        self.out.ee_velocity = self.ee.velocity;
-        self.out.tracking_error = (self.out.target_position - self.ee.position).norm();
+        self.position_error = (self.target - self.ee.position).norm();
+        out.ee_position.copy_from_slice(self.ee.position.as_slice());
+        out.ee_velocity.copy_from_slice(self.ee.velocity.as_slice());
+        out.target_position.copy_from_slice(self.target.as_slice());
+        *out.tracking_error = self.position_error;
     }
 
     /// Normalised observations (eq. 5.2 per agent, eq. 5.1 centralised).
-    fn observe(&mut self) {
-        let robot = &self.robot;
+    fn observe(&mut self, robot: &Robot, out: &mut OutputsMut<'_>) {
         let obs_cfg = &robot.config.observation;
         let length = |l: f64| ((l / obs_cfg.length_scale - 0.5) * 2.0).clamp(-1.0, 1.0);
         let [i_lo, i_hi] = obs_cfg.current_range;
@@ -376,8 +464,8 @@ impl Env {
                 length(h[1]),
                 length(h[2]),
                 length(h[3]),
-                length(self.out.target_length[k]),
-                amps(self.out.current[k]),
+                length(out.target_length[k]),
+                amps(out.current[k]),
             ];
             for (j, value) in row.into_iter().enumerate() {
                 let value = if noisy {
@@ -385,7 +473,7 @@ impl Env {
                 } else {
                     value
                 };
-                self.out.observation[k * OBS_DIM + j] = value as f32;
+                out.observation[k * OBS_DIM + j] = value as f32;
             }
         }
 
@@ -394,7 +482,7 @@ impl Env {
         let origin = robot.workspace.min;
         let extent = robot.workspace.max_extent();
         let mut coords = [0.0; 3];
-        let mut write = |out: &mut Vec<f32>, offset: &mut usize, v: &Vec3, is_position: bool| {
+        let mut write = |out: &mut [f32], offset: &mut usize, v: &Vec3, is_position: bool| {
             let p = if is_position { (v - origin) / extent * 2.0 - Vec3::repeat(1.0) } else { v / extent };
             project(&p, dof, &mut coords[..dof]);
             for c in &coords[..dof] {
@@ -402,26 +490,94 @@ impl Env {
                 *offset += 1;
             }
         };
-        let error = self.out.target_position - self.ee.position;
+        let error = self.target - self.ee.position;
         let mut offset = 0;
-        let state = &mut self.out.state;
+        let state = &mut *out.state;
         write(state, &mut offset, &self.ee.position, true);
         write(state, &mut offset, &self.previous_position, true);
         write(state, &mut offset, &error, false);
         write(state, &mut offset, &self.previous_error, false);
-        for &i in &self.out.current {
+        for &i in out.current.iter() {
             state[offset] = amps(i) as f32;
             offset += 1;
         }
-        write(state, &mut offset, &self.out.target_position, true);
-        let central_len = self.out.central_observation.len();
-        for (dst, &src) in self.out.central_observation.iter_mut().zip(&self.out.state[..central_len]) {
+        write(state, &mut offset, &self.target, true);
+        let central_len = out.central_observation.len();
+        for (dst, &src) in out.central_observation.iter_mut().zip(&out.state[..central_len]) {
             *dst = if noisy {
                 (src as f64 + truncated_normal(&mut self.noise_rng, std, trunc)).clamp(-1.0, 1.0) as f32
             } else {
                 src
             };
         }
+    }
+}
+
+/// One simulated robot following one trajectory: an [`EnvState`] with its own robot,
+/// options and output buffers.
+#[derive(Debug, Clone)]
+pub struct Env {
+    robot: Arc<Robot>,
+    options: EnvOptions,
+    state: EnvState,
+    out: Outputs,
+}
+
+impl Env {
+    /// Build an env; fails if the trajectory does not fit the robot or a start pose
+    /// cannot be held within the current limits.
+    pub fn new(robot: Arc<Robot>, options: EnvOptions, config_dir: Option<&Path>) -> Result<Self, EnvError> {
+        let state = EnvState::new(&robot, &options, config_dir)?;
+        let out = Outputs::new(robot.n_cables(), robot.dof);
+        Ok(Self { robot, options, state, out })
+    }
+
+    pub fn robot(&self) -> &Arc<Robot> {
+        &self.robot
+    }
+
+    pub fn options(&self) -> &EnvOptions {
+        &self.options
+    }
+
+    pub fn trajectory(&self) -> &Trajectory {
+        self.state.trajectory()
+    }
+
+    /// Outputs of the last `reset` or `step`.
+    pub fn outputs(&self) -> &Outputs {
+        &self.out
+    }
+
+    /// Control steps taken in this episode.
+    pub fn steps(&self) -> usize {
+        self.state.steps()
+    }
+
+    /// Steps an episode lasts at most: `max_cycles`, or less for a shorter path.
+    pub fn episode_length(&self) -> usize {
+        self.state.episode_length(self.options.max_cycles)
+    }
+
+    pub fn set_max_cycles(&mut self, max_cycles: usize) -> Result<(), EnvError> {
+        check_max_cycles(max_cycles)?;
+        self.options.max_cycles = max_cycles;
+        Ok(())
+    }
+
+    /// Start an episode (see [`EnvState::reset`]).
+    pub fn reset(&mut self, seed: Option<u64>) -> Result<&Outputs, EnvError> {
+        self.state.reset(&self.robot, seed, &mut self.out.view_mut())?;
+        Ok(&self.out)
+    }
+
+    /// Apply one normalised action per cable (values outside [-1, 1] are clipped; NaN or
+    /// infinite values are rejected) and advance one control step.
+    pub fn step(&mut self, actions: &[f64]) -> Result<&Outputs, EnvError> {
+        self.state.check_running()?;
+        check_actions(self.robot.n_cables(), actions)?;
+        self.state.step(&self.robot, &self.options, actions, &mut self.out.view_mut());
+        Ok(&self.out)
     }
 }
 

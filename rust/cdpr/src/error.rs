@@ -33,3 +33,27 @@ pub enum EnvError {
     #[error("{0}")]
     Infeasible(String),
 }
+
+/// An invalid call on a batch: the env at fault (`None` for the batch as a whole) and why.
+#[derive(Debug, Clone, Error, PartialEq)]
+#[error("{}{source}", env.map(|i| format!("env {i}: ")).unwrap_or_default())]
+pub struct BatchError {
+    pub env: Option<usize>,
+    pub source: EnvError,
+}
+
+impl BatchError {
+    pub fn env(env: usize, source: EnvError) -> Self {
+        Self { env: Some(env), source }
+    }
+
+    pub fn batch(source: EnvError) -> Self {
+        Self { env: None, source }
+    }
+}
+
+impl From<EnvError> for BatchError {
+    fn from(source: EnvError) -> Self {
+        Self::batch(source)
+    }
+}

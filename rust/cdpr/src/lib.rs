@@ -8,9 +8,11 @@
 //!
 //! Module map: [`config`] (schema, validation) -> [`robot`] (validated geometry) ->
 //! [`kinematics`], [`actuator`], [`dynamics`], [`statics`] -> [`trajectory`], [`reward`]
-//! -> [`env`]. [`shipped`] holds the robot configs compiled into the library.
+//! -> [`env`] (one robot) -> [`batch`] (many robots stepped in parallel). [`shipped`]
+//! holds the robot configs compiled into the library.
 
 pub mod actuator;
+pub mod batch;
 pub mod config;
 pub mod dynamics;
 pub mod env;
@@ -22,9 +24,10 @@ pub mod shipped;
 pub mod statics;
 pub mod trajectory;
 
+pub use batch::{Batch, BatchOptions, BatchOutputs};
 pub use config::RobotConfig;
-pub use env::{Env, EnvOptions, Outputs, OBS_DIM};
-pub use error::{ConfigError, EnvError};
+pub use env::{Env, EnvOptions, EnvState, Outputs, OutputsMut, OBS_DIM};
+pub use error::{BatchError, ConfigError, EnvError};
 pub use reward::RewardMode;
 pub use robot::{Robot, Vec3};
 pub use trajectory::TrajectoryKind;

@@ -5,6 +5,7 @@
 //! precomputed paths with a fixed length; `noisy_fixed` is a fixed point with a noisy x.
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use rand::Rng;
 use rand_chacha::rand_core::SeedableRng;
@@ -67,10 +68,11 @@ impl TrajectoryKind {
     }
 }
 
+/// Path points are shared (`Arc`), so that the envs of a batch hold one copy between them.
 #[derive(Debug, Clone)]
 enum Mode {
     Random { cfg: RandomTrajectoryConfig, position: Vec3, velocity: Vec3 },
-    Path { points: Vec<Vec3>, index: usize },
+    Path { points: Arc<[Vec3]>, index: usize },
     NoisyFixed { base: Vec3, amplitude: f64, hold_steps: usize, step: usize, target: Vec3 },
 }
 
@@ -104,7 +106,7 @@ impl Trajectory {
                 let centre = centre_or(&s.centre);
                 let steps_per_turn = (s.period / dt).round().max(1.0) as usize;
                 let steps = s.j_max as usize * steps_per_turn;
-                let points = (0..=steps)
+                let points: Vec<Vec3> = (0..=steps)
                     .map(|i| {
                         let t = i as f64 * dt;
                         let j = ((i / steps_per_turn) + 1).min(s.j_max as usize) as f64;
@@ -118,7 +120,7 @@ impl Trajectory {
                         centre + Vec3::new(r * phase.sin(), y, r * phase.cos())
                     })
                     .collect();
-                Mode::Path { points, index: 0 }
+                Mode::Path { points: Arc::from(points), index: 0 }
             }
             TrajectoryKind::Cardioid => {
                 let c = &cfg.cardioid;
@@ -144,7 +146,7 @@ impl Trajectory {
                     let period = t_long - (t_long - t_short) * sweep;
                     theta += 2.0 * std::f64::consts::PI * dt / period;
                 }
-                Mode::Path { points, index: 0 }
+                Mode::Path { points: Arc::from(points), index: 0 }
             }
             TrajectoryKind::Insect | TrajectoryKind::Recorded => {
                 let (field, rc) = if kind == TrajectoryKind::Insect {
@@ -153,7 +155,7 @@ impl Trajectory {
                     ("trajectories.recorded.track", &cfg.recorded)
                 };
                 Mode::Path {
-                    points: recorded_points(rc, field, dof, robot.workspace.centre(), dt, config_dir)?,
+                    points: Arc::from(recorded_points(rc, field, dof, robot.workspace.centre(), dt, config_dir)?),
                     index: 0,
                 }
             }

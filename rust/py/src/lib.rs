@@ -8,14 +8,18 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+use cdpr::batch::{env_seed, CABLE_FIELDS, EE_FIELDS};
 use cdpr::env::{central_observation_dim, state_dim};
 use cdpr::robot::{to_coords, Aabb};
 use cdpr::{
-    kinematics, shipped, statics, trajectory, ConfigError as CoreConfigError, Env, EnvError, EnvOptions, RewardMode,
-    Robot, RobotConfig, TrajectoryKind, Vec3, OBS_DIM,
+    kinematics, shipped, statics, trajectory, Batch, BatchError, BatchOptions, BatchOutputs,
+    ConfigError as CoreConfigError, Env, EnvError, EnvOptions, RewardMode, Robot, RobotConfig, TrajectoryKind, Vec3,
+    OBS_DIM,
 };
-use numpy::ndarray::Array2;
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
+use numpy::ndarray::{Array2, ArrayView, IxDyn, ShapeBuilder};
+use numpy::{
+    Element, IntoPyArray, PyArray1, PyArray2, PyArrayDyn, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods,
+};
 use pyo3::create_exception;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
@@ -40,11 +44,27 @@ fn config_err(e: CoreConfigError) -> PyErr {
 }
 
 fn env_err(e: EnvError) -> PyErr {
+    env_err_in("", e)
+}
+
+/// `e` as a Python exception whose message starts with `context`.
+fn env_err_in(context: &str, e: EnvError) -> PyErr {
+    let message = format!("{context}{e}");
     match e {
-        EnvError::Config(c) => config_err(c),
-        EnvError::Infeasible(msg) => ConfigError::new_err(msg),
-        EnvError::NotReset | EnvError::EpisodeOver => EnvStateError::new_err(e.to_string()),
-        EnvError::ActionCount { .. } | EnvError::NonFiniteAction { .. } => PyValueError::new_err(e.to_string()),
+        EnvError::Config(_) | EnvError::Infeasible(_) => ConfigError::new_err(message),
+        EnvError::NotReset | EnvError::EpisodeOver => EnvStateError::new_err(message),
+        EnvError::ActionCount { .. } | EnvError::NonFiniteAction { .. } => PyValueError::new_err(message),
+    }
+}
+
+/// A batch error, naming the env (and, for actions, the agent) at fault.
+fn batch_err(e: BatchError) -> PyErr {
+    match (e.env, e.source) {
+        (Some(env), EnvError::NonFiniteAction { cable, value }) => {
+            PyValueError::new_err(format!("action of env {env}, agent cable_{cable} is not finite ({value})"))
+        }
+        (Some(env), source) => env_err_in(&format!("env {env}: "), source),
+        (None, source) => env_err(source),
     }
 }
 
@@ -401,6 +421,177 @@ impl PyEnv {
     }
 }
 
+/// A numpy array viewing `data` (no copy) with the given shape and element strides,
+/// kept alive by `owner`.
+///
+/// SAFETY (for callers): `data` must be a buffer of `owner` that is never reallocated
+/// while `owner` lives (the batch's buffers are allocated once, in `Batch::new`).
+unsafe fn view<'py, T: Element>(
+    owner: &Bound<'py, PyAny>,
+    data: &[T],
+    shape: &[usize],
+    strides: &[usize],
+) -> PyResult<Bound<'py, PyArrayDyn<T>>> {
+    let array = ArrayView::from_shape(IxDyn(shape).strides(IxDyn(strides)), data)
+        .map_err(|e| PyRuntimeError::new_err(format!("batch buffer view {shape:?}: {e}")))?;
+    Ok(unsafe { PyArrayDyn::borrow_from_array(&array, owner.clone()) })
+}
+
+/// Zero-copy views of every buffer of `outputs` (owned by `owner`), by output name.
+fn output_views<'py>(
+    owner: &Bound<'py, PyAny>,
+    outputs: &BatchOutputs,
+    n: usize,
+    dof: usize,
+) -> PyResult<Bound<'py, PyDict>> {
+    let py = owner.py();
+    let envs = outputs.num_envs();
+    let dict = PyDict::new(py);
+    let per_env = |len: usize| [envs, len];
+    // SAFETY: every slice below is a buffer of the batch `owner` holds (see `view`).
+    unsafe {
+        dict.set_item(
+            "observation",
+            view(owner, outputs.observation(), &[envs, n, OBS_DIM], &[n * OBS_DIM, OBS_DIM, 1])?,
+        )?;
+        dict.set_item("reward", view(owner, outputs.reward(), &per_env(n), &[n, 1])?)?;
+        let cable_row = CABLE_FIELDS.len() * n;
+        for (j, name) in CABLE_FIELDS.iter().enumerate() {
+            dict.set_item(*name, view(owner, &outputs.cable()[j * n..], &per_env(n), &[cable_row, 1])?)?;
+        }
+        dict.set_item("saturated", view(owner, outputs.saturated(), &per_env(n), &[n, 1])?)?;
+        // 3D vectors are stored as x, y, z; planar robots show x and z (stride 2).
+        let axis_stride = if dof == 2 { 2 } else { 1 };
+        let ee_row = EE_FIELDS.len() * 3;
+        for (j, name) in EE_FIELDS.iter().enumerate() {
+            dict.set_item(*name, view(owner, &outputs.ee()[j * 3..], &per_env(dof), &[ee_row, axis_stride])?)?;
+        }
+        dict.set_item("tracking_error", view(owner, outputs.tracking_error(), &[envs], &[1])?)?;
+        dict.set_item("terminated", view(owner, outputs.terminated(), &[envs], &[1])?)?;
+        dict.set_item("truncated", view(owner, outputs.truncated(), &[envs], &[1])?)?;
+        let (c, s) = (central_observation_dim(n, dof), state_dim(n, dof));
+        dict.set_item("central_observation", view(owner, outputs.central_observation(), &per_env(c), &[c, 1])?)?;
+        dict.set_item("state", view(owner, outputs.state(), &per_env(s), &[s, 1])?)?;
+    }
+    Ok(dict)
+}
+
+/// Many robots of one configuration stepped together (see `cdpr::batch`).
+#[pyclass(name = "Batch", module = "marl._core")]
+struct PyBatch {
+    inner: Batch,
+}
+
+#[pymethods]
+impl PyBatch {
+    #[new]
+    #[pyo3(signature = (robot, reward_mode, trajectory, max_cycles, seed, num_envs, auto_reset=true, num_threads=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        robot: &PyRobot,
+        reward_mode: &str,
+        trajectory: &str,
+        max_cycles: usize,
+        seed: u64,
+        num_envs: usize,
+        auto_reset: bool,
+        num_threads: Option<usize>,
+    ) -> PyResult<Self> {
+        let options = EnvOptions {
+            reward_mode: RewardMode::parse(reward_mode).map_err(config_err)?,
+            trajectory: TrajectoryKind::parse(trajectory).map_err(config_err)?,
+            max_cycles,
+            seed,
+        };
+        let batch = BatchOptions { num_envs, auto_reset, num_threads };
+        let inner =
+            Batch::new(Arc::clone(&robot.inner), options, batch, robot.config_dir.as_deref()).map_err(env_err)?;
+        Ok(Self { inner })
+    }
+
+    /// Reset every env (env i reseeded with env_seed(seed, i) when a seed is given).
+    #[pyo3(signature = (seed=None))]
+    fn reset(&mut self, py: Python<'_>, seed: Option<u64>) -> PyResult<()> {
+        let inner = &mut self.inner;
+        py.detach(|| inner.reset(seed).map(|_| ())).map_err(batch_err)
+    }
+
+    /// Reset the envs where `mask` (bool, shape (num_envs,)) is true.
+    #[pyo3(signature = (mask, seed=None))]
+    fn reset_envs(&mut self, py: Python<'_>, mask: PyReadonlyArray1<'_, bool>, seed: Option<u64>) -> PyResult<()> {
+        let mask = mask.as_slice()?;
+        let inner = &mut self.inner;
+        py.detach(|| inner.reset_envs(mask, seed).map(|_| ())).map_err(batch_err)
+    }
+
+    /// Step every env with float32 actions of shape (num_envs, n_cables), C-contiguous.
+    fn step(&mut self, py: Python<'_>, actions: PyReadonlyArray2<'_, f32>) -> PyResult<()> {
+        let expected = [self.inner.num_envs(), self.inner.robot().n_cables()];
+        if actions.shape() != expected {
+            return Err(PyValueError::new_err(format!(
+                "actions must have shape (num_envs, n_cables) = ({}, {}), got {:?}",
+                expected[0],
+                expected[1],
+                actions.shape()
+            )));
+        }
+        let actions = actions.as_slice()?;
+        let inner = &mut self.inner;
+        py.detach(|| inner.step(actions).map(|_| ())).map_err(batch_err)
+    }
+
+    /// Zero-copy numpy views of the output buffers, by name; overwritten in place by
+    /// every reset and step.
+    fn buffers<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyDict>> {
+        let this = slf.borrow();
+        let robot = this.inner.robot();
+        output_views(slf.as_any(), this.inner.outputs(), robot.n_cables(), robot.dof)
+    }
+
+    /// Zero-copy views of the final outputs of the envs' last episodes (auto_reset
+    /// batches), or None.
+    fn final_buffers<'py>(slf: &Bound<'py, Self>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let this = slf.borrow();
+        let robot = this.inner.robot();
+        this.inner.final_outputs().map(|f| output_views(slf.as_any(), f, robot.n_cables(), robot.dof)).transpose()
+    }
+
+    /// Steps taken in each env's current episode.
+    fn steps<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<u64>> {
+        PyArray1::from_iter(py, self.inner.envs().iter().map(|e| e.steps() as u64))
+    }
+    #[getter]
+    fn num_envs(&self) -> usize {
+        self.inner.num_envs()
+    }
+    #[getter]
+    fn auto_reset(&self) -> bool {
+        self.inner.batch_options().auto_reset
+    }
+    #[getter]
+    fn episode_length(&self) -> usize {
+        self.inner.envs()[0].episode_length(self.inner.options().max_cycles)
+    }
+    #[getter]
+    fn max_cycles(&self) -> usize {
+        self.inner.options().max_cycles
+    }
+    #[getter]
+    fn trajectory(&self) -> &'static str {
+        self.inner.options().trajectory.name()
+    }
+    #[getter]
+    fn reward_mode(&self) -> &'static str {
+        self.inner.options().reward_mode.name()
+    }
+}
+
+/// Seed of env `index` in a batch seeded `seed` (SplitMix64; see `cdpr::batch::env_seed`).
+#[pyfunction(name = "env_seed")]
+fn py_env_seed(seed: u64, index: usize) -> u64 {
+    env_seed(seed, index)
+}
+
 #[pyfunction]
 fn shipped_robots() -> Vec<&'static str> {
     shipped::names()
@@ -454,6 +645,8 @@ fn synthesize_insect_csv(
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyRobot>()?;
     m.add_class::<PyEnv>()?;
+    m.add_class::<PyBatch>()?;
+    m.add_function(wrap_pyfunction!(py_env_seed, m)?)?;
     m.add("ConfigError", m.py().get_type::<ConfigError>())?;
     m.add("EnvStateError", m.py().get_type::<EnvStateError>())?;
     m.add("OBS_DIM", OBS_DIM)?;

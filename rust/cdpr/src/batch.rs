@@ -1,0 +1,488 @@
+//! Many robots of one configuration, stepped together (docs/architecture.md, "Batch").
+//!
+//! A [`Batch`] holds `num_envs` [`EnvState`]s that share one robot and one set of
+//! options, and writes their outputs into structure-of-arrays buffers allocated once
+//! ([`BatchOutputs`]: observations `[num_envs, n, OBS_DIM]`, rewards `[num_envs, n]`, ...),
+//! so that a binding can hand them out as arrays without copying. A step validates every
+//! action first (a bad one rejects the whole call and advances no env), then steps the
+//! envs in parallel with rayon through the same [`EnvState::step`] the single
+//! [`crate::Env`] uses; nothing is allocated per step.
+//!
+//! Seeds: env `i` of a batch seeded `s` is seeded with [`env_seed`]`(s, i)`, so a batch is
+//! reproducible and each of its envs can be replayed alone (a single env reset with that
+//! seed produces the same episode).
+//!
+//! Episode ends: with `auto_reset`, an env whose episode ended is reset (without a new
+//! seed: its RNG streams continue, and a `random` episode continues from the last pose, as
+//! `Env::reset(None)` does) within the same step; its final outputs are kept in
+//! [`Batch::final_outputs`] and the main buffers hold the first outputs of its new
+//! episode. Without `auto_reset`, an ended env waits for [`Batch::reset_envs`] and
+//! stepping it is an error (torchrl's protocol: the collector resets ended envs).
+//!
+//! Threads: the step runs on rayon's global pool (sized by `RAYON_NUM_THREADS`, else one
+//! thread per core) unless `num_threads` asks for a pool of its own; `Some(1)` steps in the
+//! calling thread.
+
+use std::path::Path;
+use std::sync::Arc;
+
+use rayon::prelude::*;
+
+use crate::env::{
+    central_observation_dim, check_actions, state_dim, EnvOptions, EnvState, Outputs, OutputsMut, OBS_DIM,
+};
+use crate::error::{BatchError, ConfigError, EnvError};
+use crate::robot::{Robot, Vec3};
+
+/// Per-cable quantities in the `cable` buffer, in this order (each `[num_envs, n]`).
+pub const CABLE_FIELDS: [&str; 6] = ["cable_length", "target_length", "current", "tension", "set_speed", "action"];
+/// 3D vectors in the `ee` buffer, in this order (each `[num_envs, 3]`, x, y, z).
+pub const EE_FIELDS: [&str; 3] = ["ee_position", "ee_velocity", "target_position"];
+
+/// Fewest envs one rayon task steps: below this, splitting costs more than it saves.
+const MIN_ENVS_PER_TASK: usize = 8;
+
+/// Seed of env `index` in a batch seeded `seed`: the `index + 1`-th output of a SplitMix64
+/// generator started at `seed` (Steele et al. 2014), so neighbouring batch seeds give
+/// unrelated envs.
+pub fn env_seed(seed: u64, index: usize) -> u64 {
+    let mut z = seed.wrapping_add((index as u64).wrapping_add(1).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// How a batch is set up besides its robot and env options.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BatchOptions {
+    pub num_envs: usize,
+    /// Reset an env within the step in which its episode ends (see the module docs).
+    pub auto_reset: bool,
+    /// Threads of a pool of the batch's own; `None` uses rayon's global pool.
+    pub num_threads: Option<usize>,
+}
+
+/// The outputs of every env of a batch, structure of arrays, env-major: env `i`'s entries
+/// are row `i` of every buffer. Field meanings and units are those of [`crate::Outputs`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct BatchOutputs {
+    n_cables: usize,
+    dof: usize,
+    /// `[num_envs, n, OBS_DIM]`.
+    observation: Vec<f32>,
+    /// `[num_envs, n]`.
+    reward: Vec<f64>,
+    /// `[num_envs, CABLE_FIELDS.len(), n]`.
+    cable: Vec<f64>,
+    /// `[num_envs, n]`.
+    saturated: Vec<bool>,
+    /// `[num_envs, EE_FIELDS.len(), 3]`.
+    ee: Vec<f64>,
+    /// `[num_envs]`.
+    tracking_error: Vec<f64>,
+    terminated: Vec<bool>,
+    truncated: Vec<bool>,
+    /// `[num_envs, 4 dof + n]`.
+    central_observation: Vec<f32>,
+    /// `[num_envs, 5 dof + n]`.
+    state: Vec<f32>,
+}
+
+impl BatchOutputs {
+    fn new(num_envs: usize, n: usize, dof: usize) -> Self {
+        Self {
+            n_cables: n,
+            dof,
+            observation: vec![0.0; num_envs * n * OBS_DIM],
+            reward: vec![0.0; num_envs * n],
+            cable: vec![0.0; num_envs * CABLE_FIELDS.len() * n],
+            saturated: vec![false; num_envs * n],
+            ee: vec![0.0; num_envs * EE_FIELDS.len() * 3],
+            tracking_error: vec![0.0; num_envs],
+            terminated: vec![false; num_envs],
+            truncated: vec![false; num_envs],
+            central_observation: vec![0.0; num_envs * central_observation_dim(n, dof)],
+            state: vec![0.0; num_envs * state_dim(n, dof)],
+        }
+    }
+
+    pub fn num_envs(&self) -> usize {
+        self.tracking_error.len()
+    }
+
+    pub fn observation(&self) -> &[f32] {
+        &self.observation
+    }
+    pub fn reward(&self) -> &[f64] {
+        &self.reward
+    }
+    pub fn cable(&self) -> &[f64] {
+        &self.cable
+    }
+    pub fn saturated(&self) -> &[bool] {
+        &self.saturated
+    }
+    pub fn ee(&self) -> &[f64] {
+        &self.ee
+    }
+    pub fn tracking_error(&self) -> &[f64] {
+        &self.tracking_error
+    }
+    pub fn terminated(&self) -> &[bool] {
+        &self.terminated
+    }
+    pub fn truncated(&self) -> &[bool] {
+        &self.truncated
+    }
+    pub fn central_observation(&self) -> &[f32] {
+        &self.central_observation
+    }
+    pub fn state(&self) -> &[f32] {
+        &self.state
+    }
+
+    fn central_dim(&self) -> usize {
+        central_observation_dim(self.n_cables, self.dof)
+    }
+
+    fn state_dim(&self) -> usize {
+        state_dim(self.n_cables, self.dof)
+    }
+
+    /// A copy of env `i`'s outputs (for inspection and tests; stepping never copies).
+    pub fn env_outputs(&self, i: usize) -> Outputs {
+        let n = self.n_cables;
+        let rows = |v: &[f64], len: usize| v[i * len..(i + 1) * len].to_vec();
+        // Field order of CABLE_FIELDS and EE_FIELDS.
+        let cable = |j: usize| self.cable[(i * CABLE_FIELDS.len() + j) * n..][..n].to_vec();
+        let ee = |j: usize| Vec3::from_column_slice(&self.ee[(i * EE_FIELDS.len() + j) * 3..][..3]);
+        let (c, s) = (self.central_dim(), self.state_dim());
+        Outputs {
+            observation: self.observation[i * n * OBS_DIM..(i + 1) * n * OBS_DIM].to_vec(),
+            reward: rows(&self.reward, n),
+            cable_length: cable(0),
+            target_length: cable(1),
+            current: cable(2),
+            tension: cable(3),
+            set_speed: cable(4),
+            action: cable(5),
+            saturated: self.saturated[i * n..(i + 1) * n].to_vec(),
+            ee_position: ee(0),
+            ee_velocity: ee(1),
+            target_position: ee(2),
+            tracking_error: self.tracking_error[i],
+            terminated: self.terminated[i],
+            truncated: self.truncated[i],
+            central_observation: self.central_observation[i * c..(i + 1) * c].to_vec(),
+            state: self.state[i * s..(i + 1) * s].to_vec(),
+        }
+    }
+
+    /// Env `i`'s rows as one [`OutputsMut`].
+    pub fn env_mut(&mut self, i: usize) -> OutputsMut<'_> {
+        let n = self.n_cables;
+        let (c, s) = (self.central_dim(), self.state_dim());
+        let cable = CABLE_FIELDS.len() * n;
+        let ee = EE_FIELDS.len() * 3;
+        outputs_from_rows(
+            n,
+            &mut self.observation[i * n * OBS_DIM..(i + 1) * n * OBS_DIM],
+            &mut self.reward[i * n..(i + 1) * n],
+            &mut self.cable[i * cable..(i + 1) * cable],
+            &mut self.saturated[i * n..(i + 1) * n],
+            &mut self.ee[i * ee..(i + 1) * ee],
+            &mut self.tracking_error[i],
+            &mut self.terminated[i],
+            &mut self.truncated[i],
+            &mut self.central_observation[i * c..(i + 1) * c],
+            &mut self.state[i * s..(i + 1) * s],
+        )
+    }
+
+    /// Every env's rows as [`OutputsMut`], as a parallel iterator in env order.
+    pub fn par_envs_mut(&mut self) -> impl IndexedParallelIterator<Item = OutputsMut<'_>> {
+        let n = self.n_cables;
+        let (c, s) = (self.central_dim(), self.state_dim());
+        (
+            self.observation.par_chunks_mut(n * OBS_DIM),
+            self.reward.par_chunks_mut(n),
+            self.cable.par_chunks_mut(CABLE_FIELDS.len() * n),
+            self.saturated.par_chunks_mut(n),
+            self.ee.par_chunks_mut(EE_FIELDS.len() * 3),
+            self.tracking_error.par_iter_mut(),
+            self.terminated.par_iter_mut(),
+            self.truncated.par_iter_mut(),
+            self.central_observation.par_chunks_mut(c),
+            self.state.par_chunks_mut(s),
+        )
+            .into_par_iter()
+            .map(
+                move |(
+                    observation,
+                    reward,
+                    cable,
+                    saturated,
+                    ee,
+                    tracking_error,
+                    terminated,
+                    truncated,
+                    central,
+                    state,
+                )| {
+                    outputs_from_rows(
+                        n,
+                        observation,
+                        reward,
+                        cable,
+                        saturated,
+                        ee,
+                        tracking_error,
+                        terminated,
+                        truncated,
+                        central,
+                        state,
+                    )
+                },
+            )
+    }
+}
+
+/// Split one env's rows of the batch buffers into the fields of an [`OutputsMut`].
+#[allow(clippy::too_many_arguments)]
+fn outputs_from_rows<'a>(
+    n: usize,
+    observation: &'a mut [f32],
+    reward: &'a mut [f64],
+    cable: &'a mut [f64],
+    saturated: &'a mut [bool],
+    ee: &'a mut [f64],
+    tracking_error: &'a mut f64,
+    terminated: &'a mut bool,
+    truncated: &'a mut bool,
+    central_observation: &'a mut [f32],
+    state: &'a mut [f32],
+) -> OutputsMut<'a> {
+    let mut cable = cable.chunks_exact_mut(n);
+    let mut ee = ee.chunks_exact_mut(3);
+    let mut next = || cable.next().expect("cable rows match CABLE_FIELDS");
+    let (cable_length, target_length, current, tension, set_speed, action) =
+        (next(), next(), next(), next(), next(), next());
+    let mut next = || ee.next().expect("ee rows match EE_FIELDS");
+    let (ee_position, ee_velocity, target_position) = (next(), next(), next());
+    OutputsMut {
+        observation,
+        reward,
+        cable_length,
+        target_length,
+        current,
+        tension,
+        set_speed,
+        action,
+        saturated,
+        ee_position,
+        ee_velocity,
+        target_position,
+        tracking_error,
+        terminated,
+        truncated,
+        central_observation,
+        state,
+    }
+}
+
+/// `num_envs` robots of one configuration, stepped together.
+#[derive(Debug)]
+pub struct Batch {
+    robot: Arc<Robot>,
+    options: EnvOptions,
+    batch: BatchOptions,
+    envs: Vec<EnvState>,
+    outputs: BatchOutputs,
+    /// Outputs of the step that ended each env's last episode (only with `auto_reset`).
+    final_outputs: Option<BatchOutputs>,
+    pool: Option<rayon::ThreadPool>,
+}
+
+impl Batch {
+    /// Build a batch; `options.seed` is the batch seed (env `i` gets [`env_seed`]`(seed, i)`).
+    /// Fails where [`crate::Env::new`] fails, and for zero envs or zero threads.
+    pub fn new(
+        robot: Arc<Robot>,
+        options: EnvOptions,
+        batch: BatchOptions,
+        config_dir: Option<&Path>,
+    ) -> Result<Self, EnvError> {
+        if batch.num_envs == 0 {
+            return Err(ConfigError::new("num_envs", "must be at least 1").into());
+        }
+        let pool = match batch.num_threads {
+            Some(0) => return Err(ConfigError::new("num_threads", "must be at least 1").into()),
+            Some(1) | None => None,
+            Some(threads) => Some(
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .map_err(|e| ConfigError::new("num_threads", format!("cannot start {threads} threads: {e}")))?,
+            ),
+        };
+        // Build (and check) one env, then copy it: trajectories share their paths.
+        let template = EnvState::new(&robot, &options, config_dir)?;
+        let envs = (0..batch.num_envs)
+            .map(|i| {
+                let mut env = template.clone();
+                env.seed(env_seed(options.seed, i));
+                env
+            })
+            .collect();
+        let (n, dof) = (robot.n_cables(), robot.dof);
+        Ok(Self {
+            outputs: BatchOutputs::new(batch.num_envs, n, dof),
+            final_outputs: batch.auto_reset.then(|| BatchOutputs::new(batch.num_envs, n, dof)),
+            envs,
+            pool,
+            robot,
+            options,
+            batch,
+        })
+    }
+
+    pub fn robot(&self) -> &Arc<Robot> {
+        &self.robot
+    }
+
+    pub fn options(&self) -> &EnvOptions {
+        &self.options
+    }
+
+    pub fn batch_options(&self) -> &BatchOptions {
+        &self.batch
+    }
+
+    pub fn num_envs(&self) -> usize {
+        self.envs.len()
+    }
+
+    /// The per-env states (episode step counters, phases, trajectories).
+    pub fn envs(&self) -> &[EnvState] {
+        &self.envs
+    }
+
+    /// Outputs of the last `reset`, `reset_envs` or `step`.
+    pub fn outputs(&self) -> &BatchOutputs {
+        &self.outputs
+    }
+
+    /// With `auto_reset`: env `i`'s row holds the outputs of the step that ended its last
+    /// episode (meaningful for the envs whose `terminated` or `truncated` flag is set in
+    /// those rows; rows of envs that never ended are zero).
+    pub fn final_outputs(&self) -> Option<&BatchOutputs> {
+        self.final_outputs.as_ref()
+    }
+
+    /// Reset every env; with a seed, env `i` is reseeded with [`env_seed`]`(seed, i)`.
+    pub fn reset(&mut self, seed: Option<u64>) -> Result<&BatchOutputs, BatchError> {
+        self.reset_where(seed, |_| true)
+    }
+
+    /// Reset the envs whose entry of `mask` (one per env) is true; the others keep their
+    /// state and outputs. With a seed, reset env `i` is reseeded with [`env_seed`]`(seed, i)`.
+    pub fn reset_envs(&mut self, mask: &[bool], seed: Option<u64>) -> Result<&BatchOutputs, BatchError> {
+        if mask.len() != self.num_envs() {
+            return Err(BatchError::batch(
+                ConfigError::new(
+                    "mask",
+                    format!("expected one entry per env ({}), got {}", self.num_envs(), mask.len()),
+                )
+                .into(),
+            ));
+        }
+        self.reset_where(seed, |i| mask[i])
+    }
+
+    fn reset_where(
+        &mut self,
+        seed: Option<u64>,
+        selected: impl Fn(usize) -> bool + Sync,
+    ) -> Result<&BatchOutputs, BatchError> {
+        let robot = Arc::clone(&self.robot);
+        self.for_each_env(|i, env, mut out, _| match selected(i) {
+            true => env.reset(&robot, seed.map(|s| env_seed(s, i)), &mut out),
+            false => Ok(()),
+        })?;
+        Ok(&self.outputs)
+    }
+
+    /// Advance every env one control step. `actions` holds `n_cables` normalised actions per
+    /// env, env-major (`[num_envs, n_cables]`); values outside [-1, 1] are clipped. Fails,
+    /// stepping no env, if the count is wrong, an action is NaN or infinite, or an env is
+    /// not running (not reset yet, or ended without `auto_reset`).
+    pub fn step<A: Copy + Into<f64> + Sync>(&mut self, actions: &[A]) -> Result<&BatchOutputs, BatchError> {
+        let n = self.robot.n_cables();
+        let expected = self.num_envs() * n;
+        if actions.len() != expected {
+            return Err(BatchError::batch(EnvError::ActionCount { expected, got: actions.len() }));
+        }
+        for (i, (env, a)) in self.envs.iter().zip(actions.chunks_exact(n)).enumerate() {
+            env.check_running().map_err(|e| BatchError::env(i, e))?;
+            check_actions(n, a).map_err(|e| BatchError::env(i, e))?;
+        }
+        let robot = Arc::clone(&self.robot);
+        let options = self.options.clone();
+        self.for_each_env(|i, env, mut out, last| {
+            env.step(&robot, &options, &actions[i * n..(i + 1) * n], &mut out);
+            match last {
+                Some(mut last) if out.done() => {
+                    last.copy_from(&out);
+                    env.reset(&robot, None, &mut out)
+                }
+                _ => Ok(()),
+            }
+        })?;
+        Ok(&self.outputs)
+    }
+
+    /// Call `f(i, env, outputs, final_outputs)` for every env `i`, on the batch's threads
+    /// (serially for small or single-threaded batches); stops at the first error.
+    fn for_each_env<F>(&mut self, f: F) -> Result<(), BatchError>
+    where
+        F: Fn(usize, &mut EnvState, OutputsMut<'_>, Option<OutputsMut<'_>>) -> Result<(), EnvError> + Sync,
+    {
+        let serial = self.batch.num_threads == Some(1) || self.envs.len() < 2 * MIN_ENVS_PER_TASK;
+        let Self { envs, outputs, final_outputs, pool, .. } = self;
+        let f = |i, env: &mut EnvState, out: OutputsMut<'_>, last: Option<OutputsMut<'_>>| {
+            f(i, env, out, last).map_err(|e| BatchError::env(i, e))
+        };
+        if serial {
+            for (i, env) in envs.iter_mut().enumerate() {
+                f(i, env, outputs.env_mut(i), final_outputs.as_mut().map(|last| last.env_mut(i)))?;
+            }
+            return Ok(());
+        }
+        let pool = pool.as_ref();
+        match final_outputs {
+            Some(finals) => run(pool, || {
+                envs.par_iter_mut()
+                    .zip(outputs.par_envs_mut())
+                    .zip(finals.par_envs_mut())
+                    .enumerate()
+                    .with_min_len(MIN_ENVS_PER_TASK)
+                    .try_for_each(|(i, ((env, out), last))| f(i, env, out, Some(last)))
+            }),
+            None => run(pool, || {
+                envs.par_iter_mut()
+                    .zip(outputs.par_envs_mut())
+                    .enumerate()
+                    .with_min_len(MIN_ENVS_PER_TASK)
+                    .try_for_each(|(i, (env, out))| f(i, env, out, None))
+            }),
+        }
+    }
+}
+
+/// Run `f` on the batch's own pool, or on rayon's global pool.
+fn run<R: Send>(pool: Option<&rayon::ThreadPool>, f: impl FnOnce() -> R + Send) -> R {
+    match pool {
+        Some(pool) => pool.install(f),
+        None => f(),
+    }
+}

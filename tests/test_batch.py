@@ -1,0 +1,193 @@
+"""The numpy batch API: the same episodes as parallel_env, zero-copy outputs, bad input."""
+
+import numpy as np
+import pytest
+
+import marl
+from marl.envs.cdpr import INFO_KEYS
+
+
+def _parallel_step(env, actions_row):
+    return env.step({a: actions_row[k : k + 1] for k, a in enumerate(env.possible_agents)})
+
+
+_PER_ENV = ("ee_position", "ee_velocity", "target_position", "tracking_error")
+
+
+def _assert_infos_equal(batch_infos, i, infos, context):
+    """Env i's infos in the batch equal a parallel env's per-agent infos."""
+    for k, agent in enumerate(infos):  # the parallel env's infos are in agent order
+        for key in INFO_KEYS:
+            got = batch_infos[key][i] if key in _PER_ENV else batch_infos[key][i, k]
+            assert np.array_equal(got, infos[agent][key]), f"{context}: {key} of {agent}: {got} != {infos[agent][key]}"
+
+
+@pytest.mark.parametrize("trajectory", ["random", "insect"])
+def test_batch_replays_parallel_envs_exactly(robot_name, reward_mode, trajectory):
+    """Env i of a batch seeded s and parallel_env reset with env_seed(s, i) see the same
+    observations, rewards, ends and infos for the same actions, across episode ends
+    (the batch resets an env as the parallel env's reset() without a seed does)."""
+    num_envs, seed, max_cycles = 3, 5, 40
+    batch = marl.make_batch(
+        robot=robot_name, num_envs=num_envs, reward_mode=reward_mode, trajectory=trajectory, max_cycles=max_cycles, seed=seed
+    )
+    assert batch.possible_agents == marl.Robot(robot_name).cable_names
+    envs = [
+        marl.parallel_env(robot=robot_name, reward_mode=reward_mode, trajectory=trajectory, max_cycles=max_cycles)
+        for _ in range(num_envs)
+    ]
+    obs, infos = batch.reset()
+    for i, env in enumerate(envs):
+        p_obs, p_infos = env.reset(seed=marl.env_seed(seed, i))
+        assert np.array_equal(obs[i], np.stack([p_obs[a] for a in env.possible_agents]))
+        _assert_infos_equal(infos, i, p_infos, f"reset of env {i}")
+    rng = np.random.default_rng(0)
+    ends = 0
+    for step in range(90):
+        actions = rng.uniform(-0.2, 0.2, size=(num_envs, batch.n_cables)).astype(np.float32)
+        obs, rewards, terminated, truncated, infos = batch.step(actions)
+        for i, env in enumerate(envs):
+            context = f"env {i}, step {step}"
+            p_obs, p_rewards, p_term, p_trunc, p_infos = _parallel_step(env, actions[i])
+            agents = env.possible_agents
+            assert rewards[i].tolist() == [p_rewards[a] for a in agents], context
+            assert terminated[i].tolist() == [p_term[a] for a in agents], context
+            assert truncated[i].tolist() == [p_trunc[a] for a in agents], context
+            if env.agents:
+                assert np.array_equal(obs[i], np.stack([p_obs[a] for a in agents])), context
+                _assert_infos_equal(infos, i, p_infos, context)
+                continue
+            ends += 1
+            assert np.array_equal(infos["final_observation"][i], np.stack([p_obs[a] for a in agents])), context
+            _assert_infos_equal(infos["final_info"], i, p_infos, context + " (final)")
+            p_obs, p_infos = env.reset()
+            assert np.array_equal(obs[i], np.stack([p_obs[a] for a in agents])), context + " (reset)"
+            _assert_infos_equal(infos, i, p_infos, context + " (reset)")
+    assert ends >= num_envs
+
+
+def test_outputs_are_views_overwritten_in_place_unless_copied():
+    batch = marl.make_batch(num_envs=4, seed=0)
+    obs0, infos0 = batch.reset()
+    actions = np.full((4, 4), 0.05, np.float32)
+    obs1, rewards1, *_ , infos1 = batch.step(actions)
+    assert obs1 is obs0 and infos1 is infos0  # the same buffers, refilled
+    assert obs1.dtype == np.float32 and obs1.shape == (4, 4, 6) and obs1.flags.c_contiguous
+    assert rewards1.shape == (4, 4) and rewards1.dtype == np.float64
+    before = obs1.copy()
+    batch.step(actions)
+    assert not np.array_equal(before, obs1), "the view shows the new step"
+    copying = marl.make_batch(num_envs=4, seed=0, copy=True)
+    first, _ = copying.reset()
+    second, *_ = copying.step(actions)
+    assert not np.shares_memory(first, second)
+    np.testing.assert_array_equal(second, before)  # same seed, same actions: same step
+
+
+def test_views_keep_the_batch_alive():
+    obs, infos = marl.make_batch(num_envs=2, seed=1).reset()
+    del infos
+    import gc
+
+    gc.collect()
+    assert np.isfinite(obs).all() and obs.shape == (2, 4, 6)
+
+
+def test_shapes_of_outputs_and_infos(robot_name):
+    robot = marl.Robot(robot_name)
+    n, dof, num_envs = robot.n_cables, robot.dof, 3
+    batch = marl.make_batch(robot=robot_name, num_envs=num_envs, seed=0)
+    batch.reset()
+    obs, rewards, terminated, truncated, infos = batch.step(np.zeros((num_envs, n), np.float32))
+    assert obs.shape == (num_envs, n, 6)
+    assert rewards.shape == terminated.shape == truncated.shape == (num_envs, n)
+    assert terminated.dtype == truncated.dtype == np.bool_
+    for key in ("ee_position", "ee_velocity", "target_position"):
+        assert infos[key].shape == (num_envs, dof), key
+    assert infos["tracking_error"].shape == (num_envs,)
+    for key in ("cable_length", "target_length", "current", "tension", "set_speed", "saturated"):
+        assert infos[key].shape == (num_envs, n), key
+    assert infos["final_observation"].shape == obs.shape
+    assert batch.state().shape == (num_envs, 5 * dof + n)
+    assert batch.episode_steps.tolist() == [1] * num_envs
+
+
+def test_actions_are_validated_and_converted():
+    batch = marl.make_batch(num_envs=3, seed=0, max_cycles=100)
+    twin = marl.make_batch(num_envs=3, seed=0, max_cycles=100)
+    batch.reset()
+    twin.reset()
+    with pytest.raises(ValueError, match=r"shape \(num_envs, n_cables\) = \(3, 4\).*got \(3, 5\)"):
+        batch.step(np.zeros((3, 5), np.float32))
+    with pytest.raises(ValueError, match=r"got \(4,\)"):
+        batch.step(np.zeros(4, np.float32))
+    with pytest.raises(TypeError, match="real numbers"):
+        batch.step(np.zeros((3, 4), bool))
+    bad = np.zeros((3, 4), np.float32)
+    bad[1, 2] = np.nan
+    with pytest.raises(ValueError, match=r"env 1, agent cable_2 is not finite \(NaN\)"):
+        batch.step(bad)
+    bad[1, 2] = -np.inf
+    with pytest.raises(ValueError, match=r"env 1, agent cable_2 is not finite"):
+        batch.step(bad)
+    assert batch.episode_steps.tolist() == [0, 0, 0], "a rejected step moves no env"
+    # Out of range is clipped; float64, lists, (N, n, 1) and Fortran order are converted.
+    wild = np.array([[7.0, -3.0, 1.5, 0.2]] * 3)
+    clipped = np.clip(wild, -1, 1).astype(np.float32)
+    a = batch.step(wild)[0].copy()
+    b = twin.step(clipped)[0].copy()
+    np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(batch.step(clipped.tolist())[0], twin.step(clipped[..., None])[0])
+    np.testing.assert_array_equal(batch.step(np.asfortranarray(clipped))[0], twin.step(clipped)[0])
+
+
+def test_thread_count_does_not_change_results():
+    def run(num_threads):
+        batch = marl.make_batch(robot="cdpr8", num_envs=40, seed=3, num_threads=num_threads, max_cycles=20, copy=True)
+        rng = np.random.default_rng(1)
+        out = [batch.reset()[0]]
+        for _ in range(45):
+            out.append(batch.step(rng.uniform(-0.3, 0.3, (40, 8)).astype(np.float32))[0])
+        return np.stack(out)
+
+    np.testing.assert_array_equal(run(1), run(None))
+    np.testing.assert_array_equal(run(1), run(2))
+
+
+def test_partial_reset_and_no_auto_reset():
+    batch = marl.make_batch(num_envs=3, seed=0, max_cycles=2, auto_reset=False)
+    assert not batch.auto_reset and "final_observation" not in batch.reset()[1]
+    zeros = np.zeros((3, 4), np.float32)
+    batch.step(zeros)
+    _, _, _, truncated, _ = batch.step(zeros)
+    assert truncated.all()
+    with pytest.raises(marl.EnvStateError, match="env 0: the episode has ended"):
+        batch.step(zeros)
+    kept = batch.state()[1].copy()
+    batch.reset(env_mask=np.array([True, False, True]))
+    np.testing.assert_array_equal(batch.state()[1], kept)
+    with pytest.raises(marl.EnvStateError, match="env 1: "):
+        batch.step(zeros)
+    assert batch.episode_steps.tolist() == [0, 2, 0]
+    with pytest.raises(ValueError, match="env_mask must be a boolean array of shape"):
+        batch.reset(env_mask=[1, 0, 1])
+
+
+def test_bad_arguments_are_named():
+    with pytest.raises(ValueError, match="num_envs must be a positive integer"):
+        marl.make_batch(num_envs=0)
+    with pytest.raises(ValueError, match="num_threads"):
+        marl.make_batch(num_envs=2, num_threads=0)
+    with pytest.raises(marl.ConfigError, match="`mass`"):
+        marl.make_batch(num_envs=2, mass=-1.0)
+    with pytest.raises(marl.ConfigError, match="reward_mode"):
+        marl.make_batch(num_envs=2, reward_mode="selfish")
+    with pytest.raises(ValueError, match="seed"):
+        marl.make_batch(num_envs=2).reset(seed=-1)
+
+
+def test_env_seed_is_stable_and_spreads():
+    assert marl.env_seed(0, 0) == 0xE220A8397B1DCDAF  # SplitMix64's first output from 0
+    seeds = {marl.env_seed(7, i) for i in range(1000)}
+    assert len(seeds) == 1000
+    assert seeds.isdisjoint(marl.env_seed(8, i) for i in range(1000))
