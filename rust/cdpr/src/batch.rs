@@ -15,8 +15,9 @@
 //! Episode ends: with `auto_reset`, an env whose episode ended is reset (without a new
 //! seed: its RNG streams continue, and a `random` episode continues from the last pose, as
 //! `Env::reset(None)` does) within the same step; its final outputs are kept in
-//! [`Batch::final_outputs`] and the main buffers hold the first outputs of its new
-//! episode. Without `auto_reset`, an ended env waits for [`Batch::reset_envs`] and
+//! [`Batch::final_outputs`], and its row of the main buffers holds the first observation
+//! and infos of its new episode with the reward and `terminated`/`truncated` flags of
+//! the step that ended the old one. Without `auto_reset`, an ended env waits for [`Batch::reset_envs`] and
 //! stepping it is an error (torchrl's protocol: the collector resets ended envs).
 //!
 //! Threads: the step runs on rayon's global pool (sized by `RAYON_NUM_THREADS`, else one
@@ -433,7 +434,12 @@ impl Batch {
             match last {
                 Some(mut last) if out.done() => {
                     last.copy_from(&out);
-                    env.reset(&robot, None, &mut out)
+                    env.reset(&robot, None, &mut out)?;
+                    // The observation and infos are the new episode's; the reward and the
+                    // end flags stay those of the transition that ended the old one.
+                    out.reward.copy_from_slice(last.reward);
+                    (*out.terminated, *out.truncated) = (*last.terminated, *last.truncated);
+                    Ok(())
                 }
                 _ => Ok(()),
             }
