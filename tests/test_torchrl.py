@@ -6,7 +6,6 @@ import functools
 import numpy as np
 import pytest
 import torch
-from tensordict import TensorDict
 from torchrl.collectors import Collector
 from torchrl.envs import PettingZooWrapper, TransformedEnv
 from torchrl.envs.transforms import RewardSum
@@ -94,8 +93,7 @@ def test_collector_in_one_process():
     collector.shutdown()
     assert len(batches) == 3
     for data in batches:
-        assert data[GROUP, "observation"].shape[-3:] == (4, 6)
-        assert data.numel() == 160
+        assert data[GROUP, "observation"].shape == (8, 20, 4, 6)
     # Ended episodes were reset by the collector: steps keep coming with fresh episodes.
     assert all(data["next", "truncated"].any() for data in batches)
 
@@ -148,4 +146,3 @@ def test_torchrl_pettingzoo_wrapper_runs_parallel_env():
     rollout = wrapped.rollout(40, break_when_any_done=False)
     assert rollout["next", GROUP, "observation"].shape == (40, 4, 6)
     assert rollout["next", "done"].sum() == 2  # episodes of 15 steps
-    assert isinstance(rollout, TensorDict) or rollout.batch_size == (40,)

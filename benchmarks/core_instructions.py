@@ -1,0 +1,76 @@
+"""Instructions the core executes per env-step (valgrind callgrind), next to an estimate
+of the arithmetic the model needs.
+
+    cargo build --release -p cdpr --example batch_step
+    .venv/bin/python benchmarks/core_instructions.py [--envs 64]
+
+For each robot, ``target/release/examples/batch_step ROBOT ENVS STEPS 1`` (one thread) runs
+under callgrind twice, with a short and a long step count; the difference of the two
+instruction totals divided by the extra env-steps is the cost of one env-step, free of
+start-up, config loading and the first reset (episode resets within the run are
+included, amortised over 1000-step episodes).
+
+The floor counts the floating-point operations (add, multiply, divide, square root,
+compare) of one control step of the ideal model as the core formulates it, in 3D:
+per sub-step and cable 40 (cable vector, length, unit vector, the taut test, its force
+and the symmetric n n^T), per sub-step 91 (midpoint, the 3x3 system, its solve, the
+trapezoidal update), per step and cable 100 (saturation, two inverse kinematics, winding
+speeds, currents, tensions, observation, reward), per step 100; random numbers for
+the observation noise (6 per cable plus 4 dof + n for the centralised observation) are
+counted separately.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import subprocess
+import tempfile
+from pathlib import Path
+
+import marl
+
+ROOT = Path(__file__).resolve().parents[1]
+BINARY = ROOT / "target" / "release" / "examples" / "batch_step"
+
+
+def floor_flops(n_cables: int, substeps: int) -> int:
+    """Floating-point operations of one env-step (see the module docs)."""
+    return substeps * (40 * n_cables + 91) + 100 * n_cables + 100
+
+
+def instructions(robot: str, envs: int, steps: int) -> int:
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "callgrind.out"
+        subprocess.run(
+            ["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", str(BINARY), robot, str(envs), str(steps), "1"],
+            check=True,
+            capture_output=True,
+        )
+        text = out.read_text()
+    match = re.search(r"^(?:summary|totals):\s+(\d+)", text, flags=re.MULTILINE)
+    if match is None:
+        raise RuntimeError("no instruction total in the callgrind output")
+    return int(match.group(1))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--envs", type=int, default=64)
+    parser.add_argument("--steps", type=int, nargs=2, default=(20, 220), metavar=("SHORT", "LONG"))
+    args = parser.parse_args()
+    if not BINARY.exists():
+        raise SystemExit(f"{BINARY} is missing: run `cargo build --release -p cdpr --example batch_step` first")
+    short, long = args.steps
+    print("| robot | cables | instructions / env-step | floor (flops / env-step) | ratio | noise draws / env-step |")
+    print("|---|---|---|---|---|---|")
+    for name in ["cdpr4", "cdpr8", "cdpr12"]:
+        robot = marl.Robot(name)
+        per_step = (instructions(name, args.envs, long) - instructions(name, args.envs, short)) / (args.envs * (long - short))
+        floor = floor_flops(robot.n_cables, robot.substeps)
+        draws = 6 * robot.n_cables + 4 * robot.dof + robot.n_cables
+        print(f"| {name} | {robot.n_cables} | {per_step:,.0f} | {floor:,} | {per_step / floor:.1f}x | {draws} |")
+
+
+if __name__ == "__main__":
+    main()
