@@ -56,6 +56,41 @@ class Env:
     trajectory: str
     reward_mode: str
 
+class Batch:
+    """num_envs robots stepped together; outputs live in buffers the batch owns."""
+
+    def __init__(
+        self,
+        robot: Robot,
+        reward_mode: str,
+        trajectory: str,
+        max_cycles: int,
+        seed: int,
+        num_envs: int,
+        auto_reset: bool = True,
+        num_threads: int | None = None,
+    ) -> None: ...
+    def reset(self, seed: int | None = None) -> None: ...
+    def reset_envs(self, mask: npt.NDArray[np.bool_], seed: int | None = None) -> None: ...
+    def step(self, actions: npt.NDArray[np.float32]) -> None:
+        """actions: float32, C-contiguous, (num_envs, n_cables). Releases the GIL."""
+    def buffers(self) -> dict[str, npt.NDArray[Any]]:
+        """Zero-copy views, overwritten in place by every reset/step: observation
+        (N, n, 6) f32; reward, cable_length, target_length, current, tension, set_speed,
+        action (N, n) f64; saturated (N, n) bool; ee_position, ee_velocity,
+        target_position (N, dof) f64; tracking_error (N,) f64; terminated, truncated (N,)
+        bool; central_observation (N, 4 dof + n), state (N, 5 dof + n) f32."""
+    def final_buffers(self) -> dict[str, npt.NDArray[Any]] | None:
+        """As buffers(), for the step that ended each env's last episode (auto_reset only)."""
+    def steps(self) -> npt.NDArray[np.uint64]: ...
+    num_envs: int
+    auto_reset: bool
+    episode_length: int
+    max_cycles: int
+    trajectory: str
+    reward_mode: str
+
+def env_seed(seed: int, index: int) -> int: ...
 def shipped_robots() -> list[str]: ...
 def shipped_robot_yaml(name: str) -> str: ...
 def trajectory_names() -> list[str]: ...

@@ -22,7 +22,15 @@ def test_readme_has_exactly_two_setup_commands_and_ci_runs_the_test_one():
 
 
 def test_readme_python_example_runs(capsys):
-    (example,) = _blocks("python")
+    example = _blocks("python")[0]
     exec(compile(example, "README.md", "exec"), {})
     printed = capsys.readouterr().out.splitlines()
     assert [line.split()[0] for line in printed] == ["cdpr4", "cdpr8", "cdpr12"]
+
+
+def test_readme_batch_example_runs(capsys):
+    example = _blocks("python")[1]
+    exec(compile(example, "README.md", "exec"), {})
+    printed = capsys.readouterr().out.splitlines()
+    assert printed[0].startswith("mean tracking error over 1024 robots")
+    assert printed[1] == "torch.Size([256, 50, 4, 1])"

@@ -38,7 +38,7 @@ fn main() {
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     // A few distinct action arrays, prepared before timing.
     let actions: Vec<Vec<f32>> = (0..8)
-        .map(|_| (0..num_envs).flat_map(|_| hold.iter().map(|h| h + rng.random_range(-0.02..0.02))).collect::<Vec<_>>())
+        .map(|_| (0..num_envs * n).map(|j| hold[j % n] + rng.random_range(-0.02..0.02)).collect())
         .collect();
     let start = Instant::now();
     for s in 0..steps {

@@ -14,9 +14,7 @@
 //! over the cables and one 3x3 solve per sub-step (the convergence test in
 //! `tests/dynamics.rs` measures its error).
 
-use nalgebra::Matrix3;
-
-use crate::kinematics::cable_direction;
+use crate::kinematics::{cable_direction, MIN_CABLE_LENGTH};
 use crate::robot::{Robot, Vec3};
 
 /// Position and velocity of the end-effector centre.
@@ -34,35 +32,83 @@ impl EeState {
 
 /// Advance `state` by `substeps` sub-steps of length `h`, with set speeds `set_speed`
 /// (rps, one per cable) held constant.
+///
+/// The hot loop of every env step: per sub-step and cable one square root, one division
+/// and a few dozen multiply-adds; sum n_k n_k^T is accumulated as its upper triangle and
+/// scaled once, and the symmetric positive definite 3x3 system is solved in closed form
+/// ([`solve_spd3`]).
 pub fn integrate_ideal(robot: &Robot, state: &mut EeState, set_speed: &[f64], h: f64, substeps: usize) {
     let motor = &robot.config.motor;
     let c = robot.tension_per_amp * motor.speed_gain; // N per rps of speed error
     let beta = robot.rps_per_mps;
     let m = robot.mass();
+    // (h/2) D = (h/2) c beta sum n n^T over taut cables.
+    let half_d_scale = 0.5 * h * c * beta;
     for _ in 0..substeps {
         let (x, v) = (state.position, state.velocity);
         let midpoint = x + v * (0.5 * h);
-        let mut b = robot.weight;
-        let mut d = Matrix3::zeros();
+        let mut pull = Vec3::zeros(); // sum u_k n_k over taut cables
+        let mut nn = [0.0; 6]; // sum n n^T: xx, xy, xz, yy, yz, zz
         for (pivot, &u) in robot.pivots.iter().zip(set_speed) {
-            let (n, _) = cable_direction(pivot, &midpoint);
+            let l = pivot - midpoint;
+            let length = l.norm();
+            // As `cable_direction`, with one division: a degenerate cable has no direction.
+            let n = if length > MIN_CABLE_LENGTH { l * (1.0 / length) } else { Vec3::zeros() };
             // A cable only pulls: it contributes while its speed-loop current is positive.
             if u - beta * n.dot(&v) > 0.0 {
-                b += n * (c * u);
-                d += n * n.transpose() * (c * beta);
+                pull += n * u;
+                nn[0] += n.x * n.x;
+                nn[1] += n.x * n.y;
+                nn[2] += n.x * n.z;
+                nn[3] += n.y * n.y;
+                nn[4] += n.y * n.z;
+                nn[5] += n.z * n.z;
             }
         }
-        let half = d * (0.5 * h);
-        let lhs = Matrix3::identity() * m + half;
-        let rhs = v * m - half * v + b * h;
+        let b = robot.weight + pull * c;
+        let half = nn.map(|e| e * half_d_scale);
+        let half_v = Vec3::new(
+            half[0] * v.x + half[1] * v.y + half[2] * v.z,
+            half[1] * v.x + half[3] * v.y + half[4] * v.z,
+            half[2] * v.x + half[4] * v.y + half[5] * v.z,
+        );
+        let rhs = v * m - half_v + b * h;
+        let lhs = [half[0] + m, half[1], half[2], half[3] + m, half[4], half[5] + m];
         // lhs is symmetric positive definite (m > 0, D positive semi-definite).
-        let v_new = match lhs.cholesky() {
-            Some(chol) => chol.solve(&rhs),
-            None => rhs / m,
-        };
+        let v_new = solve_spd3(&lhs, &rhs).unwrap_or(rhs / m);
         state.position = x + (v + v_new) * (0.5 * h);
         state.velocity = v_new;
     }
+}
+
+/// Solve A x = b for a symmetric positive definite 3x3 A given by its upper triangle
+/// (a11, a12, a13, a22, a23, a33), by the LDL^T factorisation; `None` if a pivot is not
+/// positive (A not positive definite, or not finite).
+#[inline]
+pub fn solve_spd3(a: &[f64; 6], b: &Vec3) -> Option<Vec3> {
+    let [a11, a12, a13, a22, a23, a33] = *a;
+    let d1 = a11;
+    if !(d1 > 0.0) {
+        return None;
+    }
+    let (l21, l31) = (a12 / d1, a13 / d1);
+    let d2 = a22 - l21 * a12;
+    if !(d2 > 0.0) {
+        return None;
+    }
+    let l32 = (a23 - l31 * a12) / d2;
+    let d3 = a33 - l31 * a13 - l32 * l32 * d2;
+    if !(d3 > 0.0) {
+        return None;
+    }
+    // L y = b, then D z = y, then L^T x = z.
+    let y1 = b.x;
+    let y2 = b.y - l21 * y1;
+    let y3 = b.z - l31 * y1 - l32 * y2;
+    let x3 = y3 / d3;
+    let x2 = y2 / d2 - l32 * x3;
+    let x1 = y1 / d1 - l21 * x2 - l31 * x3;
+    Some(Vec3::new(x1, x2, x3))
 }
 
 /// Winding speed of each cable at `state`, rps (positive when reeling in).

@@ -290,3 +290,32 @@ fn planar_robot_stays_in_its_plane() {
         assert_eq!(state.velocity.y, 0.0);
     }
 }
+
+/// The closed-form 3x3 solve of the integrator agrees with nalgebra's Cholesky solve on
+/// random symmetric positive definite systems (well and badly conditioned), and refuses
+/// matrices that are not positive definite.
+#[test]
+fn closed_form_spd_solve_matches_cholesky() {
+    use cdpr::dynamics::solve_spd3;
+    use nalgebra::Matrix3;
+    let mut r = rng(17);
+    let mut worst: f64 = 0.0;
+    for trial in 0..2000 {
+        let g = Matrix3::from_fn(|_, _| r.random_range(-1.0..1.0));
+        // m I + (h/2) D as in the integrator: mass 0.5-2 kg, damping up to ~1e3 relative.
+        let stiffness = if trial % 2 == 0 { 1.0 } else { 1e3 };
+        let a = Matrix3::identity() * r.random_range(0.5..2.0) + g * g.transpose() * stiffness;
+        let b = Vec3::from_fn(|_, _| r.random_range(-10.0..10.0));
+        let upper = [a[(0, 0)], a[(0, 1)], a[(0, 2)], a[(1, 1)], a[(1, 2)], a[(2, 2)]];
+        let x = solve_spd3(&upper, &b).expect("positive definite");
+        let reference = a.cholesky().unwrap().solve(&b);
+        worst = worst.max((x - reference).norm() / reference.norm().max(1e-12));
+        assert!((a * x - b).norm() <= 1e-9 * b.norm().max(1.0), "residual {}", (a * x - b).norm());
+    }
+    assert!(worst < 1e-10, "relative difference to Cholesky {worst:e}");
+    println!("closed-form SPD solve: worst relative difference to Cholesky {worst:.1e}");
+    // Indefinite, singular and NaN matrices are refused.
+    assert!(solve_spd3(&[1.0, 2.0, 0.0, 1.0, 0.0, 1.0], &Vec3::x()).is_none());
+    assert!(solve_spd3(&[0.0, 0.0, 0.0, 1.0, 0.0, 1.0], &Vec3::x()).is_none());
+    assert!(solve_spd3(&[f64::NAN, 0.0, 0.0, 1.0, 0.0, 1.0], &Vec3::x()).is_none());
+}
