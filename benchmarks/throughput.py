@@ -20,9 +20,10 @@ hold:
 
 A measurement runs whole steps until ``--min-time`` seconds have passed (at least one
 step). The per-instance paths (pettingzoo, torchrl wrapper) cost the same per env at any
-batch size; building thousands of wrapped envs takes minutes, so above
-``--max-wrapper-envs`` envs the wrapper path is measured on that many envs and its
-agent-steps/s is reported for the larger batch as measured there (marked ``*``).
+batch size. One wrapped env costs tens of milliseconds per step and hundreds to build, so
+above ``--max-wrapper-envs`` envs (default 16) the wrapper path is measured on a
+``SerialEnv`` of that many envs and that agent-steps/s is reported for the larger batch
+(marked ``*``: measured on fewer envs, not at that batch size).
 Prints Markdown tables of medians over the repeats and the ratios of medians.
 """
 
@@ -71,6 +72,10 @@ def _timed(step, min_time: float) -> tuple[int, float]:
             return steps, elapsed
 
 
+#: Wrapped envs built so far, by (robot, count): building one takes ~0.1-0.4 s.
+_WRAPPERS: dict[tuple[str, int], tuple] = {}
+
+
 class Runner:
     """Builds each path once per (robot, batch) and times it on demand."""
 
@@ -88,7 +93,13 @@ class Runner:
 
     def _step_fn(self, path: str):
         if path not in self._built:
-            self._built[path] = getattr(self, "_build_" + path.replace(" ", "_"))()
+            if path == "torchrl wrapper":
+                key = (self.name, self.wrapper_envs)
+                if key not in _WRAPPERS:
+                    _WRAPPERS[key] = self._build_torchrl_wrapper()
+                self._built[path] = _WRAPPERS[key]
+            else:
+                self._built[path] = getattr(self, "_build_" + path.replace(" ", "_"))()
         return self._built[path]
 
     def _build_numpy_batch(self):
@@ -159,7 +170,7 @@ def main() -> None:
     parser.add_argument("--robots", nargs="+", default=ROBOTS)
     parser.add_argument("--batches", nargs="+", type=int, default=BATCHES)
     parser.add_argument("--paths", nargs="+", default=PATHS, choices=PATHS)
-    parser.add_argument("--max-wrapper-envs", type=int, default=256)
+    parser.add_argument("--max-wrapper-envs", type=int, default=16)
     parser.add_argument("--plot", type=Path, default=None, help="write a log-log plot here")
     parser.add_argument("--json", type=Path, default=None, help="write the raw samples here")
     parser.add_argument("--smoke", action="store_true", help="a seconds-long run: cdpr4, batch 1 and 16, 1 repeat")

@@ -298,6 +298,7 @@ fn planar_robot_stays_in_its_plane() {
 fn closed_form_spd_solve_matches_cholesky() {
     use cdpr::dynamics::solve_spd3;
     use nalgebra::Matrix3;
+    use rand::Rng;
     let mut r = rng(17);
     let mut worst: f64 = 0.0;
     for trial in 0..2000 {
