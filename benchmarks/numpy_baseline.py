@@ -143,12 +143,13 @@ class NumpyBatch:
 def agreement(robot_name: str, steps: int = 300, num_envs: int = 3) -> dict[str, float]:
     """Largest differences between this baseline and the core over ``steps`` steps of the
     spiral with the same random actions, observation noise off: end-effector position (m),
-    cable length (m), observation (normalised) and reward."""
+    cable length (m), observation (normalised) and reward; and, to show that the robots
+    moved, the largest distance of an end effector from its start (``travel_m``)."""
     robot = marl.Robot(robot_name, obs_noise=0.0)
     core = marl.make_batch(robot=robot, num_envs=num_envs, trajectory="spiral", max_cycles=steps, seed=0)
     base = NumpyBatch(robot, num_envs, max_cycles=steps + 1, noise=False)
     obs, infos = core.reset()
-    worst = {"ee_position_m": 0.0, "cable_length_m": 0.0, "observation": 0.0, "reward": 0.0}
+    worst = {"ee_position_m": 0.0, "cable_length_m": 0.0, "observation": 0.0, "reward": 0.0, "travel_m": 0.0}
     worst["observation"] = float(np.abs(obs - base._observe()).max())
     rng = np.random.default_rng(1)
     for _ in range(steps - 1):  # the core auto-resets after `steps`
@@ -162,4 +163,6 @@ def agreement(robot_name: str, steps: int = 300, num_envs: int = 3) -> dict[str,
         worst["cable_length_m"] = max(worst["cable_length_m"], float(np.abs(infos["cable_length"] - base.length).max()))
         worst["observation"] = max(worst["observation"], float(np.abs(obs - b_obs).max()))
         worst["reward"] = max(worst["reward"], float(np.abs(rewards - b_rewards).max()))
+        # How far the end effectors moved: the comparison is of a moving robot.
+        worst["travel_m"] = max(worst["travel_m"], float(np.abs(base.position - base.start).max()))
     return worst

@@ -8,7 +8,8 @@ repeat times each path once, in rotating order, on the ``spiral`` trajectory wit
 episodes of 1000 steps (resets included) and precomputed random actions near the static
 hold:
 
-- ``numpy batch``: ``marl.make_batch(...).step(actions)`` (one call into Rust per step);
+- ``numpy batch``: ``marl.make_batch(...).step(actions)`` (one call into Rust per step),
+  on rayon's default threads (one per core) and, for comparison, ``num_threads=1``;
 - ``torchrl env``: ``marl.torchrl.CDPREnv(...).step_and_maybe_reset(td)``, as a collector
   calls it;
 - ``pettingzoo``: ``batch`` instances of ``marl.parallel_env`` stepped with action dicts in
@@ -47,12 +48,13 @@ from numpy_baseline import NumpyBatch, agreement  # noqa: E402
 
 ROBOTS = ["cdpr4", "cdpr8", "cdpr12"]
 BATCHES = [1, 16, 256, 1024, 4096]
-PATHS = ["numpy batch", "torchrl env", "pettingzoo", "torchrl wrapper", "numpy baseline"]
+PATHS = ["numpy batch", "numpy batch 1 thread", "torchrl env", "pettingzoo", "torchrl wrapper", "numpy baseline"]
 MAX_CYCLES = 1000
 
 
 def _actions(robot: marl.Robot, num_envs: int, count: int = 4) -> list[np.ndarray]:
-    hold = robot.static_tensions(robot.trajectory_path("spiral")[0]) / robot.tension_per_amp / robot.speed_gain
+    tension_per_amp = robot.torque_constant / robot.drum_radius
+    hold = robot.static_tensions(robot.trajectory_path("spiral")[0]) / tension_per_amp / robot.speed_gain
     rng = np.random.default_rng(0)
     return [
         (hold / robot.speed_limit + rng.uniform(-0.02, 0.02, (num_envs, robot.n_cables))).astype(np.float32)
@@ -102,11 +104,16 @@ class Runner:
                 self._built[path] = getattr(self, "_build_" + path.replace(" ", "_"))()
         return self._built[path]
 
-    def _build_numpy_batch(self):
-        batch = marl.make_batch(robot=self.name, num_envs=self.num_envs, trajectory="spiral", max_cycles=MAX_CYCLES, seed=0)
+    def _build_numpy_batch(self, num_threads=None):
+        batch = marl.make_batch(
+            robot=self.name, num_envs=self.num_envs, trajectory="spiral", max_cycles=MAX_CYCLES, seed=0, num_threads=num_threads
+        )
         batch.reset()
         actions = self.actions
         return (lambda i: batch.step(actions[i % len(actions)])), self.num_envs
+
+    def _build_numpy_batch_1_thread(self):
+        return self._build_numpy_batch(num_threads=1)
 
     def _build_torchrl_env(self):
         import torch
@@ -182,12 +189,13 @@ def main() -> None:
 
     print(f"python {platform.python_version()}, numpy {np.__version__}, {platform.machine()}, "
           f"{args.repeats} repeats, >= {args.min_time} s per measurement\n")
-    print("Agreement of the numpy baseline with the core (300 spiral steps, noise off, max abs difference):\n")
+    agreement_steps = 60 if args.smoke else 300
+    print(f"Agreement of the numpy baseline with the core ({agreement_steps} spiral steps, noise off, max abs difference):\n")
     for robot in args.robots:
-        worst = agreement(robot, steps=60 if args.smoke else 300)
+        worst = agreement(robot, steps=agreement_steps)
         print(f"- {robot}: " + ", ".join(f"{k} {v:.2e}" for k, v in worst.items()))
         tolerance = {"ee_position_m": 1e-9, "cable_length_m": 1e-9, "observation": 1e-6, "reward": 1e-9}
-        bad = {k: v for k, v in worst.items() if v > tolerance[k]}
+        bad = {k: v for k, v in worst.items() if k in tolerance and v > tolerance[k]}
         if bad:
             raise SystemExit(f"the numpy baseline disagrees with the core on {robot}: {bad} (tolerances {tolerance})")
     print()

@@ -191,3 +191,24 @@ def test_env_seed_is_stable_and_spreads():
     seeds = {marl.env_seed(7, i) for i in range(1000)}
     assert len(seeds) == 1000
     assert seeds.isdisjoint(marl.env_seed(8, i) for i in range(1000))
+
+
+def _step_a_fresh_batch():
+    batch = marl.make_batch(num_envs=64, seed=4)
+    batch.reset()
+    for _ in range(3):
+        obs, *_ = batch.step(np.full((64, 4), 0.05, np.float32))
+    return obs.tolist()
+
+
+def test_batches_step_in_a_forked_child():
+    """The thread pool a fork copies has no threads: the child steps serially, with the
+    same results, instead of hanging."""
+    import multiprocessing
+    import warnings
+
+    expected = _step_a_fresh_batch()  # starts the thread pool in this process
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)  # Python >= 3.12 warns about fork with threads
+        with multiprocessing.get_context("fork").Pool(1) as pool:
+            assert pool.apply_async(_step_a_fresh_batch).get(timeout=120) == expected

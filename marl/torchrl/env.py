@@ -71,6 +71,13 @@ class CDPREnv(EnvBase):
     The outputs are copied out of the core's buffers each step (torchrl keeps every
     step's tensors, for instance in ``rollout``, so it needs tensors of its own); the
     actions go in without a copy when they are float32 on the CPU.
+
+    Speed on few cores: after each of its own operations torch's OpenMP threads spin for
+    a while, taking cores from the threads that step the robots. Setting
+    ``OMP_WAIT_POLICY=PASSIVE`` in the environment before torch is imported avoids this
+    (on the 2-core benchmark machine, cdpr4 x 4096: 10.5 -> 6.3 ms per step; see
+    ``benchmarks/RESULTS.md``). Worker processes must be started with ``spawn`` (torchrl's
+    default), not ``fork``: the core's thread pool does not survive a fork.
     """
 
     batch_locked = True

@@ -37,9 +37,8 @@ fn main() {
     let hold: Vec<f32> = batch.outputs().cable()[4 * n..5 * n].iter().map(|u| (u / 50.0) as f32).collect();
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     // A few distinct action arrays, prepared before timing.
-    let actions: Vec<Vec<f32>> = (0..8)
-        .map(|_| (0..num_envs * n).map(|j| hold[j % n] + rng.random_range(-0.02..0.02)).collect())
-        .collect();
+    let actions: Vec<Vec<f32>> =
+        (0..8).map(|_| (0..num_envs * n).map(|j| hold[j % n] + rng.random_range(-0.02..0.02)).collect()).collect();
     let start = Instant::now();
     for s in 0..steps {
         batch.step(&actions[s % actions.len()]).expect("step");

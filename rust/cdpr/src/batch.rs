@@ -22,10 +22,11 @@
 //!
 //! Threads: the step runs on rayon's global pool (sized by `RAYON_NUM_THREADS`, else one
 //! thread per core) unless `num_threads` asks for a pool of its own; `Some(1)` steps in the
-//! calling thread.
+//! calling thread. In a process forked after the pool started (whose threads a fork does
+//! not copy), batches step serially instead of waiting for threads that do not exist.
 
 use std::path::Path;
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 
 use rayon::prelude::*;
 
@@ -42,6 +43,11 @@ pub const EE_FIELDS: [&str; 3] = ["ee_position", "ee_velocity", "target_position
 
 /// Fewest envs one rayon task steps: below this, splitting costs more than it saves.
 const MIN_ENVS_PER_TASK: usize = 8;
+
+/// The process that first used rayon's global pool through a batch. A forked child
+/// inherits the pool but not its threads (a parallel step there would wait forever), so
+/// batches step serially in any other process.
+static GLOBAL_POOL_PID: OnceLock<u32> = OnceLock::new();
 
 /// Seed of env `index` in a batch seeded `seed`: the `index + 1`-th output of a SplitMix64
 /// generator started at `seed` (Steele et al. 2014), so neighbouring batch seeds give
@@ -187,16 +193,18 @@ impl BatchOutputs {
         let ee = EE_FIELDS.len() * 3;
         outputs_from_rows(
             n,
-            &mut self.observation[i * n * OBS_DIM..(i + 1) * n * OBS_DIM],
-            &mut self.reward[i * n..(i + 1) * n],
-            &mut self.cable[i * cable..(i + 1) * cable],
-            &mut self.saturated[i * n..(i + 1) * n],
-            &mut self.ee[i * ee..(i + 1) * ee],
-            &mut self.tracking_error[i],
-            &mut self.terminated[i],
-            &mut self.truncated[i],
-            &mut self.central_observation[i * c..(i + 1) * c],
-            &mut self.state[i * s..(i + 1) * s],
+            (
+                &mut self.observation[i * n * OBS_DIM..(i + 1) * n * OBS_DIM],
+                &mut self.reward[i * n..(i + 1) * n],
+                &mut self.cable[i * cable..(i + 1) * cable],
+                &mut self.saturated[i * n..(i + 1) * n],
+                &mut self.ee[i * ee..(i + 1) * ee],
+                &mut self.tracking_error[i],
+                &mut self.terminated[i],
+                &mut self.truncated[i],
+                &mut self.central_observation[i * c..(i + 1) * c],
+                &mut self.state[i * s..(i + 1) * s],
+            ),
         )
     }
 
@@ -217,52 +225,28 @@ impl BatchOutputs {
             self.state.par_chunks_mut(s),
         )
             .into_par_iter()
-            .map(
-                move |(
-                    observation,
-                    reward,
-                    cable,
-                    saturated,
-                    ee,
-                    tracking_error,
-                    terminated,
-                    truncated,
-                    central,
-                    state,
-                )| {
-                    outputs_from_rows(
-                        n,
-                        observation,
-                        reward,
-                        cable,
-                        saturated,
-                        ee,
-                        tracking_error,
-                        terminated,
-                        truncated,
-                        central,
-                        state,
-                    )
-                },
-            )
+            .map(move |rows| outputs_from_rows(n, rows))
     }
 }
 
+/// One env's rows of every batch buffer, in [`BatchOutputs`] field order.
+type Rows<'a> = (
+    &'a mut [f32],
+    &'a mut [f64],
+    &'a mut [f64],
+    &'a mut [bool],
+    &'a mut [f64],
+    &'a mut f64,
+    &'a mut bool,
+    &'a mut bool,
+    &'a mut [f32],
+    &'a mut [f32],
+);
+
 /// Split one env's rows of the batch buffers into the fields of an [`OutputsMut`].
-#[allow(clippy::too_many_arguments)]
-fn outputs_from_rows<'a>(
-    n: usize,
-    observation: &'a mut [f32],
-    reward: &'a mut [f64],
-    cable: &'a mut [f64],
-    saturated: &'a mut [bool],
-    ee: &'a mut [f64],
-    tracking_error: &'a mut f64,
-    terminated: &'a mut bool,
-    truncated: &'a mut bool,
-    central_observation: &'a mut [f32],
-    state: &'a mut [f32],
-) -> OutputsMut<'a> {
+fn outputs_from_rows(n: usize, rows: Rows<'_>) -> OutputsMut<'_> {
+    let (observation, reward, cable, saturated, ee, tracking_error, terminated, truncated, central_observation, state) =
+        rows;
     let mut cable = cable.chunks_exact_mut(n);
     let mut ee = ee.chunks_exact_mut(3);
     let mut next = || cable.next().expect("cable rows match CABLE_FIELDS");
@@ -302,6 +286,8 @@ pub struct Batch {
     /// Outputs of the step that ended each env's last episode (only with `auto_reset`).
     final_outputs: Option<BatchOutputs>,
     pool: Option<rayon::ThreadPool>,
+    /// The process that built `pool` (see [`GLOBAL_POOL_PID`]).
+    pool_pid: u32,
 }
 
 impl Batch {
@@ -341,6 +327,7 @@ impl Batch {
             final_outputs: batch.auto_reset.then(|| BatchOutputs::new(batch.num_envs, n, dof)),
             envs,
             pool,
+            pool_pid: std::process::id(),
             robot,
             options,
             batch,
@@ -453,7 +440,12 @@ impl Batch {
     where
         F: Fn(usize, &mut EnvState, OutputsMut<'_>, Option<OutputsMut<'_>>) -> Result<(), EnvError> + Sync,
     {
-        let serial = self.batch.num_threads == Some(1) || self.envs.len() < 2 * MIN_ENVS_PER_TASK;
+        let pool_pid = match self.pool {
+            Some(_) => self.pool_pid,
+            None => *GLOBAL_POOL_PID.get_or_init(std::process::id),
+        };
+        let forked = pool_pid != std::process::id();
+        let serial = forked || self.batch.num_threads == Some(1) || self.envs.len() < 2 * MIN_ENVS_PER_TASK;
         let Self { envs, outputs, final_outputs, pool, .. } = self;
         let f = |i, env: &mut EnvState, out: OutputsMut<'_>, last: Option<OutputsMut<'_>>| {
             f(i, env, out, last).map_err(|e| BatchError::env(i, e))
