@@ -87,20 +87,13 @@ pub fn integrate_ideal(robot: &Robot, state: &mut EeState, set_speed: &[f64], h:
 #[inline]
 pub fn solve_spd3(a: &[f64; 6], b: &Vec3) -> Option<Vec3> {
     let [a11, a12, a13, a22, a23, a33] = *a;
-    let d1 = a11;
-    if !(d1 > 0.0) {
-        return None;
-    }
+    // A pivot must be positive (NaN is not).
+    let pivot = |d: f64| (d > 0.0).then_some(d);
+    let d1 = pivot(a11)?;
     let (l21, l31) = (a12 / d1, a13 / d1);
-    let d2 = a22 - l21 * a12;
-    if !(d2 > 0.0) {
-        return None;
-    }
+    let d2 = pivot(a22 - l21 * a12)?;
     let l32 = (a23 - l31 * a12) / d2;
-    let d3 = a33 - l31 * a13 - l32 * l32 * d2;
-    if !(d3 > 0.0) {
-        return None;
-    }
+    let d3 = pivot(a33 - l31 * a13 - l32 * l32 * d2)?;
     // L y = b, then D z = y, then L^T x = z.
     let y1 = b.x;
     let y2 = b.y - l21 * y1;
