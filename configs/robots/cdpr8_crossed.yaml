@@ -5,8 +5,13 @@
 # half-extent 0.1 m) are not given by the thesis: they are choices, kept configurable.
 # Motor, control and reward values as cdpr4 (thesis tables 2.1, 3.1, 3.2).
 # choice: the thesis shows configuration 2 only as a picture. Here each top cable goes to
-# the top cube vertex on the far side in x (the top cables cross above the end effector);
-# the bottom cables are as in cdpr8.
+# the top face of the cube on the far side in x (the top cables cross above the end
+# effector); the bottom cables are as in cdpr8. The two cables that cross above one side
+# cannot both end at the vertices of the same cube edge: their anchors and attachments
+# would then lie on two parallel lines, so the cables would be coplanar and cut through
+# each other at every pose. The cables from the x+ corners therefore end 0.05 m inboard
+# (in y) of the far-x vertices; the crossing cables then pass each other, and touch only
+# in the regions the workspace map shows (docs/workspace.md).
 name: cdpr8_crossed
 description: 8 cables with the top cables crossed (thesis fig. 2.2, configuration 2)
 dof: 3
@@ -24,8 +29,8 @@ cable_radius: 0.002
 
 cables:
   - {anchor: [0, 0, 2.623], attachment: [0.1, -0.1, 0.1]}   # cable_0: top x-, y-, crossed to the far-x vertex
-  - {anchor: [6.8289, 0, 2.623], attachment: [-0.1, -0.1, 0.1]}   # cable_1: top x+, y-, crossed to the far-x vertex
-  - {anchor: [6.8289, 3.0, 2.623], attachment: [-0.1, 0.1, 0.1]}   # cable_2: top x+, y+, crossed to the far-x vertex
+  - {anchor: [6.8289, 0, 2.623], attachment: [-0.1, -0.05, 0.1]}   # cable_1: top x+, y-, crossed to the far-x side, 0.05 m inboard
+  - {anchor: [6.8289, 3.0, 2.623], attachment: [-0.1, 0.05, 0.1]}   # cable_2: top x+, y+, crossed to the far-x side, 0.05 m inboard
   - {anchor: [0, 3.0, 2.623], attachment: [0.1, 0.1, 0.1]}   # cable_3: top x-, y+, crossed to the far-x vertex
   - {anchor: [0, 0, 0.0], attachment: [-0.1, -0.1, -0.1]}   # cable_4: bottom x-, y-
   - {anchor: [6.8289, 0, 0.0], attachment: [0.1, -0.1, -0.1]}   # cable_5: bottom x+, y-

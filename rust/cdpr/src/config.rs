@@ -57,6 +57,116 @@ pub struct MotorConfig {
 pub enum DynamicsModel {
     /// Thesis "simulation 1": taut inextensible cables, tension proportional to current.
     Ideal,
+    /// Thesis "simulation 2": motor inertia (eq. 2.14) and elastic, damped cables that go
+    /// slack (eq. 2.18-2.19); parameters in [`ElasticConfig`].
+    Elastic,
+}
+
+/// Parameters of the elastic model (`dynamics: elastic`, model.md §4). The thesis
+/// identified c_ref and d_ref on the real robot but does not publish them, nor the motor
+/// inertia: every default is a choice, explained in docs/model.md §3b.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct ElasticConfig {
+    /// c, N/m: tension per metre of stretch (eq. 2.18), the same for every cable.
+    pub cable_stiffness: f64,
+    /// d, N s/m: tension per m/s of stretch rate (eq. 2.18).
+    pub cable_damping: f64,
+    /// J_motor, kg m^2: rotor plus drum inertia of one winch (eq. 2.14).
+    pub motor_inertia: f64,
+}
+
+impl Default for ElasticConfig {
+    fn default() -> Self {
+        Self { cable_stiffness: 2.0e4, cable_damping: 20.0, motor_inertia: 5.0e-5 }
+    }
+}
+
+/// An obstacle in the robot's frame, in the robot's coordinates ((x, z) or (x, y, z)).
+/// Planar robots' obstacles are prisms across the plane (their y extent is irrelevant).
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(tag = "shape", rename_all = "snake_case", deny_unknown_fields)]
+pub enum ObstacleConfig {
+    /// Axis-aligned box given by its corners.
+    Box { min: Vec<f64>, max: Vec<f64> },
+    /// Sphere (a disc for planar robots).
+    Sphere { centre: Vec<f64>, radius: f64 },
+    /// Convex hull of the points (a convex mesh given by its vertices).
+    Convex { points: Vec<Vec<f64>> },
+}
+
+/// A check whose failure can end an episode (`checks.terminate_on`).
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum TerminationCause {
+    /// The end-effector centre left the workspace box.
+    Workspace,
+    /// Two cables that may interfere came closer than two cable radii.
+    Interference,
+    /// A cable crossed the end-effector body, or the body left the frame.
+    EeCollision,
+    /// A cable or the end effector touched an obstacle.
+    ObstacleCollision,
+    /// No tensions within the limits hold the pose (and the required wrench).
+    WrenchInfeasible,
+    /// A cable went slack (zero tension).
+    Slack,
+}
+
+impl TerminationCause {
+    /// The name used in configs.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Workspace => "workspace",
+            Self::Interference => "interference",
+            Self::EeCollision => "ee_collision",
+            Self::ObstacleCollision => "obstacle_collision",
+            Self::WrenchInfeasible => "wrench_infeasible",
+            Self::Slack => "slack",
+        }
+    }
+
+    /// Which per-step check must run for this cause to be detectable.
+    pub fn needs(self) -> Option<&'static str> {
+        match self {
+            Self::Interference | Self::EeCollision | Self::ObstacleCollision => Some("collisions"),
+            Self::WrenchInfeasible => Some("wrench_feasibility"),
+            Self::Workspace | Self::Slack => None,
+        }
+    }
+}
+
+/// The checks run once per control step (model.md §8) and which of them end an episode.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct ChecksConfig {
+    /// Run the cable-cable, cable-end-effector, obstacle and frame checks every step.
+    pub collisions: bool,
+    /// Compute wrench feasibility and the capacity margin every step.
+    pub wrench_feasibility: bool,
+    /// Box of net forces (N, robot coordinates) the cables must be able to produce at
+    /// every pose besides holding the weight (for a translational end effector the wrench
+    /// is a force); `null` means holding the weight only.
+    pub required_wrench: Option<BoxConfig>,
+    /// Which failed checks end the episode (terminated); every check is reported in the
+    /// step's infos either way.
+    pub terminate_on: Vec<TerminationCause>,
+}
+
+impl Default for ChecksConfig {
+    fn default() -> Self {
+        Self {
+            collisions: true,
+            wrench_feasibility: true,
+            required_wrench: None,
+            terminate_on: vec![
+                TerminationCause::Workspace,
+                TerminationCause::Interference,
+                TerminationCause::EeCollision,
+                TerminationCause::ObstacleCollision,
+            ],
+        }
+    }
 }
 
 /// How observations are normalised. These constants belong to the *policy*: a policy
@@ -215,6 +325,15 @@ pub struct RobotConfig {
     /// Integration sub-steps per control step.
     pub substeps: usize,
     pub dynamics: DynamicsModel,
+    /// Parameters of `dynamics: elastic` (defaults when absent).
+    #[serde(default)]
+    pub elastic: ElasticConfig,
+    /// Obstacles the cables and the end effector must not touch (none by default).
+    #[serde(default)]
+    pub obstacles: Vec<ObstacleConfig>,
+    /// Per-step checks and which of them end an episode (defaults when absent).
+    #[serde(default)]
+    pub checks: ChecksConfig,
     pub observation: ObservationConfig,
     pub reward: RewardConfig,
     pub trajectories: TrajectoriesConfig,
@@ -228,7 +347,12 @@ const ALIASES: &[(&str, &[&str])] = &[
     ("alpha", &["reward", "alpha"]),
     ("current_limits", &["motor", "current_limits"]),
     ("speed_limit", &["motor", "speed_limit"]),
+    ("terminate_on", &["checks", "terminate_on"]),
 ];
+
+/// Top-level keys the schema fills with defaults, so a robot file may omit them and an
+/// override may still set them.
+const OPTIONAL_KEYS: &[&str] = &["description", "parallelogram_pairs", "elastic", "obstacles", "checks"];
 
 impl RobotConfig {
     /// Parse YAML text, merge `overrides` (a mapping of top-level keys or aliases, nested
@@ -339,6 +463,22 @@ impl RobotConfig {
             }
         }
 
+        if self.end_effector.half_extents.iter().any(|h| *h > 0.0) {
+            for (k, cable) in self.cables.iter().enumerate() {
+                let inside =
+                    cable.attachment.iter().zip(&self.end_effector.half_extents).all(|(b, h)| b.abs() < h - 1e-12);
+                if inside {
+                    return Err(ConfigError::new(
+                        format!("cables[{k}].attachment"),
+                        format!(
+                            "{:?} lies inside the end-effector body (half-extents {:?}): attach cables on its surface",
+                            cable.attachment, self.end_effector.half_extents
+                        ),
+                    ));
+                }
+            }
+        }
+
         let m = &self.motor;
         check_positive("motor.torque_constant", m.torque_constant)?;
         check_positive("motor.speed_gain", m.speed_gain)?;
@@ -350,6 +490,15 @@ impl RobotConfig {
         if self.substeps == 0 {
             return Err(ConfigError::new("substeps", "must be at least 1"));
         }
+
+        let e = &self.elastic;
+        check_positive("elastic.cable_stiffness", e.cable_stiffness)?;
+        check_non_negative("elastic.cable_damping", e.cable_damping)?;
+        check_positive("elastic.motor_inertia", e.motor_inertia)?;
+        for (i, obstacle) in self.obstacles.iter().enumerate() {
+            crate::collision::obstacle_shape(obstacle, dof, &format!("obstacles[{i}]"))?;
+        }
+        self.validate_checks()?;
 
         let o = &self.observation;
         check_positive("observation.length_scale", o.length_scale)?;
@@ -400,6 +549,40 @@ impl RobotConfig {
     }
 }
 
+impl RobotConfig {
+    fn validate_checks(&self) -> Result<(), ConfigError> {
+        let checks = &self.checks;
+        if let Some(wrench) = &checks.required_wrench {
+            check_vec("checks.required_wrench.min", &wrench.min, self.dof)?;
+            check_vec("checks.required_wrench.max", &wrench.max, self.dof)?;
+            if wrench.min.iter().zip(&wrench.max).any(|(lo, hi)| lo > hi) {
+                return Err(ConfigError::new(
+                    "checks.required_wrench",
+                    format!("min {:?} must not exceed max {:?} on any axis", wrench.min, wrench.max),
+                ));
+            }
+        }
+        for (i, cause) in checks.terminate_on.iter().enumerate() {
+            let enabled = match cause.needs() {
+                Some("collisions") => checks.collisions,
+                Some(_) => checks.wrench_feasibility,
+                None => true,
+            };
+            if !enabled {
+                return Err(ConfigError::new(
+                    format!("checks.terminate_on[{i}]"),
+                    format!(
+                        "`{}` ends episodes but checks.{} is false: enable that check or remove the cause",
+                        cause.name(),
+                        cause.needs().unwrap_or_default()
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Merge `overrides` into the config value. Keys must be top-level config keys or one of
 /// [`ALIASES`]; anything else is reported with the list of valid keys.
 fn apply_overrides(value: &mut Value, overrides: &Value) -> Result<(), ConfigError> {
@@ -417,9 +600,13 @@ fn apply_overrides(value: &mut Value, overrides: &Value) -> Result<(), ConfigErr
             Some((_, path)) => path.to_vec(),
             None => vec![name],
         };
+        if !root.contains_key(path[0]) && OPTIONAL_KEYS.contains(&path[0]) {
+            root.insert(Value::from(path[0]), Value::Null);
+        }
         if !root.contains_key(path[0]) {
             let mut valid: Vec<String> = root.keys().filter_map(|k| k.as_str().map(str::to_owned)).collect();
             valid.extend(ALIASES.iter().map(|(a, _)| a.to_string()));
+            valid.extend(OPTIONAL_KEYS.iter().filter(|k| !root.contains_key(**k)).map(|k| k.to_string()));
             valid.sort();
             return Err(ConfigError::new(name, format!("unknown config key; valid keys are: {}", valid.join(", "))));
         }
@@ -432,6 +619,9 @@ fn apply_overrides(value: &mut Value, overrides: &Value) -> Result<(), ConfigErr
 fn descend<'a>(root: &'a mut Mapping, path: &[&str], name: &str) -> Result<&'a mut Value, ConfigError> {
     let mut slot = root.get_mut(path[0]).ok_or_else(|| ConfigError::new(name, "unknown config key"))?;
     for part in &path[1..] {
+        if slot.is_null() {
+            *slot = Value::Mapping(Mapping::new()); // an optional section not yet written
+        }
         let Value::Mapping(map) = slot else {
             return Err(ConfigError::new(name, format!("cannot set `{part}` inside a non-mapping")));
         };

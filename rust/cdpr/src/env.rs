@@ -16,7 +16,10 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
 use crate::actuator::{current, saturate};
+use crate::checks::{CheckReport, StepChecks};
+use crate::config::DynamicsModel;
 use crate::dynamics::{integrate_ideal, winding_speeds, EeState};
+use crate::elastic::{self, integrate_elastic, WinchState};
 use crate::error::EnvError;
 use crate::kinematics::cable_lengths;
 use crate::reward::{self, RewardInputs, RewardMode, RewardScales};
@@ -47,6 +50,10 @@ pub struct Outputs {
     pub action: Vec<f64>,
     /// Whether the current limits changed the agent's command.
     pub saturated: Vec<bool>,
+    /// Whether the cable is slack (zero tension) at the end of the step.
+    pub slack: Vec<bool>,
+    /// Collision and wrench-feasibility checks at the end of the step (model.md §8).
+    pub checks: CheckReport,
     pub ee_position: Vec3,
     pub ee_velocity: Vec3,
     pub target_position: Vec3,
@@ -72,6 +79,8 @@ impl Outputs {
             set_speed: vec![0.0; n],
             action: vec![0.0; n],
             saturated: vec![false; n],
+            slack: vec![false; n],
+            checks: CheckReport::UNCHECKED,
             ee_position: Vec3::zeros(),
             ee_velocity: Vec3::zeros(),
             target_position: Vec3::zeros(),
@@ -130,6 +139,13 @@ pub struct Env {
     length_history: Vec<[f64; 4]>,
     winding: Vec<f64>,
     applied_normalised: Vec<f64>,
+    /// Drum speeds and rest lengths of the elastic model; `None` for the ideal one.
+    winch: Option<WinchState>,
+    /// Cable tensions before clamping at zero, N.
+    raw_tension: Vec<f64>,
+    /// Integration sub-steps per control step.
+    substeps: usize,
+    checks: StepChecks,
     steps: usize,
     phase: Phase,
     /// Where the next `random` episode may start (the last pose of a finished episode).
@@ -159,6 +175,23 @@ impl Env {
         }
         let n = robot.n_cables();
         let dof = robot.dof;
+        let mut checks = StepChecks::new(&robot)?;
+        let report = checks.run(&start);
+        let failed = checks.failed(!robot.workspace.contains(&start), &report, &[]);
+        if !failed.is_empty() {
+            let names: Vec<&str> = failed.iter().map(|c| c.name()).collect();
+            return Err(EnvError::Infeasible(format!(
+                "`start`: the start pose {:?} fails the checks that end episodes: {}",
+                crate::robot::to_coords(&start, robot.dof),
+                names.join(", ")
+            )));
+        }
+        let (winch, substeps) = match robot.config.dynamics {
+            DynamicsModel::Ideal => (None, robot.config.substeps),
+            DynamicsModel::Elastic => {
+                (Some(WinchState::holding(&robot, &start, &vec![0.0; n])), elastic::substeps(&robot))
+            }
+        };
         let mut env = Self {
             trajectory,
             target_rng: ChaCha8Rng::seed_from_u64(0),
@@ -172,6 +205,10 @@ impl Env {
             length_history: vec![[0.0; 4]; n],
             winding: vec![0.0; n],
             applied_normalised: vec![0.0; n],
+            winch,
+            raw_tension: vec![0.0; n],
+            substeps,
+            checks,
             steps: 0,
             phase: Phase::NotReset,
             continue_from: None,
@@ -251,6 +288,9 @@ impl Env {
         };
         let motor = &robot.config.motor;
         self.ee = EeState::at_rest(start);
+        if let Some(winch) = &mut self.winch {
+            *winch = WinchState::holding(&robot, &start, &tension);
+        }
         self.previous_position = start;
         self.steps = 0;
         for (k, t) in tension.iter().enumerate() {
@@ -270,6 +310,7 @@ impl Env {
         self.previous_error = target - start;
         self.previous_position_error = self.out.tracking_error;
         self.previous_cable_error.copy_from_slice(&self.cable_error);
+        self.out.checks = self.checks.run(&start);
         self.out.reward.fill(0.0);
         self.out.terminated = false;
         self.out.truncated = false;
@@ -308,8 +349,11 @@ impl Env {
         self.previous_error = self.out.target_position - self.ee.position;
         self.previous_position_error = self.out.tracking_error;
         self.previous_cable_error.copy_from_slice(&self.cable_error);
-        let substeps = robot.config.substeps;
-        integrate_ideal(&robot, &mut self.ee, &self.out.set_speed, robot.config.dt / substeps as f64, substeps);
+        let h = robot.config.dt / self.substeps as f64;
+        match &mut self.winch {
+            None => integrate_ideal(&robot, &mut self.ee, &self.out.set_speed, h, self.substeps),
+            Some(winch) => integrate_elastic(&robot, &mut self.ee, winch, &self.out.set_speed, h, self.substeps),
+        }
         self.steps += 1;
         self.out.target_position = self.trajectory.advance(&mut self.target_rng);
         self.measure();
@@ -331,12 +375,14 @@ impl Env {
         reward::compute(self.options.reward_mode, &robot.config.reward, scales, &inputs, &mut self.out.reward);
 
         let position = self.ee.position;
-        let escaped = !(position.iter().all(|x| x.is_finite()) && robot.workspace.contains(&position));
-        self.out.terminated = escaped;
-        self.out.truncated = !escaped && self.steps >= self.episode_length();
+        self.out.checks = self.checks.run(&position);
+        let ended = !position.iter().all(|x| x.is_finite())
+            || self.checks.terminates(!robot.workspace.contains(&position), &self.out.checks, &self.out.slack);
+        self.out.terminated = ended;
+        self.out.truncated = !ended && self.steps >= self.episode_length();
         if self.out.terminated || self.out.truncated {
             self.phase = Phase::Over;
-            self.continue_from = (!escaped && robot.target_box.contains(&position)).then_some(position);
+            self.continue_from = (!ended && robot.target_box.contains(&position)).then_some(position);
         }
         Ok(&self.out)
     }
@@ -348,11 +394,20 @@ impl Env {
         let motor = &robot.config.motor;
         cable_lengths(robot, &self.ee.position, &mut self.out.cable_length);
         cable_lengths(robot, &self.out.target_position, &mut self.out.target_length);
-        winding_speeds(robot, &self.ee, &mut self.winding);
+        match &self.winch {
+            None => winding_speeds(robot, &self.ee, &mut self.winding),
+            Some(winch) => {
+                winch.winding_speeds(&mut self.winding);
+                winch.raw_tensions(robot, &self.ee, &mut self.raw_tension);
+            }
+        }
         for k in 0..robot.n_cables() {
             let i = current(motor, self.out.set_speed[k], self.winding[k]);
             self.out.current[k] = i;
-            self.out.tension[k] = robot.tension_per_amp * i.max(0.0);
+            // Ideal model: tension follows the current; elastic: the cable model (eq. 2.18).
+            let raw = if self.winch.is_some() { self.raw_tension[k] } else { robot.tension_per_amp * i };
+            self.out.tension[k] = raw.max(0.0);
+            self.out.slack[k] = raw <= 0.0;
             self.cable_error[k] = (self.out.target_length[k] - self.out.cable_length[k]).abs();
         }
         self.out.ee_position = self.ee.position;

@@ -7,20 +7,28 @@
 //! numbers in comments refer to the thesis it is distilled from (Chapter 2-5).
 //!
 //! Module map: [`config`] (schema, validation) -> [`robot`] (validated geometry) ->
-//! [`kinematics`], [`actuator`], [`dynamics`], [`statics`] -> [`trajectory`], [`reward`]
-//! -> [`env`]. [`shipped`] holds the robot configs compiled into the library.
+//! [`kinematics`], [`actuator`], [`dynamics`] (ideal) and [`elastic`], [`statics`] ->
+//! [`trajectory`], [`reward`] -> [`env`]. The pose checks: [`collision`] (parry3d),
+//! [`feasibility`] (wrench feasibility, capacity margin), both run per step by
+//! [`checks`], and mapped over a grid by [`workspace`]. [`shipped`] holds the robot
+//! configs compiled into the library.
 
 pub mod actuator;
+pub mod checks;
+pub mod collision;
 pub mod config;
 pub mod dynamics;
+pub mod elastic;
 pub mod env;
 pub mod error;
+pub mod feasibility;
 pub mod kinematics;
 pub mod reward;
 pub mod robot;
 pub mod shipped;
 pub mod statics;
 pub mod trajectory;
+pub mod workspace;
 
 pub use config::RobotConfig;
 pub use env::{Env, EnvOptions, Outputs, OBS_DIM};

@@ -4,7 +4,9 @@
 //!     min 1/2 |T|^2  s.t.  sum_k T_k n_k + m g = f_required,  T_min <= T <= T_max
 //! with the Clarabel interior-point solver. The minimum-norm solution is the least
 //! energy hold (currents are proportional to tensions); the env starts every episode
-//! in this equilibrium so that the first observation has meaningful currents.
+//! in this equilibrium so that the first observation has meaningful currents. The same
+//! constraints without an objective are the LP of the wrench-feasibility check
+//! (`feasibility.rs`).
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
@@ -29,9 +31,33 @@ impl std::fmt::Display for StaticsError {
     }
 }
 
+/// What the tension programme minimises.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Objective {
+    /// 1/2 |T|^2: the least-energy tensions (a QP).
+    MinimumNorm,
+    /// Nothing: any tensions that satisfy the constraints (an LP feasibility problem).
+    Feasibility,
+}
+
 /// Minimum-norm tensions within the limits such that the cables and gravity produce
 /// `required_force` (zero for a static hold) on the end effector at `x`.
 pub fn tension_distribution(robot: &Robot, x: &Vec3, required_force: &Vec3) -> Result<Vec<f64>, StaticsError> {
+    let (status, tension) = solve_tensions(robot, x, required_force, Objective::MinimumNorm)?;
+    match status {
+        SolverStatus::Solved => Ok(tension),
+        status => Err(StaticsError::Infeasible { status: format!("{status:?}") }),
+    }
+}
+
+/// Solve sum_k T_k n_k + m g = `required_force`, T_min <= T <= T_max at `x` with Clarabel
+/// for `objective`; the solver's status and its tensions (clamped to the limits).
+pub fn solve_tensions(
+    robot: &Robot,
+    x: &Vec3,
+    required_force: &Vec3,
+    objective: Objective,
+) -> Result<(SolverStatus, Vec<f64>), StaticsError> {
     let n = robot.n_cables();
     let axes = axes(robot.dof);
     let dof = axes.len();
@@ -62,7 +88,10 @@ pub fn tension_distribution(robot: &Robot, x: &Vec3, required_force: &Vec3) -> R
     b.extend(std::iter::repeat_n(t_max, n));
     b.extend(std::iter::repeat_n(-t_min, n));
 
-    let p = CscMatrix::identity(n);
+    let p = match objective {
+        Objective::MinimumNorm => CscMatrix::identity(n),
+        Objective::Feasibility => CscMatrix::zeros((n, n)),
+    };
     let q = vec![0.0; n];
     let cones = [SupportedConeT::ZeroConeT(dof), SupportedConeT::NonnegativeConeT(2 * n)];
     let settings = DefaultSettingsBuilder::default()
@@ -72,8 +101,6 @@ pub fn tension_distribution(robot: &Robot, x: &Vec3, required_force: &Vec3) -> R
     let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings)
         .map_err(|e| StaticsError::Infeasible { status: format!("setup: {e:?}") })?;
     solver.solve();
-    match solver.solution.status {
-        SolverStatus::Solved => Ok(solver.solution.x.iter().map(|t| t.clamp(t_min, t_max)).collect()),
-        status => Err(StaticsError::Infeasible { status: format!("{status:?}") }),
-    }
+    let tension = solver.solution.x.iter().map(|t| t.clamp(t_min, t_max)).collect();
+    Ok((solver.solution.status, tension))
 }

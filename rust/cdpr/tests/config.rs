@@ -228,7 +228,11 @@ fn overrides_apply() {
 #[test]
 fn end_effector_body_must_fit_in_the_frame() {
     let e = assert_field(
-        edited("cdpr8", "end_effector: {half_extents: [0.1, 0.1, 0.1]}", "end_effector: {half_extents: [0.1, 0.2, 0.1]}"),
+        edited(
+            "cdpr8",
+            "end_effector: {half_extents: [0.1, 0.1, 0.1]}",
+            "end_effector: {half_extents: [0.1, 0.2, 0.1]}",
+        ),
         "workspace",
     );
     assert!(e.message.contains("half-extents"), "{e}");

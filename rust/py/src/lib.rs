@@ -8,14 +8,18 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+use cdpr::checks::CheckReport;
+use cdpr::collision::CollisionModel;
 use cdpr::env::{central_observation_dim, state_dim};
+use cdpr::feasibility::{feasible_by_lp, ForceBox, WrenchModel};
 use cdpr::robot::{to_coords, Aabb};
+use cdpr::workspace::{self, FeasibilityMethod, Grid, AXIS_NAMES};
 use cdpr::{
     kinematics, shipped, statics, trajectory, ConfigError as CoreConfigError, Env, EnvError, EnvOptions, RewardMode,
     Robot, RobotConfig, TrajectoryKind, Vec3, OBS_DIM,
 };
-use numpy::ndarray::Array2;
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
+use numpy::ndarray::{Array2, ArrayD, IxDyn};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayDyn, PyReadonlyArray1};
 use pyo3::create_exception;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
@@ -284,8 +288,75 @@ impl PyRobot {
         let t = trajectory::Trajectory::new(&self.inner, kind, self.config_dir.as_deref()).map_err(config_err)?;
         Ok(t.path().map(|p| rows(py, p, self.inner.dof)))
     }
+    // -- pose checks (issue 3) --------------------------------------------------------
+
+    /// Collision and wrench checks at `position` with the robot's required wrench, as a
+    /// dict (interference, min_cable_distance, closest_pair, ee_collision,
+    /// obstacle_collision, wrench_feasible, capacity_margin).
+    fn check_pose<'py>(&self, py: Python<'py>, position: Vec<f64>) -> PyResult<Bound<'py, PyDict>> {
+        let x = vec3_from(&position, self.inner.dof, "position")?;
+        let mut collision = CollisionModel::new(&self.inner).map_err(config_err)?;
+        let report = CheckReport { collision: collision.check(&x), wrench: WrenchModel::new(&self.inner).check(&x) };
+        let dict = PyDict::new(py);
+        let c = &report.collision;
+        dict.set_item("interference", c.interference)?;
+        dict.set_item("min_cable_distance", c.min_cable_distance)?;
+        dict.set_item("closest_pair", c.closest_pair.map(|[i, j]| (i, j)))?;
+        dict.set_item("ee_collision", c.ee_collision)?;
+        dict.set_item("obstacle_collision", c.obstacle_collision)?;
+        dict.set_item("wrench_feasible", report.wrench.feasible)?;
+        dict.set_item("capacity_margin", report.wrench.capacity_margin)?;
+        Ok(dict)
+    }
+    /// Wrench feasibility at `position`: `method` "lp" (Clarabel) or "hyperplane"; the
+    /// required net force box (N) is `wrench` = (min, max) or the robot's configured one.
+    #[pyo3(signature = (position, method, wrench=None))]
+    fn wrench_feasible(
+        &self,
+        position: Vec<f64>,
+        method: &str,
+        wrench: Option<(Vec<f64>, Vec<f64>)>,
+    ) -> PyResult<bool> {
+        let x = vec3_from(&position, self.inner.dof, "position")?;
+        let required = self.force_box(wrench)?;
+        match FeasibilityMethod::parse(method).map_err(config_err)? {
+            FeasibilityMethod::Lp => {
+                feasible_by_lp(&self.inner, &x, &required).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+            }
+            FeasibilityMethod::HyperplaneShifting => {
+                Ok(WrenchModel::with_required(&self.inner, required).check(&x).feasible)
+            }
+        }
+    }
+    /// Capacity margin (N) at `position` by hyperplane shifting, for required net force
+    /// box `wrench` = (min, max) or the robot's configured one.
+    #[pyo3(signature = (position, wrench=None))]
+    fn capacity_margin(&self, position: Vec<f64>, wrench: Option<(Vec<f64>, Vec<f64>)>) -> PyResult<f64> {
+        let x = vec3_from(&position, self.inner.dof, "position")?;
+        Ok(WrenchModel::with_required(&self.inner, self.force_box(wrench)?).check(&x).capacity_margin)
+    }
+    /// Translational stiffness (N/m) at `position`.
+    fn stiffness(&self, position: Vec<f64>) -> PyResult<f64> {
+        let x = vec3_from(&position, self.inner.dof, "position")?;
+        Ok(workspace::translational_stiffness(&self.inner, &x))
+    }
+
     fn __repr__(&self) -> String {
         format!("Robot({:?}, dof={}, n_cables={})", self.inner.config.name, self.inner.dof, self.inner.n_cables())
+    }
+}
+
+impl PyRobot {
+    fn force_box(&self, wrench: Option<(Vec<f64>, Vec<f64>)>) -> PyResult<ForceBox> {
+        let Some((min, max)) = wrench else { return Ok(ForceBox::of_robot(&self.inner)) };
+        let dof = self.inner.dof;
+        for (name, v) in [("wrench min", &min), ("wrench max", &max)] {
+            vec3_from(v, dof, name)?;
+        }
+        if min.iter().zip(&max).any(|(lo, hi)| lo > hi) {
+            return Err(PyValueError::new_err(format!("wrench min {min:?} must not exceed max {max:?} on any axis")));
+        }
+        Ok(ForceBox::from_corners(&min, &max, dof))
     }
 }
 
@@ -367,6 +438,23 @@ impl PyEnv {
         Ok(self.pack(py))
     }
 
+    /// The checks of the last reset/step: (interference, min_cable_distance, ee_collision,
+    /// obstacle_collision, wrench_feasible, capacity_margin, slack (n,) bool).
+    #[allow(clippy::type_complexity)]
+    fn checks<'py>(&self, py: Python<'py>) -> (bool, f64, bool, bool, bool, f64, Bound<'py, PyArray1<bool>>) {
+        let out = self.inner.outputs();
+        let (c, w) = (&out.checks.collision, &out.checks.wrench);
+        (
+            c.interference,
+            c.min_cable_distance,
+            c.ee_collision,
+            c.obstacle_collision,
+            w.feasible,
+            w.capacity_margin,
+            PyArray1::from_slice(py, &out.slack),
+        )
+    }
+
     /// Centralised state (eq. 5.1 plus the target), float32, noise-free.
     fn state<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
         PyArray1::from_slice(py, &self.inner.outputs().state)
@@ -421,6 +509,73 @@ fn reward_modes() -> Vec<&'static str> {
     RewardMode::NAMES.to_vec()
 }
 
+/// Every check on a grid over `robot`'s workspace (cdpr::workspace): a dict of the grid
+/// axes, their coordinates and one array (grid shape) per quantity. `plane` = (axis name,
+/// value) maps one plane of a spatial robot. `progress(done, total)` is called from time
+/// to time; an exception it raises stops the work and propagates.
+#[pyfunction]
+#[pyo3(signature = (robot, resolution, plane=None, method="hyperplane", progress=None))]
+fn workspace_map<'py>(
+    py: Python<'py>,
+    robot: &PyRobot,
+    resolution: f64,
+    plane: Option<(String, f64)>,
+    method: &str,
+    progress: Option<Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let plane = match plane {
+        None => None,
+        Some((name, value)) => {
+            let axis = AXIS_NAMES
+                .iter()
+                .position(|a| *a == name)
+                .ok_or_else(|| ConfigError::new_err(format!("`plane`: axis must be one of x, y, z, got {name:?}")))?;
+            Some((axis, value))
+        }
+    };
+    let grid = Grid::new(&robot.inner, resolution, plane).map_err(config_err)?;
+    let method = FeasibilityMethod::parse(method).map_err(config_err)?;
+    let callback = progress.map(Bound::unbind);
+    let mut failure: Option<PyErr> = None;
+    let inner = Arc::clone(&robot.inner);
+    let result = py.detach(|| {
+        let mut report = |done: usize, total: usize| -> bool {
+            Python::attach(|py| {
+                let outcome = py.check_signals().and_then(|()| match &callback {
+                    Some(cb) => cb.call1(py, (done, total)).map(|_| ()),
+                    None => Ok(()),
+                });
+                outcome.map_err(|e| failure = Some(e)).is_ok()
+            })
+        };
+        workspace::analyze(&inner, grid, method, &mut report)
+    });
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    let map = result.map_err(|e| PyRuntimeError::new_err(e.to_string()))?.expect("only a failed callback cancels");
+    let shape = map.grid.shape();
+    let dict = PyDict::new(py);
+    let names: Vec<&str> = map.grid.axes.iter().map(|a| AXIS_NAMES[*a]).collect();
+    dict.set_item("axes", names)?;
+    let coords: Vec<Bound<'py, PyArray1<f64>>> =
+        map.grid.coordinates.iter().map(|c| PyArray1::from_slice(py, c)).collect();
+    dict.set_item("coordinates", coords)?;
+    let floats = |v: Vec<f64>| -> Bound<'py, PyArrayDyn<f64>> {
+        ArrayD::from_shape_vec(IxDyn(&shape), v).expect("grid shape").into_pyarray(py)
+    };
+    let flags = |v: Vec<bool>| -> Bound<'py, PyArrayDyn<bool>> {
+        ArrayD::from_shape_vec(IxDyn(&shape), v).expect("grid shape").into_pyarray(py)
+    };
+    dict.set_item("wrench_feasible", flags(map.wrench_feasible))?;
+    dict.set_item("capacity_margin", floats(map.capacity_margin))?;
+    dict.set_item("interference_free", flags(map.interference_free))?;
+    dict.set_item("min_cable_distance", floats(map.min_cable_distance))?;
+    dict.set_item("collision_free", flags(map.collision_free))?;
+    dict.set_item("stiffness", floats(map.stiffness))?;
+    Ok(dict)
+}
+
 /// Synthesise an insect-like track and return it as CSV text (t, x, y, z).
 #[pyfunction]
 #[pyo3(signature = (seed, duration, dt, bounds_min, bounds_max, max_speed, max_acceleration))]
@@ -463,6 +618,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(reward_modes, m)?)?;
     m.add_function(wrap_pyfunction!(synthesize_insect_csv, m)?)?;
     m.add_function(wrap_pyfunction!(central_dims, m)?)?;
+    m.add_function(wrap_pyfunction!(workspace_map, m)?)?;
     Ok(())
 }
 
