@@ -14,6 +14,7 @@ from marl.envs.cdpr import INFO_KEYS, CDPRParallelEnv
 from marl.envs.cdpr_v0 import env, parallel_env, raw_env
 from marl.envs.single_agent import CDPRSingleAgentEnv, single_agent_env
 from marl.robot import Robot, shipped_robots
+from marl import workspace  # noqa: E402  (marl.workspace.analyze after `import marl`)
 
 __version__ = "0.1.0"
 
@@ -31,6 +32,7 @@ __all__ = [
     "shipped_robots",
     "single_agent_env",
     "trajectory_names",
+    "workspace",
 ]
 
 

@@ -1,5 +1,6 @@
 """Type stubs of the compiled core (rust/py). Use the public API in `marl` instead."""
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -43,6 +44,13 @@ class Robot:
     def forward_kinematics(self, lengths: list[float]) -> npt.NDArray[np.float64]: ...
     def static_tensions(self, position: list[float]) -> npt.NDArray[np.float64]: ...
     def trajectory_path(self, trajectory: str) -> npt.NDArray[np.float64] | None: ...
+    # Pose checks (docs/model.md §7).
+    def check_pose(self, position: list[float]) -> dict[str, Any]: ...
+    def wrench_feasible(
+        self, position: list[float], method: str, wrench: tuple[list[float], list[float]] | None = None
+    ) -> bool: ...
+    def capacity_margin(self, position: list[float], wrench: tuple[list[float], list[float]] | None = None) -> float: ...
+    def stiffness(self, position: list[float]) -> float: ...
 
 class Env:
     def __init__(self, robot: Robot, reward_mode: str, trajectory: str, max_cycles: int, seed: int) -> None: ...
@@ -50,6 +58,11 @@ class Env:
     def step(self, actions: npt.NDArray[np.float64]) -> StepResult: ...
     def state(self) -> npt.NDArray[np.float32]: ...
     def central_observation(self) -> npt.NDArray[np.float32]: ...
+    def checks(
+        self,
+    ) -> tuple[bool, float, bool, bool, bool, float, npt.NDArray[np.bool_]]:
+        """(interference, min_cable_distance, ee_collision, obstacle_collision,
+        wrench_feasible, capacity_margin, slack (n,)) of the last reset/step."""
     steps: int
     episode_length: int
     max_cycles: int
@@ -61,6 +74,17 @@ def shipped_robot_yaml(name: str) -> str: ...
 def trajectory_names() -> list[str]: ...
 def reward_modes() -> list[str]: ...
 def central_dims(n: int, dof: int) -> tuple[int, int]: ...
+def workspace_map(
+    robot: Robot,
+    resolution: float,
+    plane: tuple[str, float] | None = None,
+    method: str = "hyperplane",
+    progress: Callable[[int, int], object] | None = None,
+) -> dict[str, Any]:
+    """Keys: axes (list[str]), coordinates (list of 1-D arrays), and arrays of the grid's
+    shape: wrench_feasible, capacity_margin, interference_free, min_cable_distance,
+    collision_free, stiffness."""
+
 def synthesize_insect_csv(
     seed: int,
     duration: float,

@@ -5,6 +5,12 @@
 runs the naive per-cable controller (:class:`marl.rollout.CableLengthController`) on
 each robot, prints tracking statistics and writes one rendered picture per robot plus a
 ``summary.csv``.
+
+    marl workspace [--robot cdpr8_crossed ...] [--resolution 0.05] [--out maps/]
+
+maps the wrench-feasible, interference-free and collision-free workspace, the capacity
+margin and the stiffness of each robot (:mod:`marl.workspace`) and writes
+``<robot>.png`` (slices for spatial robots) and ``<robot>.npz`` per robot.
 """
 
 from __future__ import annotations
@@ -57,6 +63,30 @@ def _rollout_command(args: argparse.Namespace) -> int:
     return 0
 
 
+def _workspace_command(args: argparse.Namespace) -> int:
+    import marl.workspace
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    print(f"{'robot':<14}{'poses':>9}{'feasible':>10}{'no interf.':>12}{'no coll.':>10}{'usable':>8}{'stiffness kN/m (min-median)':>30}")
+    for robot in args.robot:
+        workspace_map = marl.workspace.analyze(
+            robot, args.resolution, plane=args.plane, method=args.method, progress=not args.quiet
+        )
+        stem = out / Path(workspace_map.robot).name
+        workspace_map.save(stem.with_suffix(".npz"))
+        figure = marl.workspace.plot(workspace_map)
+        figure.savefig(stem.with_suffix(".png"), dpi=args.dpi)
+        s = workspace_map.summary()
+        print(
+            f"{workspace_map.robot:<14}{int(s['points']):>9}{100 * s['wrench_feasible']:>9.1f}%"
+            f"{100 * s['interference_free']:>11.1f}%{100 * s['collision_free']:>9.1f}%{100 * s['usable']:>7.1f}%"
+            f"{s['stiffness_min_n_per_m'] / 1000:>18.1f} - {s['stiffness_median_n_per_m'] / 1000:.1f}"
+        )
+    print(f"\nMaps (.png) and arrays (.npz) written to {out}/")
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="marl", description="Cable-driven parallel robot environments and tools.")
     parser.add_argument("--version", action="version", version=f"marl {marl.__version__}")
@@ -72,6 +102,16 @@ def _parser() -> argparse.ArgumentParser:
     ro.add_argument("--out", default="out/rollout", help="output folder (default out/rollout)")
     ro.add_argument("--quiet", action="store_true", help="no progress bar")
     ro.set_defaults(run=_rollout_command)
+
+    ws = commands.add_parser("workspace", help="map the wrench-feasible and collision-free workspace of robots")
+    ws.add_argument("--robot", nargs="+", default=marl.shipped_robots(), metavar="ROBOT", help="robot names or YAML paths (default: all shipped)")
+    ws.add_argument("--resolution", type=float, default=0.05, help="grid spacing in m (default 0.05)")
+    ws.add_argument("--plane", default=None, metavar="AXIS=VALUE", help="map one plane of a spatial robot, e.g. y=1.5 (default: the whole box)")
+    ws.add_argument("--method", default="hyperplane", choices=["hyperplane", "lp"], help="wrench feasibility by the closed form or by one LP per pose")
+    ws.add_argument("--dpi", type=int, default=100, help="resolution of the PNG pictures")
+    ws.add_argument("--out", default="maps", help="output folder (default maps)")
+    ws.add_argument("--quiet", action="store_true", help="no progress bar")
+    ws.set_defaults(run=_workspace_command)
     return parser
 
 

@@ -61,6 +61,10 @@ class Robot:
         self.gravity: float = float(config["gravity"])
         self.cable_radius: float = float(config["cable_radius"])
         self.parallelogram_pairs: list[tuple[int, int]] = [tuple(p) for p in config["parallelogram_pairs"]]
+        #: Obstacles as configured (``{"shape": "box" | "sphere" | "convex", ...}``).
+        self.obstacles: list[dict[str, Any]] = config["obstacles"]
+        #: Which checks end an episode (``checks.terminate_on``).
+        self.terminate_on: list[str] = list(config["checks"]["terminate_on"])
         self.torque_constant: float = float(motor["torque_constant"])
         self.speed_gain: float = float(motor["speed_gain"])
         self.drum_radius: float = float(motor["drum_radius"])

@@ -41,6 +41,14 @@ INFO_KEYS = (
     "tension",
     "set_speed",
     "saturated",
+    # Checks of model.md §8 (issue 3): per cable, then robot-wide.
+    "slack",
+    "interference",
+    "min_cable_distance",
+    "ee_collision",
+    "obstacle_collision",
+    "wrench_feasible",
+    "capacity_margin",
 )
 
 
@@ -230,6 +238,8 @@ class CDPRParallelEnv(ParallelEnv):
         rewards = dict(zip(agents, reward.tolist()))
         ee_position, ee_velocity, target_position = ee
         length, target_length, current, tension, set_speed, _, saturated = cable.tolist()
+        checks = check_infos(self._core)
+        slack = checks.pop("slack").tolist()
         infos = {
             agent: {
                 "ee_position": ee_position,
@@ -242,6 +252,8 @@ class CDPRParallelEnv(ParallelEnv):
                 "tension": tension[k],
                 "set_speed": set_speed[k],
                 "saturated": saturated[k] > 0.5,
+                "slack": slack[k],
+                **checks,
             }
             for k, agent in enumerate(agents)
         }
@@ -283,6 +295,21 @@ def record_frame(renderer, packed) -> None:
     """Hand one step's end-effector, target and tensions to the renderer."""
     cable, ee = packed[2], packed[3]
     renderer.record(ee[0], ee[2], cable[3])
+
+
+def check_infos(core: _core.Env) -> dict[str, Any]:
+    """The checks of the last reset/step (docs/model.md §8): ``slack`` per cable (array),
+    the others robot-wide. Checks switched off in the config read False / NaN."""
+    interference, distance, ee_collision, obstacle_collision, feasible, margin, slack = core.checks()
+    return {
+        "slack": slack,
+        "interference": interference,
+        "min_cable_distance": distance,
+        "ee_collision": ee_collision,
+        "obstacle_collision": obstacle_collision,
+        "wrench_feasible": feasible,
+        "capacity_margin": margin,
+    }
 
 
 def _check_seed(seed: Any) -> int:

@@ -19,7 +19,7 @@ import numpy as np
 from gymnasium import spaces
 
 from marl import _core
-from marl.envs.cdpr import make_renderer, make_robot, record_frame, trajectory_name
+from marl.envs.cdpr import check_infos, make_renderer, make_robot, record_frame, trajectory_name
 from marl.robot import Robot
 
 __all__ = ["CDPRSingleAgentEnv", "single_agent_env"]
@@ -31,7 +31,9 @@ class CDPRSingleAgentEnv(gymnasium.Env):
     Arguments are those of :class:`marl.envs.cdpr.CDPRParallelEnv` except
     ``reward_mode`` (always collaborative). ``info`` holds arrays over the cables
     (``cable_length``, ``target_length``, ``current``, ``tension``, ``set_speed``,
-    ``saturated``) and the end-effector quantities.
+    ``saturated``, ``slack``), the end-effector quantities and the checks
+    (``interference``, ``min_cable_distance``, ``ee_collision``, ``obstacle_collision``,
+    ``wrench_feasible``, ``capacity_margin``).
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 25}
@@ -63,7 +65,7 @@ class CDPRSingleAgentEnv(gymnasium.Env):
         if self._renderer is not None:
             self._renderer.reset()
             record_frame(self._renderer, packed)
-        return self._core.central_observation(), _info(packed)
+        return self._core.central_observation(), _info(packed, self._core)
 
     def step(self, action):
         array = np.asarray(action)
@@ -77,7 +79,7 @@ class CDPRSingleAgentEnv(gymnasium.Env):
             if self.render_mode == "human":
                 self._renderer.render()
         reward = float(packed[1][0])  # collaborative: every cable carries the same reward
-        return self._core.central_observation(), reward, packed[5], packed[6], _info(packed)
+        return self._core.central_observation(), reward, packed[5], packed[6], _info(packed, self._core)
 
     def render(self):
         if self.render_mode is None:
@@ -89,7 +91,7 @@ class CDPRSingleAgentEnv(gymnasium.Env):
             self._renderer.close()
 
 
-def _info(packed) -> dict[str, Any]:
+def _info(packed, core: _core.Env) -> dict[str, Any]:
     _, _, cable, ee, tracking_error, _, _ = packed
     return {
         "ee_position": ee[0],
@@ -102,6 +104,7 @@ def _info(packed) -> dict[str, Any]:
         "tension": cable[3],
         "set_speed": cable[4],
         "saturated": cable[6] > 0.5,
+        **check_infos(core),
     }
 
 

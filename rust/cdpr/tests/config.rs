@@ -187,7 +187,7 @@ fn other_invalid_values_name_their_field() {
         with_overrides("cdpr8", "end_effector: {half_extents: [0.1, -0.1, 0.1]}"),
         "end_effector.half_extents[1]",
     );
-    assert_field(with_overrides("cdpr4", "dynamics: elastic"), "dynamics");
+    assert_field(with_overrides("cdpr4", "dynamics: springy"), "dynamics");
     // Not YAML, not a mapping.
     assert_eq!(RobotConfig::from_yaml_str("dof: [", None).unwrap_err().field, "<yaml>");
     assert_eq!(cdpr::shipped::load("cdpr4", Some(&overrides("[1, 2]"))).unwrap_err().field, "<overrides>");

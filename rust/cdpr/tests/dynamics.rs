@@ -3,36 +3,14 @@
 
 mod common;
 
-use cdpr::actuator::saturate;
 use cdpr::dynamics::{integrate_ideal, winding_speeds, EeState};
 use cdpr::statics::tension_distribution;
 use cdpr::trajectory::{Trajectory, TrajectoryKind};
 use cdpr::{Robot, Vec3};
-use common::{hold_speeds, lengths, rng, robot, robot_with, ROBOTS};
-
-/// Control steps in the 1 s of the convergence contract (dt = 0.01 s).
-const STEPS: usize = 100;
-
-/// A 1 s window of the j_max = 24 spiral starting at path index `first`, and the state
-/// the end effector starts in: on the path with the path's velocity (central difference),
-/// so that the controller tracks from the first step instead of catching up.
-struct Window {
-    targets: Vec<Vec3>,
-    start: EeState,
-    /// The path's acceleration at the start (central second difference), m/s^2.
-    acceleration: Vec3,
-}
-
-fn window(path: &[Vec3], first: usize, dt: f64) -> Window {
-    let targets = path[first..=first + STEPS].to_vec();
-    let (velocity, acceleration) = if first == 0 {
-        (Vec3::zeros(), Vec3::zeros()) // the env starts the spiral at rest, so do we
-    } else {
-        let (a, b, c) = (path[first - 1], path[first], path[first + 1]);
-        ((c - a) / (2.0 * dt), (c - 2.0 * b + a) / (dt * dt))
-    };
-    Window { start: EeState { position: targets[0], velocity }, acceleration, targets }
-}
+use common::{
+    cable_length_command, feed_forward, hold_speeds, max_difference, rng, robot, robot_with, window, Window, ROBOTS,
+    STEPS,
+};
 
 /// A recorded run: the applied set speeds of every control step, the positions after
 /// every control step, and diagnostics.
@@ -63,45 +41,20 @@ fn control_step(robot: &Robot, state: &mut EeState, u: &[f64], substeps: usize, 
     }
 }
 
-/// Run a closed-loop proportional cable-length controller along `w` with `substeps`
-/// sub-steps per control step, recording the applied (saturated) set speeds.
-///
-/// Controller, per cable: u = u_ff + beta (L - L_target) / tau - beta dL_target/dt, with
-/// beta = 1 / (2 pi r), tau = 0.05 s and u_ff the set speeds of the tension distribution
-/// that produces m a(start) at the start pose; then the env's current saturation
-/// (eq. 3.4-3.6) with the measured winding speed, so every command is one the real
-/// winch could receive.
+/// Run the closed-loop cable-length controller of `common::cable_length_command` along
+/// `w` with `substeps` sub-steps per control step, recording the applied (saturated) set
+/// speeds.
 fn record_closed_loop(robot: &Robot, w: &Window, substeps: usize) -> Recording {
-    let n = robot.n_cables();
-    let motor = &robot.config.motor;
-    let dt = robot.config.dt;
-    let beta = robot.rps_per_mps;
-    let tau = 0.05;
-    let required = w.acceleration * robot.mass();
-    // Where the winches cannot supply m a at the start (cdpr4 at 2 kg), start from the hold.
-    let tension = tension_distribution(robot, &w.start.position, &required)
-        .or_else(|_| tension_distribution(robot, &w.start.position, &Vec3::zeros()))
-        .expect("the start pose can be held");
+    let (tension, _) = feed_forward(robot, w);
     let u_ff = hold_speeds(robot, &tension);
     let mut state = w.start;
-    let mut winding = vec![0.0; n];
+    let mut winding = vec![0.0; robot.n_cables()];
     let mut rec =
         Recording { sequence: Vec::new(), positions: Vec::new(), saturated: 0, slack: 0, min_current: f64::INFINITY };
     for pair in w.targets.windows(2) {
-        let (now, next) = (pair[0], pair[1]);
-        let l = lengths(robot, &state.position);
-        let l_now = lengths(robot, &now);
-        let l_next = lengths(robot, &next);
         winding_speeds(robot, &state, &mut winding);
-        let u: Vec<f64> = (0..n)
-            .map(|k| {
-                let wanted = u_ff[k] + beta * (l[k] - l_next[k]) / tau - beta * (l_next[k] - l_now[k]) / dt;
-                let action = (wanted / motor.speed_limit).clamp(-1.0, 1.0);
-                let sat = saturate(motor, action, winding[k]);
-                rec.saturated += usize::from(sat.saturated);
-                sat.applied
-            })
-            .collect();
+        let (u, saturated) = cable_length_command(robot, &u_ff, &state.position, pair[0], pair[1], &winding);
+        rec.saturated += saturated;
         control_step(robot, &mut state, &u, substeps, &mut rec);
         rec.sequence.push(u);
         rec.positions.push(state.position);
@@ -122,10 +75,6 @@ fn replay(robot: &Robot, start: EeState, sequence: &[Vec<f64>], substeps: usize)
             state.position
         })
         .collect()
-}
-
-fn max_difference(a: &[Vec3], b: &[Vec3]) -> f64 {
-    a.iter().zip(b).map(|(p, q)| (p - q).norm()).fold(0.0, f64::max)
 }
 
 /// The contract of model.md §3 for one robot and masses 0.5, 1 and 2 kg, on the last 1 s

@@ -1,0 +1,366 @@
+"""Workspace analysis of a cable robot: where it can hold its end effector, where its
+cables interfere, how stiff it is.
+
+The Rust core evaluates every check on a grid (:func:`analyze`); this module only
+presents the arrays, saves them and draws them (:func:`plot`). The checks are those the
+environments run every step (``docs/model.md`` §8):
+
+- **wrench-feasible**: cable tensions within the limits implied by the current limits
+  hold the end effector against gravity (and produce every force of the robot's
+  ``checks.required_wrench`` box);
+- **capacity margin** (N): how much more force the cables could produce in the weakest
+  direction (negative where infeasible), from the hyperplane-shifting method;
+- **interference-free**: no two cables that may interfere come closer than two cable
+  radii; ``min_cable_distance`` is the smallest centre-line distance (m);
+- **collision-free**: no cable crosses the end-effector body, nothing touches an obstacle;
+- **stiffness** (N/m): the smallest translational stiffness c lambda_min(sum n n^T) of the
+  cables (thesis fig. 2.3), with c = ``elastic.cable_stiffness``.
+
+Example::
+
+    import marl.workspace
+    m = marl.workspace.analyze("cdpr4", resolution=0.05)
+    m.wrench_feasible.mean()          # share of the workspace that can be held
+    marl.workspace.plot(m).savefig("cdpr4.png")
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from marl import _core
+from marl.robot import Robot
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+__all__ = ["METHODS", "WorkspaceMap", "analyze", "capacity_margin", "check_pose", "plot", "wrench_feasible"]
+
+#: Ways to decide wrench feasibility: the closed form, or one LP per pose (Clarabel).
+METHODS: tuple[str, ...] = ("hyperplane", "lp")
+
+_QUANTITIES = (
+    "wrench_feasible",
+    "capacity_margin",
+    "interference_free",
+    "min_cable_distance",
+    "collision_free",
+    "stiffness",
+)
+
+
+@dataclass(frozen=True)
+class WorkspaceMap:
+    """Every check on a grid of end-effector positions.
+
+    Arrays have one axis per entry of ``axes`` (``("x", "z")`` for a planar robot,
+    ``("x", "y", "z")`` for a spatial one, two of them for a plane), indexed like
+    ``coordinates``: ``wrench_feasible[i, j]`` is the pose ``(coordinates["x"][i],
+    coordinates["z"][j])``.
+    """
+
+    robot: str
+    resolution: float
+    method: str
+    axes: tuple[str, ...]
+    coordinates: dict[str, np.ndarray]
+    #: (axis, value) of the plane a spatial robot was cut in, or None.
+    plane: tuple[str, float] | None
+    wrench_feasible: np.ndarray
+    capacity_margin: np.ndarray
+    interference_free: np.ndarray
+    min_cable_distance: np.ndarray
+    collision_free: np.ndarray
+    stiffness: np.ndarray
+    #: Workspace and target box of the robot, [[min...], [max...]] in its coordinates.
+    workspace: np.ndarray
+    target_box: np.ndarray
+    robot_axes: tuple[str, ...]
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return self.wrench_feasible.shape
+
+    def summary(self) -> dict[str, float]:
+        """Shares of the grid (0-1) that pass each check, and stiffness statistics."""
+        usable = self.wrench_feasible & self.interference_free & self.collision_free
+        return {
+            "points": float(self.wrench_feasible.size),
+            "wrench_feasible": float(self.wrench_feasible.mean()),
+            "interference_free": float(self.interference_free.mean()),
+            "collision_free": float(self.collision_free.mean()),
+            "usable": float(usable.mean()),
+            "stiffness_min_n_per_m": float(self.stiffness.min()),
+            "stiffness_median_n_per_m": float(np.median(self.stiffness)),
+        }
+
+    def save(self, path: str | os.PathLike[str]) -> Path:
+        """Write every array, the coordinates and the metadata to an ``.npz`` file."""
+        path = Path(path)
+        arrays = {name: getattr(self, name) for name in _QUANTITIES}
+        arrays.update({f"coordinate_{axis}": values for axis, values in self.coordinates.items()})
+        np.savez_compressed(
+            path,
+            robot=self.robot,
+            resolution=self.resolution,
+            method=self.method,
+            axes=np.array(self.axes),
+            plane_axis="" if self.plane is None else self.plane[0],
+            plane_value=np.nan if self.plane is None else self.plane[1],
+            workspace=self.workspace,
+            target_box=self.target_box,
+            **arrays,
+        )
+        return path
+
+    def slice(self, axis: str, value: float) -> WorkspaceMap:
+        """The plane of a 3D map nearest to ``axis = value`` (e.g. ``("y", 1.5)``)."""
+        if len(self.axes) != 3:
+            raise ValueError(f"only a 3D map can be sliced; this one has axes {self.axes}")
+        if axis not in self.axes:
+            raise ValueError(f"axis must be one of {self.axes}, got {axis!r}")
+        dim = self.axes.index(axis)
+        coords = self.coordinates[axis]
+        index = int(np.argmin(np.abs(coords - value)))
+        arrays = {name: np.take(getattr(self, name), index, axis=dim) for name in _QUANTITIES}
+        return WorkspaceMap(
+            robot=self.robot,
+            resolution=self.resolution,
+            method=self.method,
+            axes=tuple(a for a in self.axes if a != axis),
+            coordinates={a: c for a, c in self.coordinates.items() if a != axis},
+            plane=(axis, float(coords[index])),
+            workspace=self.workspace,
+            target_box=self.target_box,
+            robot_axes=self.robot_axes,
+            **arrays,
+        )
+
+
+def _robot(robot: str | os.PathLike[str] | Robot) -> Robot:
+    return robot if isinstance(robot, Robot) else Robot(robot)
+
+
+def _plane(plane: Any) -> tuple[str, float] | None:
+    if plane is None:
+        return None
+    if isinstance(plane, Mapping):
+        if len(plane) != 1:
+            raise ValueError(f"plane must name one axis, e.g. {{'y': 1.5}}, got {dict(plane)!r}")
+        plane = next(iter(plane.items()))
+    if isinstance(plane, str) and "=" in plane:
+        axis, _, value = plane.partition("=")
+        plane = (axis.strip(), value)
+    if not (isinstance(plane, Sequence) and len(plane) == 2):
+        raise ValueError(f"plane must be (axis, value), {{axis: value}} or 'axis=value', got {plane!r}")
+    axis, value = plane
+    try:
+        value = float(value)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"plane value must be a number, got {value!r}") from error
+    return str(axis), value
+
+
+def analyze(
+    robot: str | os.PathLike[str] | Robot,
+    resolution: float = 0.05,
+    plane: Any = None,
+    *,
+    method: str = "hyperplane",
+    progress: bool | Any = True,
+) -> WorkspaceMap:
+    """Evaluate every check on a grid over the robot's workspace.
+
+    Args:
+        robot: a shipped robot name, a YAML path or a :class:`marl.Robot`.
+        resolution: grid spacing, m. The grid is centred in the workspace box.
+        plane: for spatial robots, map only one plane: ``("y", 1.5)``, ``{"y": 1.5}``
+            or ``"y=1.5"``; None maps the whole box (a 3D grid).
+        method: ``"hyperplane"`` (closed form, fast) or ``"lp"`` (one linear programme
+            per pose, slower) for ``wrench_feasible``; the capacity margin always comes
+            from the closed form.
+        progress: show a progress bar (True), none (False), or a tqdm bar to update.
+
+    Raises:
+        marl.ConfigError: a bad resolution, plane or method.
+    """
+    robot = _robot(robot)
+    if method not in METHODS:
+        raise _core.ConfigError(f"`method`: must be one of {METHODS}, got {method!r}")
+    plane = _plane(plane)
+    bar, owned = _progress_bar(progress, robot.name)
+    callback = None
+    if bar is not None:
+
+        def callback(done: int, total: int) -> None:
+            if bar.total != total:
+                bar.reset(total=total)
+            bar.update(done - bar.n)
+
+    try:
+        raw = _core.workspace_map(robot._core, float(resolution), plane, method, callback)
+    finally:
+        if owned:
+            bar.close()
+    axes = tuple(raw["axes"])
+    return WorkspaceMap(
+        robot=robot.name,
+        resolution=float(resolution),
+        method=method,
+        axes=axes,
+        coordinates=dict(zip(axes, raw["coordinates"])),
+        plane=plane,
+        workspace=robot.workspace,
+        target_box=robot.target_box,
+        robot_axes=("x", "z") if robot.dof == 2 else ("x", "y", "z"),
+        **{name: raw[name] for name in _QUANTITIES},
+    )
+
+
+def _progress_bar(progress: bool | Any, name: str):
+    if progress is True:
+        from tqdm import tqdm
+
+        return tqdm(desc=f"workspace {name}", unit="pose"), True
+    if progress is False or progress is None:
+        return None, False
+    return progress, False
+
+
+def wrench_feasible(
+    robot: str | os.PathLike[str] | Robot,
+    position: Sequence[float],
+    *,
+    wrench: tuple[Sequence[float], Sequence[float]] | None = None,
+    method: str = "lp",
+) -> bool:
+    """Whether tensions within the limits hold the end effector at ``position``.
+
+    ``wrench`` = (min, max) is a box of net forces (N, robot coordinates) the cables
+    must also be able to produce; by default the robot's ``checks.required_wrench`` (none:
+    holding the weight only). ``method``: ``"lp"`` (Clarabel) or ``"hyperplane"``.
+    """
+    robot = _robot(robot)
+    if method not in METHODS:
+        raise _core.ConfigError(f"`method`: must be one of {METHODS}, got {method!r}")
+    return robot._core.wrench_feasible(_coords(position), method, _wrench(wrench))
+
+
+def capacity_margin(
+    robot: str | os.PathLike[str] | Robot,
+    position: Sequence[float],
+    *,
+    wrench: tuple[Sequence[float], Sequence[float]] | None = None,
+) -> float:
+    """Capacity margin (N) at ``position``: positive inside the wrench-feasible workspace."""
+    return _robot(robot)._core.capacity_margin(_coords(position), _wrench(wrench))
+
+
+def check_pose(robot: str | os.PathLike[str] | Robot, position: Sequence[float]) -> dict[str, Any]:
+    """Every per-step check at ``position`` (the keys of the env's infos, plus
+    ``closest_pair``: the interfering or closest pair of cables)."""
+    return _robot(robot)._core.check_pose(_coords(position))
+
+
+def _coords(values: Any) -> list[float]:
+    array = np.asarray(values, dtype=float)
+    if array.ndim != 1:
+        raise ValueError(f"position must be a 1-D array of coordinates, got shape {array.shape}")
+    return array.tolist()
+
+
+def _wrench(wrench: Any) -> tuple[list[float], list[float]] | None:
+    if wrench is None:
+        return None
+    if len(wrench) != 2:
+        raise ValueError(f"wrench must be (min, max), got {wrench!r}")
+    return _coords(wrench[0]), _coords(wrench[1])
+
+
+# -- pictures ------------------------------------------------------------------------
+
+
+def plot(workspace_map: WorkspaceMap, planes: Sequence[tuple[str, float]] | None = None) -> Figure:
+    """Draw a map: one row per plane, columns capacity margin (feasible where >= 0,
+    black contour), cable clearance (interference in red, body or obstacle collisions
+    hatched) and stiffness. A 3D map is cut in ``planes`` (default: the x-z plane through
+    the workspace centre and the x-y plane through the target box centre)."""
+    from matplotlib.figure import Figure
+
+    m = workspace_map
+    if len(m.axes) == 3:
+        if planes is None:
+            ws, tb = m.workspace, m.target_box
+            planes = [("y", float(ws[:, 1].mean())), ("z", float(tb[:, 2].mean()))]
+        rows = [m.slice(axis, value) for axis, value in planes]
+    else:
+        rows = [m]
+    figure = Figure(figsize=(15, 3.6 * len(rows) + 0.6), dpi=100, layout="constrained")
+    axes = figure.subplots(len(rows), 3, squeeze=False)
+    for row, plane_map in zip(axes, rows):
+        _draw_row(row, plane_map)
+    summary = m.summary()
+    figure.suptitle(
+        f"{m.robot}: wrench-feasible {100 * summary['wrench_feasible']:.1f} %, interference-free "
+        f"{100 * summary['interference_free']:.1f} %, collision-free {100 * summary['collision_free']:.1f} % "
+        f"of {int(summary['points'])} poses ({m.resolution:g} m grid, {m.method})"
+    )
+    return figure
+
+
+def _draw_row(row, m: WorkspaceMap) -> None:
+    from matplotlib.colors import LogNorm, TwoSlopeNorm
+
+    h_axis, v_axis = m.axes
+    h, v = m.coordinates[h_axis], m.coordinates[v_axis]
+    extent = (h[0] - m.resolution / 2, h[-1] + m.resolution / 2, v[0] - m.resolution / 2, v[-1] + m.resolution / 2)
+    where = "" if m.plane is None else f" at {m.plane[0]} = {m.plane[1]:.2f} m"
+
+    def show(ax, values, title, **style):
+        image = ax.imshow(values.T, origin="lower", extent=extent, aspect="equal", interpolation="nearest", **style)
+        ax.set_title(title + where, fontsize=10)
+        ax.set_xlabel(f"{h_axis} (m)")
+        ax.set_ylabel(f"{v_axis} (m)")
+        _draw_box(ax, m, h_axis, v_axis)
+        return image
+
+    margin = m.capacity_margin
+    finite = margin[np.isfinite(margin)]
+    low, high = (float(finite.min()), float(finite.max())) if finite.size else (-1.0, 1.0)
+    norm = TwoSlopeNorm(0.0, min(low, -1e-6), max(high, 1e-6))
+    image = show(row[0], np.where(np.isfinite(margin), margin, low), "capacity margin (N)", cmap="RdYlGn", norm=norm)
+    if low < 0.0 < high:
+        row[0].contour(h, v, margin.T, levels=[0.0], colors="k", linewidths=1.0)
+    row[0].figure.colorbar(image, ax=row[0], shrink=0.85)
+
+    distance = np.clip(np.where(np.isfinite(m.min_cable_distance), m.min_cable_distance, np.nan), 1e-4, None)
+    if np.isfinite(distance).any():
+        image = show(row[1], distance, "min cable distance (m); red: interference", cmap="viridis", norm=LogNorm())
+        row[1].figure.colorbar(image, ax=row[1], shrink=0.85)
+    else:
+        show(row[1], np.zeros_like(m.stiffness), "no cable pair can interfere", cmap="Greys", vmin=0, vmax=1)
+    _overlay(row[1], ~m.interference_free, extent, color=(0.85, 0.0, 0.0, 0.9))
+    _overlay(row[1], ~m.collision_free, extent, color=(0.3, 0.3, 0.3, 0.8))
+
+    image = show(row[2], m.stiffness / 1000.0, "translational stiffness (kN/m)", cmap="viridis")
+    row[2].figure.colorbar(image, ax=row[2], shrink=0.85)
+
+
+def _overlay(ax, mask: np.ndarray, extent, color) -> None:
+    if mask.any():
+        rgba = np.zeros((*mask.T.shape, 4))
+        rgba[mask.T] = color
+        ax.imshow(rgba, origin="lower", extent=extent, aspect="equal", interpolation="nearest")
+
+
+def _draw_box(ax, m: WorkspaceMap, h_axis: str, v_axis: str) -> None:
+    """Outline the target box (dashed) in the plot's plane."""
+    hi, vi = m.robot_axes.index(h_axis), m.robot_axes.index(v_axis)
+    (h0, v0), (h1, v1) = m.target_box[0, [hi, vi]], m.target_box[1, [hi, vi]]
+    ax.plot([h0, h1, h1, h0, h0], [v0, v0, v1, v1, v0], "k--", linewidth=0.8, label="target box")
