@@ -84,29 +84,24 @@ def test_wrench_infeasible_can_end_episodes():
 
 
 def test_elastic_dynamics_runs_in_the_env_and_reports_slack():
-    env = marl.parallel_env(robot="cdpr12", dynamics="elastic", trajectory="noisy_fixed")
+    env = marl.parallel_env(robot="cdpr4", dynamics="elastic", trajectory="noisy_fixed", terminate_on=["workspace"])
     _, infos = env.reset(seed=0)
     assert env.robot.dynamics == "elastic"
-    start = infos["cable_0"]["ee_position"]
-    tensions = np.array([infos[a]["tension"] for a in env.agents])
-    assert (tensions > 0).all()
-    # Holding the start: the end effector stays put (the winches start in equilibrium).
-    _, _, _, _, infos = _step(env, 0.0)  # action 0 -> set speed 0: the hold needs small positive speeds
-    env.reset(seed=0)
-    hold = None
-    # Paying out hard: cables go slack (tension zero) and say so.
-    slack_seen = False
-    for _ in range(30):
-        _, _, terminations, _, infos = _step(env, -1.0)
-        slack = [infos[a]["slack"] for a in env.possible_agents]
-        if any(slack):
-            slack_seen = True
-            assert all(infos[a]["tension"] == 0.0 for a in env.possible_agents if infos[a]["slack"])
-            break
+    assert all(infos[a]["tension"] > 0 and not infos[a]["slack"] for a in env.agents)
+    # Pull hard to the left for 0.15 s, then release every winch: the end effector runs on
+    # towards the left anchors faster than their drums reel in, and those cables go slack.
+    slack_steps = 0
+    for t in range(40):
+        left = 1.0 if t < 15 else -1.0
+        actions = {a: np.full(1, left if a in ("cable_0", "cable_3") else -1.0, np.float32) for a in env.agents}
+        _, _, terminations, _, infos = env.step(actions)
+        slack = [a for a in env.possible_agents if infos[a]["slack"]]
+        slack_steps += bool(slack)
+        assert all(infos[a]["tension"] == 0.0 for a in slack)
+        assert all(infos[a]["tension"] > 0.0 for a in env.possible_agents if a not in slack)
         if terminations["cable_0"]:
             break
-    assert slack_seen
-    del hold, start
+    assert slack_steps > 0
 
 
 def test_ideal_and_elastic_follow_the_same_commands_closely():

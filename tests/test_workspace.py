@@ -17,10 +17,12 @@ def test_cdpr4_map_known_answers():
     # Symmetric about the frame's vertical mid-line (the grid is centred).
     assert np.array_equal(m.wrench_feasible, m.wrench_feasible[::-1, :])
     assert np.allclose(m.capacity_margin, m.capacity_margin[::-1, :], atol=1e-9)
-    # The middle is feasible, the row just under the top edge is not.
-    middle = (len(m.coordinates["x"]) // 2, len(m.coordinates["z"]) // 2)
+    # The middle is feasible; the row just under the top edge is not, except right next to
+    # the top anchors (there the top cable pulls steeply up).
+    nx = len(m.coordinates["x"])
+    middle = (nx // 2, len(m.coordinates["z"]) // 2)
     assert m.wrench_feasible[middle] and m.capacity_margin[middle] > 5
-    assert not m.wrench_feasible[:, -1].any()
+    assert not m.wrench_feasible[nx // 10 : -nx // 10, -1].any()
     # A point mass: no pair of cables can interfere, nothing to collide with.
     assert m.interference_free.all() and m.collision_free.all() and np.isinf(m.min_cable_distance).all()
     assert (m.stiffness > 0).all()

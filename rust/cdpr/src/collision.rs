@@ -137,7 +137,7 @@ pub fn obstacle_shape(config: &ObstacleConfig, dof: usize, field: &str) -> Resul
                     vertices.push(glam(&v));
                 }
             }
-            let hull = ConvexPolyhedron::from_convex_hull(&vertices).ok_or_else(|| {
+            let flat = || {
                 ConfigError::new(
                     format!("{field}.points"),
                     format!(
@@ -147,7 +147,11 @@ pub fn obstacle_shape(config: &ObstacleConfig, dof: usize, field: &str) -> Resul
                         if dof == 2 { "line" } else { "plane" }
                     ),
                 )
-            })?;
+            };
+            if !spans_volume(&vertices) {
+                return Err(flat());
+            }
+            let hull = ConvexPolyhedron::from_convex_hull(&vertices).ok_or_else(flat)?;
             (Pose::IDENTITY, Geometry::Convex(hull))
         }
     };
@@ -390,6 +394,20 @@ impl CollisionModel {
                 })
         })
     }
+}
+
+/// Whether `points` are not all on one plane (relative tolerance 1e-9): the first point,
+/// the farthest from it, the farthest from their line and the farthest from their plane.
+fn spans_volume(points: &[GVec]) -> bool {
+    let Some(&p0) = points.first() else { return false };
+    let farthest = |f: &dyn Fn(GVec) -> f64| points.iter().copied().max_by(|a, b| f(*a).total_cmp(&f(*b)));
+    let Some(p1) = farthest(&|p| (p - p0).length()) else { return false };
+    let size = (p1 - p0).length();
+    let along = p1 - p0;
+    let Some(p2) = farthest(&|p| along.cross(p - p0).length()) else { return false };
+    let normal = along.cross(p2 - p0);
+    let Some(p3) = farthest(&|p| normal.dot(p - p0).abs()) else { return false };
+    size > 0.0 && normal.dot(p3 - p0).abs() > 1e-9 * size * size * size
 }
 
 /// Distance between the segments p1-q1 and p2-q2 (parry's closest points).

@@ -203,8 +203,9 @@ pub fn analyze(
 /// Translational stiffness at `x`, N/m: the smallest eigenvalue, over the robot's axes,
 /// of K = c sum_k n_k n_k^T, the stiffness of the cables (each c = `elastic.cable_stiffness`)
 /// against a small displacement of the end effector (thesis 2.2, fig. 2.3). The geometric
-/// term sum_k T_k / L_k (I - n_k n_k^T) is left out: with the tension limits here it is
-/// below 20 N/m, under 0.1 % of the cable term.
+/// term sum_k T_k / L_k (I - n_k n_k^T) is left out: at the static-hold tensions of the
+/// shipped robots it is at most 26 N/m in their target boxes, under 0.16 % of the cable
+/// term.
 pub fn translational_stiffness(robot: &Robot, x: &Vec3) -> f64 {
     let c = robot.config.elastic.cable_stiffness;
     let mut k = Matrix3::zeros();
