@@ -288,16 +288,17 @@ def _wrench(wrench: Any) -> tuple[list[float], list[float]] | None:
 
 def plot(workspace_map: WorkspaceMap, planes: Sequence[tuple[str, float]] | None = None) -> Figure:
     """Draw a map: one row per plane, columns capacity margin (feasible where >= 0,
-    black contour), cable clearance (interference in red, body or obstacle collisions
-    hatched) and stiffness. A 3D map is cut in ``planes`` (default: the x-z plane through
-    the workspace centre and the x-y plane through the target box centre)."""
+    black contour), smallest cable distance (interference in red, body or obstacle
+    collisions in grey) and stiffness. A 3D map is cut in ``planes`` (default: the x-z
+    plane through the workspace centre, the x-y plane through the target box centre and
+    the x-y plane 0.1 m under the top of the workspace, where the top cables flatten)."""
     from matplotlib.figure import Figure
 
     m = workspace_map
     if len(m.axes) == 3:
         if planes is None:
             ws, tb = m.workspace, m.target_box
-            planes = [("y", float(ws[:, 1].mean())), ("z", float(tb[:, 2].mean()))]
+            planes = [("y", float(ws[:, 1].mean())), ("z", float(tb[:, 2].mean())), ("z", float(ws[1, 2] - 0.1))]
         rows = [m.slice(axis, value) for axis, value in planes]
     else:
         rows = [m]
@@ -339,9 +340,11 @@ def _draw_row(row, m: WorkspaceMap) -> None:
         row[0].contour(h, v, margin.T, levels=[0.0], colors="k", linewidths=1.0)
     row[0].figure.colorbar(image, ax=row[0], shrink=0.85)
 
-    distance = np.clip(np.where(np.isfinite(m.min_cable_distance), m.min_cable_distance, np.nan), 1e-4, None)
+    # One fixed scale, 1 mm to 1 m, for every robot and plane, so that maps compare.
+    distance = np.clip(np.where(np.isfinite(m.min_cable_distance), m.min_cable_distance, np.nan), 1e-3, 1.0)
     if np.isfinite(distance).any():
-        image = show(row[1], distance, "min cable distance (m); red: interference", cmap="viridis", norm=LogNorm())
+        norm = LogNorm(vmin=1e-3, vmax=1.0)
+        image = show(row[1], distance, "cable distance (m), red: interference", cmap="viridis", norm=norm)
         row[1].figure.colorbar(image, ax=row[1], shrink=0.85)
     else:
         show(row[1], np.zeros_like(m.stiffness), "no cable pair can interfere", cmap="Greys", vmin=0, vmax=1)
@@ -360,7 +363,11 @@ def _overlay(ax, mask: np.ndarray, extent, color) -> None:
 
 
 def _draw_box(ax, m: WorkspaceMap, h_axis: str, v_axis: str) -> None:
-    """Outline the target box (dashed) in the plot's plane."""
+    """Outline the target box (dashed) in the plot's plane, if the plane cuts it."""
+    if m.plane is not None:
+        axis = m.robot_axes.index(m.plane[0])
+        if not m.target_box[0, axis] <= m.plane[1] <= m.target_box[1, axis]:
+            return
     hi, vi = m.robot_axes.index(h_axis), m.robot_axes.index(v_axis)
     (h0, v0), (h1, v1) = m.target_box[0, [hi, vi]], m.target_box[1, [hi, vi]]
     ax.plot([h0, h1, h1, h0, h0], [v0, v0, v1, v1, v0], "k--", linewidth=0.8, label="target box")

@@ -7,7 +7,9 @@
 //! a sphere, a convex hull) placed where cables pass; then each check alone. Termination
 //! is by the workspace only in every variant, so that all run the same episodes; random
 //! actions in [-0.1, 0.1], episodes reset when they end. Variants alternate inside each
-//! of 9 repeats of 20,000 steps; medians are printed, one JSON object per line.
+//! of 15 repeats of 20,000 steps; printed (one JSON object per line) are the median step
+//! time and the median over repeats of the ratio to "all checks off" in the same repeat
+//! (the paired ratio is what machine noise disturbs least).
 
 use std::sync::Arc;
 use std::time::Instant;
@@ -20,7 +22,7 @@ use rand_chacha::rand_core::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 const STEPS: usize = 20_000;
-const REPEATS: usize = 9;
+const REPEATS: usize = 15;
 
 const OFF: &str = "checks: {collisions: false, wrench_feasibility: false, terminate_on: [workspace]}";
 const ON: &str = "checks: {terminate_on: [workspace]}";
@@ -72,16 +74,16 @@ fn main() {
             samples[i].push(time_steps(robot, &actions));
         }
     }
-    let off = median(samples[0].clone());
+    let off = samples[0].clone();
     for ((name, _), s) in variants.iter().zip(samples) {
         let (lo, hi) = (s.iter().copied().fold(f64::INFINITY, f64::min), s.iter().copied().fold(0.0, f64::max));
-        let m = median(s);
+        let ratios: Vec<f64> = s.iter().zip(&off).map(|(a, b)| a / b).collect();
         println!(
-            "{{\"robot\": \"cdpr12\", \"variant\": \"{name}\", \"step_us_median\": {:.3}, \"step_us_min\": {:.3}, \"step_us_max\": {:.3}, \"vs_off\": {:.3}}}",
-            m * 1e6,
+            "{{\"robot\": \"cdpr12\", \"variant\": \"{name}\", \"step_us_median\": {:.3}, \"step_us_min\": {:.3}, \"step_us_max\": {:.3}, \"vs_off_paired_median\": {:.3}}}",
+            median(s.clone()) * 1e6,
             lo * 1e6,
             hi * 1e6,
-            m / off
+            median(ratios)
         );
     }
 
@@ -96,7 +98,7 @@ fn main() {
         }
         poses.push(x);
     }
-    let mut time_check = |name: &str, robot: &Arc<Robot>, check: &mut dyn FnMut(&cdpr::Vec3) -> bool| {
+    let time_check = |name: &str, robot: &Arc<Robot>, check: &mut dyn FnMut(&cdpr::Vec3) -> bool| {
         let mut s = Vec::new();
         let mut hits = 0;
         for _ in 0..REPEATS {

@@ -33,7 +33,7 @@ use nalgebra::Vector3;
 use parry3d_f64::bounding_volume::{Aabb as ParryAabb, BoundingVolume};
 use parry3d_f64::math::{Pose, Vector as GVec};
 use parry3d_f64::query::details::closest_points_segment_segment_with_locations_nD;
-use parry3d_f64::query::{intersection_test, Ray, RayCast};
+use parry3d_f64::query::{intersection_test, PointQuery, Ray, RayCast};
 use parry3d_f64::shape::{Ball, Capsule, ConvexPolyhedron, Cuboid, Segment, Shape};
 
 use crate::config::ObstacleConfig;
@@ -67,6 +67,9 @@ pub struct Obstacle {
     pose: Pose,
     geometry: Geometry,
     aabb: ParryAabb,
+    /// Bounding sphere (centre, radius): a cheap test before the exact one.
+    bounding_centre: GVec,
+    bounding_radius: f64,
 }
 
 #[derive(Debug, Clone)]
@@ -155,8 +158,11 @@ pub fn obstacle_shape(config: &ObstacleConfig, dof: usize, field: &str) -> Resul
             (Pose::IDENTITY, Geometry::Convex(hull))
         }
     };
-    let mut obstacle = Obstacle { pose, geometry, aabb: ParryAabb::new_invalid() };
+    let mut obstacle =
+        Obstacle { pose, geometry, aabb: ParryAabb::new_invalid(), bounding_centre: GVec::ZERO, bounding_radius: 0.0 };
     obstacle.aabb = obstacle.shape().compute_aabb(&obstacle.pose);
+    obstacle.bounding_centre = obstacle.aabb.center();
+    obstacle.bounding_radius = obstacle.aabb.half_extents().length();
     Ok(obstacle)
 }
 
@@ -219,6 +225,9 @@ pub struct CollisionModel {
     half_extents: Vec3,
     anchors: Vec<GVec>,
     attachments: Vec<GVec>,
+    /// Per cable, the outward normals (axis signs) of the body faces its attachment lies
+    /// on: a cable heading out through one of them cannot touch the (convex) body again.
+    attachment_faces: Vec<GVec>,
     /// Per-step scratch: each cable's end-effector end and bounding box.
     ends: Vec<GVec>,
     boxes: Vec<ParryAabb>,
@@ -266,7 +275,22 @@ impl CollisionModel {
             .enumerate()
             .map(|(i, o)| obstacle_shape(o, robot.dof, &format!("obstacles[{i}]")))
             .collect::<Result<Vec<_>, _>>()?;
+        let attachment_faces = robot
+            .attachments
+            .iter()
+            .map(|b| {
+                let face = |a: usize| {
+                    if body.is_some() && half_extents[a] > 0.0 && (b[a].abs() - half_extents[a]).abs() < SAME_POINT {
+                        b[a].signum()
+                    } else {
+                        0.0
+                    }
+                };
+                GVec::new(face(0), face(1), face(2))
+            })
+            .collect();
         Ok(Self {
+            attachment_faces,
             cable_radius: config.cable_radius,
             capsule_pairs,
             shared_pairs,
@@ -311,15 +335,16 @@ impl CollisionModel {
 
     fn cable_pairs(&self, report: &mut CollisionReport) {
         let limit = 2.0 * self.cable_radius;
+        let mut best_squared = f64::INFINITY;
         for &[i, j] in &self.capsule_pairs {
             // Lower bound from the bounding boxes: skip pairs that cannot beat the best.
-            let gap = box_gap(&self.boxes[i], &self.boxes[j]);
-            if gap >= report.min_cable_distance {
+            if box_gap_squared(&self.boxes[i], &self.boxes[j]) >= best_squared {
                 continue;
             }
             let d = segment_distance(self.anchors[i], self.ends[i], self.anchors[j], self.ends[j]);
             if d < report.min_cable_distance {
                 report.min_cable_distance = d;
+                best_squared = d * d;
                 if !report.interference {
                     report.closest_pair = Some([i, j]);
                 }
@@ -357,8 +382,13 @@ impl CollisionModel {
     /// before its attachment.
     fn cable_crosses_body(&self, centre: GVec) -> bool {
         let Some(body) = &self.body else { return false };
-        self.anchors.iter().zip(&self.ends).any(|(&anchor, &end)| {
+        self.anchors.iter().zip(&self.ends).zip(&self.attachment_faces).any(|((&anchor, &end), faces)| {
             let along = end - anchor;
+            // Leaving its attachment outward through a face, a cable never meets the body again.
+            let outward = anchor - end;
+            if (0..3).any(|a| faces[a] * outward[a] > 0.0) {
+                return false;
+            }
             let length = along.length();
             if length <= SAME_POINT {
                 return false;
@@ -389,6 +419,8 @@ impl CollisionModel {
             ee_hits
                 || self.anchors.iter().zip(&self.ends).zip(&self.boxes).any(|((&anchor, &end), aabb)| {
                     aabb.loosened(r).intersects(&o.aabb)
+                        && Segment::new(anchor, end).distance_to_local_point(o.bounding_centre, true)
+                            <= o.bounding_radius + r
                         && intersection_test(&Pose::IDENTITY, &Capsule::new(anchor, end, r), &o.pose, o.shape())
                             .is_ok_and(|hit| hit.intersecting)
                 })
@@ -418,10 +450,9 @@ pub fn segment_distance(p1: GVec, q1: GVec, p2: GVec, q2: GVec) -> f64 {
     (s1.point_at(&l1) - s2.point_at(&l2)).length()
 }
 
-/// Distance between two boxes (zero when they overlap): a lower bound of the distance
-/// between anything inside them.
+/// Squared distance between two boxes (zero when they overlap): a lower bound of the
+/// squared distance between anything inside them.
 #[inline]
-fn box_gap(a: &ParryAabb, b: &ParryAabb) -> f64 {
-    let gap = (a.mins - b.maxs).max(b.mins - a.maxs).max(GVec::ZERO);
-    gap.length()
+fn box_gap_squared(a: &ParryAabb, b: &ParryAabb) -> f64 {
+    (a.mins - b.maxs).max(b.mins - a.maxs).max(GVec::ZERO).length_squared()
 }

@@ -79,9 +79,8 @@ pub struct WinchState {
     pub angular_speed: Vec<f64>,
     /// l_k, m: unstretched cable length between winch and end effector.
     pub rest_length: Vec<f64>,
-    /// Scratch of one sub-step: direction, taut flag, R_k / D_k and h r g / D_k.
+    /// Scratch of one sub-step: direction, R_k / D_k and h r g / D_k (zero when slack).
     directions: Vec<Vec3>,
-    taut: Vec<bool>,
     speed_free: Vec<f64>,
     speed_gain: Vec<f64>,
 }
@@ -97,7 +96,6 @@ impl WinchState {
             angular_speed: vec![0.0; n],
             rest_length,
             directions: vec![Vec3::zeros(); n],
-            taut: vec![false; n],
             speed_free: vec![0.0; n],
             speed_gain: vec![0.0; n],
         }
@@ -149,16 +147,14 @@ pub fn integrate_elastic(
         let midpoint = x + v * (0.5 * h);
         let mut lhs = Matrix3::identity() * (2.0 * m);
         let mut rhs = v * (2.0 * m) + robot.weight * h;
-        for k in 0..robot.n_cables() {
-            let pivot = &robot.pivots[k];
+        for (k, (pivot, &u)) in robot.pivots.iter().zip(set_speed).enumerate() {
             let (n, _) = cable_direction(pivot, &midpoint);
             let stretch = (pivot - x).norm() - winch.rest_length[k];
             let omega = winch.angular_speed[k];
-            let drive = 2.0 * j * omega + h * gain * set_speed[k];
-            let taut = c * stretch + d * (-n.dot(&v) + r * omega) > 0.0;
+            let drive = 2.0 * j * omega + h * gain * u;
             winch.directions[k] = n;
-            winch.taut[k] = taut;
-            if taut {
+            // Taut or slack for the whole sub-step, from the tension at its start.
+            if c * stretch + d * (-n.dot(&v) + r * omega) > 0.0 {
                 let big_r = drive - h * r * c * stretch;
                 let t0 = c * stretch + g * r * big_r / taut_d;
                 lhs += n * n.transpose() * (h * tension_gain);

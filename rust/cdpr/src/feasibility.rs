@@ -12,8 +12,7 @@
 //!   the facet normals are e = n_i x n_j over all pairs (3D) or the perpendiculars of
 //!   each n_i (planar), C(n, dof - 1) candidates. Along a unit normal e, Z reaches
 //!   e.c + sum_k dT_k/2 |e.n_k| on both sides, so the signed distance from R to the pair
-//!   of facets is
-//!       s(e) = sum_k dT_k/2 |e.n_k| - |e.(c - r_c)| - sum_i |e_i| h_i
+//!   of facets is `s(e) = sum_k dT_k/2 |e.n_k| - |e.(c - r_c)| - sum_i |e_i| h_i`
 //!   (r_c, h: centre and half-widths of R). The **capacity margin** is min_e s(e) in N:
 //!   how much force the cables could still add in the weakest direction (positive:
 //!   feasible; negative: by how much the weakest direction falls short). Cables with
@@ -112,8 +111,11 @@ pub struct WrenchModel {
     planar: bool,
     /// Forces the cables must produce: the required box minus the weight.
     demand: ForceBox,
-    /// Per-pose scratch: each generator's unit direction.
+    /// Per-pose scratch: each generator's unit direction; for generator pairs (i, j) at
+    /// i * m + j the facet normal n_i x n_j and the sum over k of dT_k/2 |(n_i x n_j).n_k|.
     directions: Vec<Vec3>,
+    normals: Vec<Vec3>,
+    reach: Vec<f64>,
 }
 
 impl WrenchModel {
@@ -140,8 +142,15 @@ impl WrenchModel {
             }
         }
         let demand = ForceBox { centre: required.centre - robot.weight, half: required.half };
-        let directions = vec![Vec3::zeros(); generators.len()];
-        Self { generators, planar: robot.dof == 2, demand, directions }
+        let m = generators.len();
+        Self {
+            generators,
+            planar: robot.dof == 2,
+            demand,
+            directions: vec![Vec3::zeros(); m],
+            normals: vec![Vec3::zeros(); m * m],
+            reach: vec![0.0; m * m],
+        }
     }
 
     /// Capacity margin and feasibility at end-effector centre `x` (hyperplane shifting).
@@ -152,16 +161,40 @@ impl WrenchModel {
             centre += *dir * g.mid;
         }
         let offset = centre - self.demand.centre;
-        let mut margin = f64::INFINITY;
         let m = self.generators.len();
-        for i in 0..m {
-            let n = self.directions[i];
-            if self.planar {
+        let mut margin = f64::INFINITY;
+        if self.planar {
+            for i in 0..m {
                 // In-plane perpendicular of n_i (the plane is y = 0).
-                margin = margin.min(self.facet_margin(Vec3::new(n.z, 0.0, -n.x), &offset));
-            } else {
+                let n = self.directions[i];
+                let normal = Vec3::new(n.z, 0.0, -n.x);
+                let reach =
+                    self.directions.iter().zip(&self.generators).map(|(d, g)| g.half_range * normal.dot(d).abs()).sum();
+                margin = margin.min(self.facet_margin(normal, reach, &offset));
+            }
+        } else {
+            // |(n_i x n_j).n_k| is the same for the three facets of the triple {i, j, k}:
+            // compute it once and add it to each facet's reach.
+            self.reach.fill(0.0);
+            for i in 0..m {
                 for j in i + 1..m {
-                    margin = margin.min(self.facet_margin(n.cross(&self.directions[j]), &offset));
+                    self.normals[i * m + j] = self.directions[i].cross(&self.directions[j]);
+                }
+            }
+            for i in 0..m {
+                for j in i + 1..m {
+                    let normal = self.normals[i * m + j];
+                    for k in j + 1..m {
+                        let volume = normal.dot(&self.directions[k]).abs();
+                        self.reach[i * m + j] += self.generators[k].half_range * volume;
+                        self.reach[i * m + k] += self.generators[j].half_range * volume;
+                        self.reach[j * m + k] += self.generators[i].half_range * volume;
+                    }
+                }
+            }
+            for i in 0..m {
+                for j in i + 1..m {
+                    margin = margin.min(self.facet_margin(self.normals[i * m + j], self.reach[i * m + j], &offset));
                 }
             }
         }
@@ -170,20 +203,17 @@ impl WrenchModel {
         }
         WrenchReport { feasible: margin >= 0.0, capacity_margin: margin }
     }
-}
 
-impl WrenchModel {
-    /// s(e) of the module docs for the facet pair with (unnormalised) normal `normal`;
-    /// +inf for a degenerate normal, so that it never sets the minimum.
+    /// s(e) of the module docs for the facet pair with (unnormalised) normal `normal`
+    /// and sum_k dT_k/2 |normal . n_k| = `reach`; +inf for a degenerate normal (from
+    /// parallel cables), so that it never sets the minimum.
     #[inline]
-    fn facet_margin(&self, normal: Vec3, offset: &Vec3) -> f64 {
+    fn facet_margin(&self, normal: Vec3, reach: f64, offset: &Vec3) -> f64 {
         let length = normal.norm();
         if length < MIN_NORMAL {
             return f64::INFINITY;
         }
-        let e = normal / length;
-        let reach: f64 = self.directions.iter().zip(&self.generators).map(|(n, g)| g.half_range * e.dot(n).abs()).sum();
-        reach - e.dot(offset).abs() - e.abs().dot(&self.demand.half)
+        (reach - normal.dot(offset).abs() - normal.abs().dot(&self.demand.half)) / length
     }
 }
 

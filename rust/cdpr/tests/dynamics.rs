@@ -8,8 +8,8 @@ use cdpr::statics::tension_distribution;
 use cdpr::trajectory::{Trajectory, TrajectoryKind};
 use cdpr::{Robot, Vec3};
 use common::{
-    cable_length_command, feed_forward, hold_speeds, max_difference, rng, robot, robot_with, window, Window, ROBOTS,
-    STEPS,
+    cable_length_command, feed_forward, hold_speeds, max_difference, rng, robot, robot_with, taut_input, window,
+    Window, ROBOTS, STEPS,
 };
 
 /// A recorded run: the applied set speeds of every control step, the positions after
@@ -163,20 +163,9 @@ fn convergence_cdpr12() {
 fn integrator_is_second_order_while_cables_are_taut() {
     for name in ROBOTS {
         let robot = robot(name);
-        let n = robot.n_cables();
         let start = EeState::at_rest(robot.start);
         let tension = tension_distribution(&robot, &start.position, &Vec3::zeros()).unwrap();
-        let hold = hold_speeds(&robot, &tension);
-        let sequence: Vec<Vec<f64>> = (0..STEPS)
-            .map(|s| {
-                (0..n)
-                    .map(|k| {
-                        let phase = 2.0 * std::f64::consts::PI * (s as f64 / 50.0 + k as f64 / n as f64);
-                        hold[k] * (1.0 + 0.2 * phase.sin())
-                    })
-                    .collect()
-            })
-            .collect();
+        let sequence = taut_input(&robot, &tension);
         let mut rec = Recording {
             sequence: Vec::new(),
             positions: Vec::new(),

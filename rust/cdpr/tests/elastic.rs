@@ -10,7 +10,8 @@ use cdpr::statics::tension_distribution;
 use cdpr::trajectory::{Trajectory, TrajectoryKind};
 use cdpr::{Robot, Vec3};
 use common::{
-    cable_length_command, feed_forward, hold_speeds, max_difference, robot, robot_with, window, Window, ROBOTS,
+    cable_length_command, feed_forward, hold_speeds, max_difference, robot, robot_with, taut_input, window, Window,
+    ROBOTS,
 };
 
 fn elastic_robot(name: &str, extra: &str) -> Robot {
@@ -80,27 +81,6 @@ fn spiral_window(robot: &Robot) -> Window {
     window(path, path.len() - 1 - common::STEPS, robot.config.dt)
 }
 
-/// The hold set speeds modulated by +-20 % sinusoids (0.5 s period, a different phase
-/// per cable): an input that moves the end effector by centimetres and keeps every cable
-/// taut (the input of the ideal integrator's order test).
-fn taut_input(robot: &Robot) -> (EeState, Vec<f64>, Vec<Vec<f64>>) {
-    let start = EeState::at_rest(robot.start);
-    let tension = tension_distribution(robot, &start.position, &Vec3::zeros()).unwrap();
-    let hold = hold_speeds(robot, &tension);
-    let n = robot.n_cables();
-    let sequence = (0..common::STEPS)
-        .map(|s| {
-            (0..n)
-                .map(|k| {
-                    let phase = 2.0 * std::f64::consts::PI * (s as f64 / 50.0 + k as f64 / n as f64);
-                    hold[k] * (1.0 + 0.2 * phase.sin())
-                })
-                .collect()
-        })
-        .collect();
-    (start, tension, sequence)
-}
-
 /// Positions after every control step of `sequence` on the elastic model from `start`
 /// (winches moving with the end effector, holding `tension`), and the lowest cable
 /// tension seen, N.
@@ -126,14 +106,17 @@ const TOWARDS_IDEAL: [(f64, f64); 4] = [(1e4, 5e-5), (1e5, 5e-6), (1e6, 5e-7), (
 
 /// The same set speeds on the elastic model tend to the ideal model's motion as the
 /// cables stiffen (c) and the winches lighten (J_motor): the two limits the ideal model
-/// assumes (inextensible cables, K_c i = r T). On an input that keeps every cable taut,
+/// assumes (inextensible cables, K_c i = r T). On an input that keeps every cable taut
+/// (`common::taut_input`),
 /// each tenfold step must shrink the largest position difference over 1 s roughly tenfold
 /// (at least 5x), down to 1e-5 m at c = 1e7 N/m.
 #[test]
 fn elastic_model_converges_to_the_ideal_one() {
     for name in ROBOTS {
         let ideal = robot(name);
-        let (start, tension, sequence) = taut_input(&ideal);
+        let start = EeState::at_rest(ideal.start);
+        let tension = tension_distribution(&ideal, &start.position, &Vec3::zeros()).unwrap();
+        let sequence = taut_input(&ideal, &tension);
         let mut ee = start;
         let ideal_positions: Vec<Vec3> = sequence
             .iter()

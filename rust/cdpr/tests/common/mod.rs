@@ -120,3 +120,21 @@ pub fn cable_length_command(
 pub fn max_difference(a: &[Vec3], b: &[Vec3]) -> f64 {
     a.iter().zip(b).map(|(p, q)| (p - q).norm()).fold(0.0, f64::max)
 }
+
+/// The hold set speeds of `tension` modulated by +-20 % sinusoids (0.5 s period, a
+/// different phase per cable) over `STEPS` control steps: an input that moves the end
+/// effector by millimetres and keeps every cable taut.
+pub fn taut_input(robot: &Robot, tension: &[f64]) -> Vec<Vec<f64>> {
+    let hold = hold_speeds(robot, tension);
+    let n = robot.n_cables();
+    (0..STEPS)
+        .map(|s| {
+            (0..n)
+                .map(|k| {
+                    let phase = 2.0 * std::f64::consts::PI * (s as f64 / 50.0 + k as f64 / n as f64);
+                    hold[k] * (1.0 + 0.2 * phase.sin())
+                })
+                .collect()
+        })
+        .collect()
+}
