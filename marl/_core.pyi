@@ -60,9 +60,9 @@ class Env:
     def central_observation(self) -> npt.NDArray[np.float32]: ...
     def checks(
         self,
-    ) -> tuple[bool, float, bool, bool, bool, float, npt.NDArray[np.bool_]]:
+    ) -> tuple[bool, float, bool, bool, bool, float, list[bool]]:
         """(interference, min_cable_distance, ee_collision, obstacle_collision,
-        wrench_feasible, capacity_margin, slack (n,)) of the last reset/step."""
+        wrench_feasible, capacity_margin, slack per cable) of the last reset/step."""
     steps: int
     episode_length: int
     max_cycles: int

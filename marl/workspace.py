@@ -3,7 +3,7 @@ cables interfere, how stiff it is.
 
 The Rust core evaluates every check on a grid (:func:`analyze`); this module only
 presents the arrays, saves them and draws them (:func:`plot`). The checks are those the
-environments run every step (``docs/model.md`` §8):
+environments run every step (``docs/model.md`` §7):
 
 - **wrench-feasible**: cable tensions within the limits implied by the current limits
   hold the end effector against gravity (and produce every force of the robot's

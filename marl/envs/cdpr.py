@@ -238,8 +238,9 @@ class CDPRParallelEnv(ParallelEnv):
         rewards = dict(zip(agents, reward.tolist()))
         ee_position, ee_velocity, target_position = ee
         length, target_length, current, tension, set_speed, _, saturated = cable.tolist()
-        checks = check_infos(self._core)
-        slack = checks.pop("slack").tolist()
+        # The checks of docs/model.md §7 (robot-wide values, written out as literal keys:
+        # merging a dict into every agent's info costs more).
+        interference, distance, ee_collision, obstacle_collision, feasible, margin, slack = self._core.checks()
         infos = {
             agent: {
                 "ee_position": ee_position,
@@ -253,7 +254,12 @@ class CDPRParallelEnv(ParallelEnv):
                 "set_speed": set_speed[k],
                 "saturated": saturated[k] > 0.5,
                 "slack": slack[k],
-                **checks,
+                "interference": interference,
+                "min_cable_distance": distance,
+                "ee_collision": ee_collision,
+                "obstacle_collision": obstacle_collision,
+                "wrench_feasible": feasible,
+                "capacity_margin": margin,
             }
             for k, agent in enumerate(agents)
         }
@@ -298,11 +304,11 @@ def record_frame(renderer, packed) -> None:
 
 
 def check_infos(core: _core.Env) -> dict[str, Any]:
-    """The checks of the last reset/step (docs/model.md §8): ``slack`` per cable (array),
+    """The checks of the last reset/step (docs/model.md §7): ``slack`` per cable (array),
     the others robot-wide. Checks switched off in the config read False / NaN."""
     interference, distance, ee_collision, obstacle_collision, feasible, margin, slack = core.checks()
     return {
-        "slack": slack,
+        "slack": np.array(slack, dtype=bool),
         "interference": interference,
         "min_cable_distance": distance,
         "ee_collision": ee_collision,

@@ -439,9 +439,8 @@ impl PyEnv {
     }
 
     /// The checks of the last reset/step: (interference, min_cable_distance, ee_collision,
-    /// obstacle_collision, wrench_feasible, capacity_margin, slack (n,) bool).
-    #[allow(clippy::type_complexity)]
-    fn checks<'py>(&self, py: Python<'py>) -> (bool, f64, bool, bool, bool, f64, Bound<'py, PyArray1<bool>>) {
+    /// obstacle_collision, wrench_feasible, capacity_margin, slack: list of n bools).
+    fn checks(&self) -> (bool, f64, bool, bool, bool, f64, Vec<bool>) {
         let out = self.inner.outputs();
         let (c, w) = (&out.checks.collision, &out.checks.wrench);
         (
@@ -451,7 +450,7 @@ impl PyEnv {
             c.obstacle_collision,
             w.feasible,
             w.capacity_margin,
-            PyArray1::from_slice(py, &out.slack),
+            out.slack.clone(),
         )
     }
 
