@@ -238,9 +238,7 @@ class CDPRParallelEnv(ParallelEnv):
         rewards = dict(zip(agents, reward.tolist()))
         ee_position, ee_velocity, target_position = ee
         length, target_length, current, tension, set_speed, _, saturated = cable.tolist()
-        # The checks of docs/model.md §7 (robot-wide values, written out as literal keys:
-        # merging a dict into every agent's info costs more).
-        interference, distance, ee_collision, obstacle_collision, feasible, margin, slack = self._core.checks()
+        checks, slack = check_infos(self._core)
         infos = {
             agent: {
                 "ee_position": ee_position,
@@ -254,12 +252,7 @@ class CDPRParallelEnv(ParallelEnv):
                 "set_speed": set_speed[k],
                 "saturated": saturated[k] > 0.5,
                 "slack": slack[k],
-                "interference": interference,
-                "min_cable_distance": distance,
-                "ee_collision": ee_collision,
-                "obstacle_collision": obstacle_collision,
-                "wrench_feasible": feasible,
-                "capacity_margin": margin,
+                **checks,
             }
             for k, agent in enumerate(agents)
         }
@@ -303,12 +296,11 @@ def record_frame(renderer, packed) -> None:
     renderer.record(ee[0], ee[2], cable[3])
 
 
-def check_infos(core: _core.Env) -> dict[str, Any]:
-    """The checks of the last reset/step (docs/model.md §7): ``slack`` per cable (array),
-    the others robot-wide. Checks switched off in the config read False / NaN."""
+def check_infos(core: _core.Env) -> tuple[dict[str, Any], list[bool]]:
+    """The checks of the last reset/step (docs/model.md §7): the robot-wide ones as a dict,
+    and ``slack`` per cable. Checks switched off in the config read False / NaN."""
     interference, distance, ee_collision, obstacle_collision, feasible, margin, slack = core.checks()
-    return {
-        "slack": np.array(slack, dtype=bool),
+    robot_wide = {
         "interference": interference,
         "min_cable_distance": distance,
         "ee_collision": ee_collision,
@@ -316,6 +308,7 @@ def check_infos(core: _core.Env) -> dict[str, Any]:
         "wrench_feasible": feasible,
         "capacity_margin": margin,
     }
+    return robot_wide, slack
 
 
 def _check_seed(seed: Any) -> int:

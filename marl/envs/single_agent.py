@@ -93,6 +93,7 @@ class CDPRSingleAgentEnv(gymnasium.Env):
 
 def _info(packed, core: _core.Env) -> dict[str, Any]:
     _, _, cable, ee, tracking_error, _, _ = packed
+    checks, slack = check_infos(core)
     return {
         "ee_position": ee[0],
         "ee_velocity": ee[1],
@@ -104,7 +105,8 @@ def _info(packed, core: _core.Env) -> dict[str, Any]:
         "tension": cable[3],
         "set_speed": cable[4],
         "saturated": cable[6] > 0.5,
-        **check_infos(core),
+        "slack": np.array(slack, dtype=bool),
+        **checks,
     }
 
 
