@@ -55,7 +55,7 @@ def test_evaluate_and_report_commands(tmp_path, capsys):
 def test_evaluate_reports_bad_input_clearly(tmp_path, capsys):
     assert main(["evaluate", "--controller", "lqr", "--out", str(tmp_path), "--quiet"]) == 2
     assert "unknown controller 'lqr'" in capsys.readouterr().err
-    assert main(["evaluate", "--dynamics", "elastic", "--out", str(tmp_path), "--quiet"]) == 2
+    assert main(["evaluate", "--dynamics", "rigid", "--out", str(tmp_path), "--quiet"]) == 2
     assert "`dynamics`" in capsys.readouterr().err
     assert main(["report", "--results", str(tmp_path / "nothing")]) == 2
     assert "does not exist" in capsys.readouterr().err

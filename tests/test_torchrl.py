@@ -12,6 +12,7 @@ from torchrl.envs.transforms import RewardSum
 from torchrl.envs.utils import check_env_specs
 
 import marl
+from marl.envs.cdpr import INFO_KEYS, ROBOT_INFO_KEYS
 from marl.torchrl import GROUP, CDPREnv
 
 
@@ -52,21 +53,35 @@ def test_reward_sum_accumulates_per_cable_and_resets():
     assert (reward <= 0).all()
 
 
+def _assert_infos_match(info, infos):
+    """torchrl's ("cable", "info") equals the numpy batch's infos as float32, robot-wide
+    values repeated for every cable."""
+    for key in INFO_KEYS:
+        expected = torch.from_numpy(np.asarray(infos[key], dtype=np.float32))
+        if key in ROBOT_INFO_KEYS:
+            expected = expected.unsqueeze(1).expand(info[key].shape)
+        torch.testing.assert_close(info[key], expected, equal_nan=True, msg=key)
+
+
 def test_matches_the_numpy_batch():
-    """The torchrl env is a view of the numpy batch: same seed and actions, same numbers."""
-    env = CDPREnv(robot="cdpr8", num_envs=4, seed=9)
-    batch = marl.make_batch(robot="cdpr8", num_envs=4, seed=9)
+    """The torchrl env is a view of the numpy batch: same seed and actions, same numbers,
+    infos included (the checks among them)."""
+    env = CDPREnv(robot="cdpr8_crossed", num_envs=4, seed=9, return_info=True)
+    batch = marl.make_batch(robot="cdpr8_crossed", num_envs=4, seed=9)
     td = env.reset()
-    obs, _ = batch.reset()
+    obs, infos = batch.reset()
     torch.testing.assert_close(td[GROUP, "observation"], torch.from_numpy(obs.copy()))
+    assert set(td[GROUP, "info"].keys()) == set(INFO_KEYS)
+    _assert_infos_match(td[GROUP, "info"], infos)
     generator = torch.Generator().manual_seed(0)
     for _ in range(5):
         action = torch.rand(4, 8, 1, generator=generator) * 0.4 - 0.2
         td = env.step(td.set((GROUP, "action"), action))
-        obs, rewards, terminated, _, _ = batch.step(action.numpy())
+        obs, rewards, terminated, _, infos = batch.step(action.numpy())
         torch.testing.assert_close(td["next", GROUP, "observation"], torch.from_numpy(obs.copy()))
         torch.testing.assert_close(td["next", GROUP, "reward"], torch.from_numpy(rewards[..., None].astype(np.float32)))
         assert td["next", "terminated"].squeeze(-1).tolist() == terminated[:, 0].tolist()
+        _assert_infos_match(td["next", GROUP, "info"], infos)
         td = td["next"].clone()
 
 

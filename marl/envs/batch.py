@@ -211,7 +211,7 @@ class CDPRBatch:
 
 def _infos(buffers: dict[str, np.ndarray]) -> dict[str, Any]:
     """The parallel env's info keys, as arrays over the envs (per-cable keys (num_envs,
-    n_cables), vectors (num_envs, dof), tracking_error (num_envs,))."""
+    n_cables), vectors (num_envs, dof), the other robot-wide values (num_envs,))."""
     return {key: buffers[key] for key in INFO_KEYS}
 
 

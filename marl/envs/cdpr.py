@@ -27,20 +27,34 @@ from pettingzoo import ParallelEnv
 from marl import _core
 from marl.robot import Robot
 
-__all__ = ["CDPRParallelEnv", "INFO_KEYS"]
+__all__ = ["CDPRParallelEnv", "INFO_KEYS", "ROBOT_INFO_KEYS"]
+
+_EE_INFO_KEYS = ("ee_position", "ee_velocity", "target_position", "tracking_error")
+# The robot-wide checks of docs/model.md §8.
+_CHECK_INFO_KEYS = (
+    "interference",
+    "min_cable_distance",
+    "ee_collision",
+    "obstacle_collision",
+    "wrench_feasible",
+    "capacity_margin",
+)
+
+#: The infos that are one value per robot (the same in every agent's dict); the other
+#: keys of INFO_KEYS are the agent's own cable's.
+ROBOT_INFO_KEYS = (*_EE_INFO_KEYS, *_CHECK_INFO_KEYS)
 
 #: Keys of every agent's info dict (all present from reset on).
 INFO_KEYS = (
-    "ee_position",
-    "ee_velocity",
-    "target_position",
-    "tracking_error",
+    *_EE_INFO_KEYS,
     "cable_length",
     "target_length",
     "current",
     "tension",
     "set_speed",
     "saturated",
+    "slack",  # per cable, from the checks too
+    *_CHECK_INFO_KEYS,
 )
 
 
@@ -230,6 +244,7 @@ class CDPRParallelEnv(ParallelEnv):
         rewards = dict(zip(agents, reward.tolist()))
         ee_position, ee_velocity, target_position = ee
         length, target_length, current, tension, set_speed, _, saturated = cable.tolist()
+        checks, slack = check_infos(self._core)
         infos = {
             agent: {
                 "ee_position": ee_position,
@@ -242,6 +257,8 @@ class CDPRParallelEnv(ParallelEnv):
                 "tension": tension[k],
                 "set_speed": set_speed[k],
                 "saturated": saturated[k] > 0.5,
+                "slack": slack[k],
+                **checks,
             }
             for k, agent in enumerate(agents)
         }
@@ -283,6 +300,21 @@ def record_frame(renderer, packed) -> None:
     """Hand one step's end-effector, target and tensions to the renderer."""
     cable, ee = packed[2], packed[3]
     renderer.record(ee[0], ee[2], cable[3])
+
+
+def check_infos(core: _core.Env) -> tuple[dict[str, Any], list[bool]]:
+    """The checks of the last reset/step (docs/model.md §8): the robot-wide ones as a dict,
+    and ``slack`` per cable. Checks switched off in the config read False / NaN."""
+    interference, distance, ee_collision, obstacle_collision, feasible, margin, slack = core.checks()
+    robot_wide = {
+        "interference": interference,
+        "min_cable_distance": distance,
+        "ee_collision": ee_collision,
+        "obstacle_collision": obstacle_collision,
+        "wrench_feasible": feasible,
+        "capacity_margin": margin,
+    }
+    return robot_wide, slack
 
 
 def _check_seed(seed: Any) -> int:

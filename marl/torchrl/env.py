@@ -40,16 +40,13 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from marl.envs.batch import CDPRBatch
-from marl.envs.cdpr import INFO_KEYS
+from marl.envs.cdpr import INFO_KEYS, ROBOT_INFO_KEYS
 from marl.robot import Robot
 
 __all__ = ["GROUP", "CDPREnv"]
 
 #: The agents' group name (torchrl's PettingZooWrapper derives it from ``cable_k``).
 GROUP = "cable"
-
-#: Infos that are one value per env; ``return_info`` repeats them for every cable.
-_PER_ENV_INFO = ("ee_position", "ee_velocity", "target_position", "tracking_error")
 
 
 class CDPREnv(EnvBase):
@@ -196,7 +193,7 @@ class CDPREnv(EnvBase):
         """One info as float32 [B, n, ...] (a copy: infos are float64 or bool in the core);
         per-env values are repeated for every cable, as PettingZoo gives them per agent."""
         value = torch.from_numpy(self._buffers[key]).to(torch.float32)
-        if key in _PER_ENV_INFO:
+        if key in ROBOT_INFO_KEYS:
             value = value.unsqueeze(1).expand(self.num_envs, self.n_cables, *value.shape[1:]).contiguous()
         return value
 

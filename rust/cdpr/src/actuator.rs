@@ -1,5 +1,5 @@
 //! The winch's internal speed loop and the current saturation of the action
-//! (thesis eq. 2.16 and eq. 3.4-3.6, model.md §5).
+//! (thesis eq. 2.16 and eq. 3.4-3.6, model.md §4).
 
 use crate::config::MotorConfig;
 

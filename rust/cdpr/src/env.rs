@@ -1,11 +1,13 @@
 //! One robot as an RL environment: reset / step producing per-cable observations,
-//! rewards, terminations and diagnostics (model.md §5-7).
+//! rewards, terminations and diagnostics (model.md §4-6, the per-step checks §8).
 //!
 //! Timeline of a step: the agents see the observation of time t (cable lengths, the
 //! target length for the target of time t, currents); their set speeds are saturated
 //! with the measured winding speeds of time t and held over [t, t + dt]; the target then
 //! advances to t + 1 and the error, reward and next observation are computed against it.
-//! A controller that only sees the current target therefore lags one step (model.md §7).
+//! A controller that only sees the current target therefore lags one step (model.md §5).
+//! The checks (collisions, wrench feasibility) then run once at the new pose and, with
+//! leaving the workspace or a slack cable, may end the episode (`checks.terminate_on`).
 
 use std::path::Path;
 use std::sync::Arc;
@@ -16,7 +18,10 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
 use crate::actuator::{current, saturate};
+use crate::checks::{CheckReport, StepChecks};
+use crate::config::DynamicsModel;
 use crate::dynamics::{integrate_ideal, winding_speeds, EeState};
+use crate::elastic::{self, integrate_elastic, WinchState};
 use crate::error::EnvError;
 use crate::kinematics::cable_lengths;
 use crate::reward::{self, RewardInputs, RewardMode, RewardScales};
@@ -47,11 +52,26 @@ pub struct Outputs {
     pub action: Vec<f64>,
     /// Whether the current limits changed the agent's command.
     pub saturated: Vec<bool>,
+    /// Whether the cable is slack (zero tension) at the end of the step.
+    pub slack: Vec<bool>,
     pub ee_position: Vec3,
     pub ee_velocity: Vec3,
     pub target_position: Vec3,
     /// |X_target - X|, m.
     pub tracking_error: f64,
+    /// The checks at the end of the step (model.md §8; a check switched off in the
+    /// config reads false, or NaN for a number): two cables interfere.
+    pub interference: bool,
+    /// Smallest centre-line distance between two tested cables, m.
+    pub min_cable_distance: f64,
+    /// A cable crosses the end-effector body, or the body left the frame.
+    pub ee_collision: bool,
+    /// A cable or the end effector touches an obstacle.
+    pub obstacle_collision: bool,
+    /// Tensions within the limits hold the pose (and the required wrench).
+    pub wrench_feasible: bool,
+    /// Capacity margin, N (negative: infeasible).
+    pub capacity_margin: f64,
     pub terminated: bool,
     pub truncated: bool,
     /// Conventional centralised observation (eq. 5.1): X_t, X_t-1, e_t, e_t-1, I_t.
@@ -72,10 +92,17 @@ impl Outputs {
             set_speed: vec![0.0; n],
             action: vec![0.0; n],
             saturated: vec![false; n],
+            slack: vec![false; n],
             ee_position: Vec3::zeros(),
             ee_velocity: Vec3::zeros(),
             target_position: Vec3::zeros(),
             tracking_error: 0.0,
+            interference: false,
+            min_cable_distance: f64::NAN,
+            ee_collision: false,
+            obstacle_collision: false,
+            wrench_feasible: false,
+            capacity_margin: f64::NAN,
             terminated: false,
             truncated: false,
             central_observation: vec![0.0; central_observation_dim(n, dof)],
@@ -110,10 +137,17 @@ pub struct OutputsMut<'a> {
     pub set_speed: &'a mut [f64],
     pub action: &'a mut [f64],
     pub saturated: &'a mut [bool],
+    pub slack: &'a mut [bool],
     pub ee_position: &'a mut [f64],
     pub ee_velocity: &'a mut [f64],
     pub target_position: &'a mut [f64],
     pub tracking_error: &'a mut f64,
+    pub interference: &'a mut bool,
+    pub min_cable_distance: &'a mut f64,
+    pub ee_collision: &'a mut bool,
+    pub obstacle_collision: &'a mut bool,
+    pub wrench_feasible: &'a mut bool,
+    pub capacity_margin: &'a mut f64,
     pub terminated: &'a mut bool,
     pub truncated: &'a mut bool,
     pub central_observation: &'a mut [f32],
@@ -132,10 +166,17 @@ impl OutputsMut<'_> {
         self.set_speed.copy_from_slice(other.set_speed);
         self.action.copy_from_slice(other.action);
         self.saturated.copy_from_slice(other.saturated);
+        self.slack.copy_from_slice(other.slack);
         self.ee_position.copy_from_slice(other.ee_position);
         self.ee_velocity.copy_from_slice(other.ee_velocity);
         self.target_position.copy_from_slice(other.target_position);
         *self.tracking_error = *other.tracking_error;
+        *self.interference = *other.interference;
+        *self.min_cable_distance = *other.min_cable_distance;
+        *self.ee_collision = *other.ee_collision;
+        *self.obstacle_collision = *other.obstacle_collision;
+        *self.wrench_feasible = *other.wrench_feasible;
+        *self.capacity_margin = *other.capacity_margin;
         *self.terminated = *other.terminated;
         *self.truncated = *other.truncated;
         self.central_observation.copy_from_slice(other.central_observation);
@@ -146,6 +187,18 @@ impl OutputsMut<'_> {
     #[inline]
     pub fn done(&self) -> bool {
         *self.terminated || *self.truncated
+    }
+
+    /// Write the per-step check results.
+    #[inline]
+    fn set_checks(&mut self, report: &CheckReport) {
+        let (c, w) = (&report.collision, &report.wrench);
+        *self.interference = c.interference;
+        *self.min_cable_distance = c.min_cable_distance;
+        *self.ee_collision = c.ee_collision;
+        *self.obstacle_collision = c.obstacle_collision;
+        *self.wrench_feasible = w.feasible;
+        *self.capacity_margin = w.capacity_margin;
     }
 }
 
@@ -162,10 +215,17 @@ impl Outputs {
             set_speed: &mut self.set_speed,
             action: &mut self.action,
             saturated: &mut self.saturated,
+            slack: &mut self.slack,
             ee_position: self.ee_position.as_mut_slice(),
             ee_velocity: self.ee_velocity.as_mut_slice(),
             target_position: self.target_position.as_mut_slice(),
             tracking_error: &mut self.tracking_error,
+            interference: &mut self.interference,
+            min_cable_distance: &mut self.min_cable_distance,
+            ee_collision: &mut self.ee_collision,
+            obstacle_collision: &mut self.obstacle_collision,
+            wrench_feasible: &mut self.wrench_feasible,
+            capacity_margin: &mut self.capacity_margin,
             terminated: &mut self.terminated,
             truncated: &mut self.truncated,
             central_observation: &mut self.central_observation,
@@ -217,8 +277,9 @@ pub fn check_actions<A: Copy + Into<f64>>(n_cables: usize, actions: &[A]) -> Res
     Ok(())
 }
 
-/// Everything one env carries from one step to the next: the end effector, the target
-/// generator, the RNGs and the histories the observations and rewards need. The step
+/// Everything one env carries from one step to the next: the end effector (and the
+/// winches of the elastic model), the target generator, the RNGs, the histories the
+/// observations and rewards need and the per-step checks' scratch. The step
 /// logic lives here, once, and writes its results into an [`OutputsMut`]; the robot and
 /// options are passed in, so that a batch shares one copy of them.
 #[derive(Debug, Clone)]
@@ -238,6 +299,14 @@ pub struct EnvState {
     length_history: Vec<[f64; 4]>,
     winding: Vec<f64>,
     applied_normalised: Vec<f64>,
+    /// Drum speeds and rest lengths of the elastic model; `None` for the ideal one.
+    winch: Option<WinchState>,
+    /// Cable tensions before clamping at zero, N (elastic model).
+    raw_tension: Vec<f64>,
+    /// Integration sub-steps per control step (the elastic model may need more than
+    /// `substeps`: [`elastic::substeps`]).
+    substeps: usize,
+    checks: StepChecks,
     steps: usize,
     phase: Phase,
     /// Where the next `random` episode may start (the last pose of a finished episode).
@@ -245,8 +314,9 @@ pub struct EnvState {
 }
 
 impl EnvState {
-    /// Build the state of an env; fails if the trajectory does not fit the robot or a
-    /// start pose cannot be held within the current limits.
+    /// Build the state of an env; fails if the trajectory does not fit the robot, a
+    /// start pose cannot be held within the current limits or it fails a check that ends
+    /// episodes.
     pub fn new(robot: &Robot, options: &EnvOptions, config_dir: Option<&Path>) -> Result<Self, EnvError> {
         options.check()?;
         let trajectory = Trajectory::new(robot, options.trajectory, config_dir)?;
@@ -263,6 +333,23 @@ impl EnvState {
             )));
         }
         let n = robot.n_cables();
+        let mut checks = StepChecks::new(robot)?;
+        let report = checks.run(&start);
+        let failed = checks.failed(!robot.workspace.contains(&start), &report, &[]);
+        if !failed.is_empty() {
+            let names: Vec<&str> = failed.iter().map(|c| c.name()).collect();
+            return Err(EnvError::Infeasible(format!(
+                "`start`: the start pose {:?} fails the checks that end episodes: {}",
+                crate::robot::to_coords(&start, robot.dof),
+                names.join(", ")
+            )));
+        }
+        let (winch, substeps) = match robot.config.dynamics {
+            DynamicsModel::Ideal => (None, robot.config.substeps),
+            DynamicsModel::Elastic => {
+                (Some(WinchState::holding(robot, &start, &vec![0.0; n])), elastic::substeps(robot))
+            }
+        };
         let mut state = Self {
             trajectory,
             target_rng: ChaCha8Rng::seed_from_u64(0),
@@ -278,6 +365,10 @@ impl EnvState {
             length_history: vec![[0.0; 4]; n],
             winding: vec![0.0; n],
             applied_normalised: vec![0.0; n],
+            winch,
+            raw_tension: vec![0.0; n],
+            substeps,
+            checks,
             steps: 0,
             phase: Phase::NotReset,
             continue_from: None,
@@ -352,6 +443,9 @@ impl EnvState {
         };
         let motor = &robot.config.motor;
         self.ee = EeState::at_rest(start);
+        if let Some(winch) = &mut self.winch {
+            *winch = WinchState::holding(robot, &start, &tension);
+        }
         self.previous_position = start;
         self.steps = 0;
         for (k, t) in tension.iter().enumerate() {
@@ -370,6 +464,7 @@ impl EnvState {
         self.previous_error = self.target - start;
         self.previous_position_error = self.position_error;
         self.previous_cable_error.copy_from_slice(&self.cable_error);
+        out.set_checks(&self.checks.run(&start));
         out.reward.fill(0.0);
         *out.terminated = false;
         *out.truncated = false;
@@ -403,8 +498,11 @@ impl EnvState {
         self.previous_error = self.target - self.ee.position;
         self.previous_position_error = self.position_error;
         self.previous_cable_error.copy_from_slice(&self.cable_error);
-        let substeps = robot.config.substeps;
-        integrate_ideal(robot, &mut self.ee, out.set_speed, robot.config.dt / substeps as f64, substeps);
+        let h = robot.config.dt / self.substeps as f64;
+        match &mut self.winch {
+            None => integrate_ideal(robot, &mut self.ee, out.set_speed, h, self.substeps),
+            Some(winch) => integrate_elastic(robot, &mut self.ee, winch, out.set_speed, h, self.substeps),
+        }
         self.steps += 1;
         self.target = self.trajectory.advance(&mut self.target_rng);
         self.measure(robot, out);
@@ -426,12 +524,16 @@ impl EnvState {
         reward::compute(options.reward_mode, &robot.config.reward, scales, &inputs, out.reward);
 
         let position = self.ee.position;
-        let escaped = !(position.iter().all(|x| x.is_finite()) && robot.workspace.contains(&position));
-        *out.terminated = escaped;
-        *out.truncated = !escaped && self.steps >= self.episode_length(options.max_cycles);
+        // Once per control step, not per sub-step (model.md §8).
+        let report = self.checks.run(&position);
+        out.set_checks(&report);
+        let ended = !position.iter().all(|x| x.is_finite())
+            || self.checks.terminates(!robot.workspace.contains(&position), &report, out.slack);
+        *out.terminated = ended;
+        *out.truncated = !ended && self.steps >= self.episode_length(options.max_cycles);
         if out.done() {
             self.phase = Phase::Over;
-            self.continue_from = (!escaped && robot.target_box.contains(&position)).then_some(position);
+            self.continue_from = (!ended && robot.target_box.contains(&position)).then_some(position);
         }
     }
 
@@ -441,11 +543,20 @@ impl EnvState {
         let motor = &robot.config.motor;
         cable_lengths(robot, &self.ee.position, out.cable_length);
         cable_lengths(robot, &self.target, out.target_length);
-        winding_speeds(robot, &self.ee, &mut self.winding);
+        match &self.winch {
+            None => winding_speeds(robot, &self.ee, &mut self.winding),
+            Some(winch) => {
+                winch.winding_speeds(&mut self.winding);
+                winch.raw_tensions(robot, &self.ee, &mut self.raw_tension);
+            }
+        }
         for k in 0..robot.n_cables() {
             let i = current(motor, out.set_speed[k], self.winding[k]);
             out.current[k] = i;
-            out.tension[k] = robot.tension_per_amp * i.max(0.0);
+            // Ideal model: tension follows the current; elastic: the cable model (eq. 2.18).
+            let raw = if self.winch.is_some() { self.raw_tension[k] } else { robot.tension_per_amp * i };
+            out.tension[k] = raw.max(0.0);
+            out.slack[k] = raw <= 0.0;
             self.cable_error[k] = (out.target_length[k] - out.cable_length[k]).abs();
         }
         self.position_error = (self.target - self.ee.position).norm();
@@ -530,8 +641,7 @@ pub struct Env {
 }
 
 impl Env {
-    /// Build an env; fails if the trajectory does not fit the robot or a start pose
-    /// cannot be held within the current limits.
+    /// Build an env; fails where [`EnvState::new`] fails.
     pub fn new(robot: Arc<Robot>, options: EnvOptions, config_dir: Option<&Path>) -> Result<Self, EnvError> {
         let state = EnvState::new(&robot, &options, config_dir)?;
         let out = Outputs::new(robot.n_cables(), robot.dof);

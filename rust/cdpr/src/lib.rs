@@ -3,28 +3,36 @@
 //! The physics of the marl library, in pure Rust (no Python): n-cable robots with a
 //! translational end effector, their kinematics and dynamics, the winches' speed loop
 //! and current saturation, target trajectories and rewards, and one robot as an RL
-//! environment with one agent per cable. The contract is `docs/model.md`; equation
-//! numbers in comments refer to the thesis it is distilled from (Chapter 2-5).
+//! environment with one agent per cable. The contract is `docs/model.md` (the
+//! "model.md §N" of comments are its sections); equation numbers in comments refer to
+//! the thesis it is distilled from (Chapter 2-5).
 //!
 //! Module map: [`config`] (schema, validation) -> [`robot`] (validated geometry) ->
-//! [`kinematics`], [`actuator`], [`dynamics`], [`statics`] -> [`trajectory`], [`reward`]
-//! -> [`env`] (one robot) -> [`batch`] (many robots stepped in parallel); [`control`] is
-//! the PID baseline that drives an env from its measurements. [`shipped`] holds the robot
-//! configs compiled into the library.
+//! [`kinematics`], [`actuator`], [`dynamics`] (ideal) and [`elastic`], [`statics`] ->
+//! [`trajectory`], [`reward`] -> [`env`] (one robot) -> [`batch`] (many robots stepped
+//! in parallel); [`control`] is the PID baseline that drives an env from its
+//! measurements. The pose checks: [`collision`] (parry3d), [`feasibility`] (wrench
+//! feasibility, capacity margin), both run per step by [`checks`], and mapped over a grid
+//! by [`workspace`]. [`shipped`] holds the robot configs compiled into the library.
 
 pub mod actuator;
 pub mod batch;
+pub mod checks;
+pub mod collision;
 pub mod config;
 pub mod control;
 pub mod dynamics;
+pub mod elastic;
 pub mod env;
 pub mod error;
+pub mod feasibility;
 pub mod kinematics;
 pub mod reward;
 pub mod robot;
 pub mod shipped;
 pub mod statics;
 pub mod trajectory;
+pub mod workspace;
 
 pub use batch::{Batch, BatchOptions, BatchOutputs};
 pub use config::RobotConfig;

@@ -1,4 +1,4 @@
-//! Rewards (thesis eq. 3.11 for `collaborative`, eq. 5.11 for `individual`; model.md §7).
+//! Rewards (thesis eq. 3.11 for `collaborative`, eq. 5.11 for `individual`; model.md §5).
 //!
 //! Each term is normalised to [0, 1] (the error-change term to [-1, 1]), weighted by
 //! alpha_1..alpha_4, divided by the sum of the alphas and multiplied by -scale, so with

@@ -1,4 +1,4 @@
-//! Current saturation of the action (model.md §5, thesis eq. 3.4-3.6).
+//! Current saturation of the action (model.md §4, thesis eq. 3.4-3.6).
 
 mod common;
 

@@ -27,16 +27,18 @@ fn actions(robot: &Robot, out: &Outputs, noise: &mut impl Rng) -> Vec<f64> {
 
 /// Env i of a batch seeded s steps exactly as a single env seeded env_seed(s, i) given the
 /// same actions, across auto-resets (short episodes, observation noise on, both reward
-/// modes, a random and a fixed trajectory).
+/// modes, a random and a fixed trajectory, both dynamics models; the per-step checks'
+/// results are part of the outputs compared).
 #[test]
 fn each_env_of_a_batch_matches_a_single_env() {
     let cases = [
-        ("cdpr4", RewardMode::Collaborative, TrajectoryKind::Random, 40),
-        ("cdpr12", RewardMode::Individual, TrajectoryKind::NoisyFixed, 25),
-        ("cdpr8", RewardMode::Collaborative, TrajectoryKind::Spiral, 30),
+        ("cdpr4", None, RewardMode::Collaborative, TrajectoryKind::Random, 40),
+        ("cdpr12", None, RewardMode::Individual, TrajectoryKind::NoisyFixed, 25),
+        ("cdpr8", None, RewardMode::Collaborative, TrajectoryKind::Spiral, 30),
+        ("cdpr8_crossed", Some("dynamics: elastic"), RewardMode::Collaborative, TrajectoryKind::Random, 30),
     ];
-    for (name, mode, trajectory, max_cycles) in cases {
-        let robot = arc_robot(name, None);
+    for (name, overrides, mode, trajectory, max_cycles) in cases {
+        let robot = arc_robot(name, overrides);
         let n = robot.n_cables();
         let num_envs = 20; // above the serial threshold: stepped in parallel
         let seed = 11;

@@ -1,4 +1,4 @@
-//! Rewards (model.md §7, thesis eq. 3.11 and 5.11).
+//! Rewards (model.md §5, thesis eq. 3.11 and 5.11).
 
 mod common;
 
