@@ -15,13 +15,23 @@ runs every controller on every combination and writes the artefacts of
 
     marl report --results results/ [more/ ...] --out report.md
 
-builds the robustness table (thesis table 5.1) from them.
+builds the robustness table (thesis table 5.1) from them;
+
+    marl train --algo ddpg|sac|ppo --robot cdpr4 --reward-mode collaborative|individual
+        --preset fast|thesis|smoke --seed N --out runs/NAME [--set KEY=VALUE ...] [--resume]
+
+trains a policy with torchrl (:mod:`marl.train`), and
+
+    marl transfer --policy runs/NAME/best.pt --robots cdpr4 cdpr8 cdpr8_crossed cdpr12 --out transfer/
+
+runs it unchanged on other robots next to the PID and writes the transfer report.
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import os
 import shlex
 import sys
 from pathlib import Path
@@ -108,6 +118,90 @@ def _report_command(args: argparse.Namespace) -> int:
     return 0
 
 
+def _torch_quiet_threads() -> None:
+    """Before torch is imported: idle OpenMP threads must not spin on the cores the
+    batched env steps on (benchmarks/RESULTS.md measures the difference)."""
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+
+def _train_command(args: argparse.Namespace) -> int:
+    _torch_quiet_threads()
+    from marl.train import load_config, parse_overrides, train
+
+    overrides = parse_overrides(args.set)
+    overrides.update(robot=args.robot, reward_mode=args.reward_mode, seed=args.seed, policy=args.policy)
+    config = load_config(args.algo, args.preset, overrides)
+    out = Path(args.out or f"runs/{args.algo}_{args.preset}_{args.policy}_{args.robot}_{args.reward_mode}_s{args.seed}")
+    result = train(config, out, resume=args.resume, progress=not args.quiet)
+    best = f"{result.best_validation_error_m:.4f} m" if result.best_checkpoint else "none (every validation ended early)"
+    print(
+        f"\n{result.frames} frames in {result.wall_s:.0f} s ({result.iterations} iterations); "
+        f"best validation mean error: {best}\nRun written to {out}/ (best.pt, final.pt, metrics.csv, tb/)"
+    )
+    return 0
+
+
+def _transfer_command(args: argparse.Namespace) -> int:
+    _torch_quiet_threads()
+    from marl.train import transfer
+
+    result = transfer(
+        args.policy,
+        args.robots,
+        args.out,
+        central=args.central,
+        trajectories=args.trajectory,
+        masses=args.mass,
+        pose_noise=args.pose_noise,
+        seeds=args.seed,
+        j_max=args.j_max,
+        plots=not args.no_plots,
+        progress=not args.quiet,
+        command="marl " + shlex.join(args.argv),
+    )
+    print(result["transfer"].read_text())
+    print(f"Report written to {result['report']} and {result['transfer']}")
+    return 0
+
+
+def _add_train_parsers(commands) -> None:
+    from marl.train.config import (
+        ALGORITHMS,
+        POLICIES,
+        PRESETS,
+        TRACKING_TRAJECTORIES,
+        TRANSFER_MASSES,
+        TRANSFER_ROBOTS,
+    )
+
+    tr = commands.add_parser("train", help="train the shared actuator policy (or the centralised baseline) with torchrl")
+    tr.add_argument("--algo", choices=ALGORITHMS, default="ddpg")
+    tr.add_argument("--robot", default="cdpr4", help="robot to train on (default cdpr4)")
+    tr.add_argument("--reward-mode", choices=marl.reward_modes(), default="collaborative")
+    tr.add_argument("--preset", choices=PRESETS, default="fast", help="configs/train/<algo>.yaml preset (default fast)")
+    tr.add_argument("--policy", choices=POLICIES, default="actuator", help="actuator: shared per-cable policy; central: the conventional policy")
+    tr.add_argument("--seed", type=int, default=0)
+    tr.add_argument("--out", default=None, help="run folder (default runs/<algo>_<preset>_<policy>_<robot>_<reward>_s<seed>)")
+    tr.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="override any training setting, e.g. actor_lr=1e-4 env_overrides.mass=1.45")
+    tr.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
+    tr.add_argument("--quiet", action="store_true", help="no progress bar")
+    tr.set_defaults(run=_train_command)
+
+    tf = commands.add_parser("transfer", help="run a trained policy unchanged on other robots, next to the PID, and write the report")
+    tf.add_argument("--policy", required=True, help="a checkpoint written by marl train (best.pt)")
+    tf.add_argument("--robots", nargs="+", default=list(TRANSFER_ROBOTS), metavar="ROBOT")
+    tf.add_argument("--central", default=None, help="a centralised policy checkpoint to show next to it (optional)")
+    tf.add_argument("--trajectory", "--trajectories", nargs="+", default=list(TRACKING_TRAJECTORIES), metavar="NAME")
+    tf.add_argument("--mass", nargs="+", type=float, default=list(TRANSFER_MASSES), metavar="KG", help="other masses for the mass row")
+    tf.add_argument("--pose-noise", type=float, default=0.01, help="pose-estimation noise of the PID's row, m")
+    tf.add_argument("--seed", "--seeds", nargs="+", type=int, default=[0])
+    tf.add_argument("--j-max", type=int, default=None, help="spiral turns (default 24)")
+    tf.add_argument("--out", default="transfer", help="output folder (default transfer/)")
+    tf.add_argument("--no-plots", action="store_true")
+    tf.add_argument("--quiet", action="store_true")
+    tf.set_defaults(run=_transfer_command)
+
+
 def _add_evaluate_parsers(commands) -> None:
     from marl.eval.controllers import CONTROLLER_KINDS
     from marl.eval.harness import DEFAULT_TRAJECTORIES
@@ -153,6 +247,7 @@ def _parser() -> argparse.ArgumentParser:
     ro.add_argument("--quiet", action="store_true", help="no progress bar")
     ro.set_defaults(run=_rollout_command)
     _add_evaluate_parsers(commands)
+    _add_train_parsers(commands)
     return parser
 
 

@@ -59,6 +59,7 @@ observation:                       # the same policy settings as every shipped r
 reward:
   alpha: [1.0, 0.0, 0.001, 0.5]
   scale: 20.0
+  termination_penalty: 0.0        # not in the thesis; see docs/model.md (training presets set it)
 
 trajectories:
   random:

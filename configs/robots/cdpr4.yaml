@@ -50,6 +50,7 @@ observation:
 reward:
   alpha: [1.0, 0.0, 0.001, 0.5]    # thesis 4.2.4
   scale: 20.0                      # table 3.2
+  termination_penalty: 0.0        # not in the thesis; see docs/model.md (training presets set it)
 
 trajectories:
   random:                          # table 3.1

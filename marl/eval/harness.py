@@ -29,6 +29,7 @@ from tqdm import tqdm
 
 import marl
 from marl import _core
+from marl._util import deep_merge
 from marl.eval.controllers import Controller, IncompatibleRobotError, ObservationBatch, as_controller
 from marl.eval.metrics import summarize_run
 from marl.robot import Robot
@@ -185,6 +186,7 @@ def run_evaluation(
     seeds: int | Sequence[int] = 0,
     j_max: int | None = None,
     max_cycles: int | None = None,
+    robot_overrides: Mapping[str, Any] | None = None,
     progress: bool = True,
     on_incompatible: str = "raise",
 ) -> Evaluation:
@@ -205,6 +207,9 @@ def run_evaluation(
         max_cycles: episode length cap, steps. Default: a path trajectory (spiral,
             cardioid, insect, recorded) runs to its end, an unbounded one (noisy_fixed,
             random) for 1000 steps (10 s, the thesis's episode).
+        robot_overrides: robot-config overrides applied to every robot before the
+            condition's mass, dynamics and ``j_max`` (for instance a policy's observation
+            settings, :func:`marl.train.env_overrides`).
         progress: show a progress bar.
         on_incompatible: ``"raise"`` (default) or ``"record"``: what to do when a
             controller cannot drive a robot (a centralised policy on another number of
@@ -235,7 +240,7 @@ def run_evaluation(
     for robot_name, mass, model in itertools.product(
         _as_list(robots, "robots"), _as_list(masses, "masses"), _as_list(dynamics, "dynamics")
     ):
-        robot = Robot(robot_name, **_robot_overrides(mass, model, j_max))
+        robot = Robot(robot_name, **deep_merge(robot_overrides or {}, _robot_overrides(mass, model, j_max)))
         envs = {t: _core.Env(robot._core, _REWARD_MODE, t, _episode_cap(robot, t, max_cycles), 0) for t in trajectory_list}
         variants.append((robot, envs))
 
@@ -288,6 +293,7 @@ def run_evaluation(
         "seeds": seed_list,
         "j_max": j_max,
         "max_cycles": max_cycles,
+        "robot_overrides": dict(robot_overrides or {}),
         "reward_mode": _REWARD_MODE,
     }
     robot_yaml = {f"{robot.name}__m{robot.mass:g}__{robot.dynamics}": robot.to_yaml() for robot, _ in variants}

@@ -82,6 +82,12 @@ pub struct RewardConfig {
     pub alpha: [f64; 4],
     /// The normalised reward in [-1, 0] is multiplied by this.
     pub scale: f64,
+    /// Subtracted from every agent's reward in the step that terminates the episode
+    /// (not in the thesis, whose default this 0 is). With rewards <= 0 an early end cuts
+    /// the stream of penalties short, so a learner can prefer crashing; a penalty at
+    /// least `scale / (1 - gamma)` removes that incentive.
+    #[serde(default)]
+    pub termination_penalty: f64,
 }
 
 /// `random` training targets (thesis 3.3, table 3.1).
@@ -356,6 +362,7 @@ impl RobotConfig {
             return Err(ConfigError::new("reward.alpha", "at least one coefficient must be positive"));
         }
         check_positive("reward.scale", r.scale)?;
+        check_non_negative("reward.termination_penalty", r.termination_penalty)?;
 
         let t = &self.trajectories;
         check_positive("trajectories.random.max_acceleration", t.random.max_acceleration)?;

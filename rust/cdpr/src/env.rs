@@ -429,6 +429,10 @@ impl EnvState {
         let escaped = !(position.iter().all(|x| x.is_finite()) && robot.workspace.contains(&position));
         *out.terminated = escaped;
         *out.truncated = !escaped && self.steps >= self.episode_length(options.max_cycles);
+        if escaped {
+            let penalty = robot.config.reward.termination_penalty;
+            out.reward.iter_mut().for_each(|r| *r -= penalty);
+        }
         if out.done() {
             self.phase = Phase::Over;
             self.continue_from = (!escaped && robot.target_box.contains(&position)).then_some(position);

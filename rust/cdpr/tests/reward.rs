@@ -221,7 +221,7 @@ fn individual_rewards_are_per_cable() {
 #[test]
 fn error_change_term_bounds() {
     let robot = robot("cdpr4");
-    let cfg = RewardConfig { alpha: [1.0, 0.5, 0.001, 0.5], scale: 20.0 };
+    let cfg = RewardConfig { alpha: [1.0, 0.5, 0.001, 0.5], scale: 20.0, termination_penalty: 0.0 };
     let sum: f64 = cfg.alpha.iter().sum();
     let mut rng = rng(22);
     let mut out = vec![0.0; 4];

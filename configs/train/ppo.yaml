@@ -1,0 +1,53 @@
+# PPO for the shared actuator-level policy (marl train --algo ppo).
+# thesis: table 4.3 (the thesis collected 10 episodes per epoch and trained 4 iterations).
+# fast: tuned for a 2-core machine (docs/results.md shows the runs behind it).
+# smoke: a few thousand frames, for tests and CI.
+algo: ppo
+common:
+  hidden_layers: 2
+  hidden_units: 128
+  activation: relu
+  difference_gain: 100.0
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_epsilon: 0.2
+  max_grad_norm: 1.0
+  validation_trajectory: spiral
+presets:
+  thesis:
+    num_envs: 10                  # 10 episodes per epoch
+    frames_per_batch: 10_000
+    total_frames: 40_000_000      # 40,000 episodes (table 4.3: 40,000-80,000)
+    actor_lr: 2.0e-5
+    critic_lr: 1.0e-5
+    minibatch_size: 50            # batch size 50
+    epochs: 4                     # training iterations
+    init_log_std: -1.3
+    difference_gain: 0.0          # the thesis's raw observation vector
+    validation_every: 5
+    checkpoint_every: 5
+  fast:
+    num_envs: 256
+    frames_per_batch: 8192        # 32 steps of 256 robots = 32,768 cable samples
+    total_frames: 4_000_000
+    actor_lr: 3.0e-4
+    critic_lr: 1.0e-3
+    minibatch_size: 2048
+    epochs: 4
+    init_log_std: -2.0
+    env_overrides: {reward: {termination_penalty: 2000.0}}
+    validation_every: 10
+    checkpoint_every: 10
+  smoke:
+    num_envs: 16
+    frames_per_batch: 512
+    total_frames: 2048
+    actor_lr: 3.0e-4
+    critic_lr: 1.0e-3
+    minibatch_size: 256
+    epochs: 2
+    init_log_std: -2.0
+    hidden_units: 32
+    validation_every: 2
+    validation_j_max: 2
+    checkpoint_every: 2

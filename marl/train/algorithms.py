@@ -1,0 +1,348 @@
+"""DDPG, SAC and PPO for the shared actuator-level policy, from torchrl's building blocks.
+
+Every algorithm works on the ``"cable"`` group of :class:`marl.torchrl.CDPREnv`:
+observations ``[B, n, 6]``, actions, rewards and dones ``[B, n, 1]``. Actor and critics are
+``MultiAgentMLP``\\ s with ``share_params=True`` (one network for every cable) behind the
+fixed :class:`~marl.train.networks.CableFeatures`; the losses are torchrl's
+(``DDPGLoss``, ``SACLoss``, ``ClipPPOLoss``), target networks follow ``SoftUpdate``,
+off-policy data goes through a ``TensorDictReplayBuffer``, DDPG explores with additive
+Gaussian noise (``AdditiveGaussianModule``).
+
+An :class:`Algorithm` owns its networks, loss, optimiser and (off-policy) replay buffer;
+the training loop (:mod:`marl.train.trainer`) only collects batches and calls
+:meth:`Algorithm.update`. :meth:`Algorithm.deploy_module` copies the current actor into
+the plain module that checkpoints store and the evaluation harness runs.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import NormalParamExtractor, TensorDictModule, TensorDictSequential
+from torch import nn
+from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.data.replay_buffers.samplers import RandomSampler
+from torchrl.modules import AdditiveGaussianModule, MultiAgentMLP, ProbabilisticActor, TanhDelta, TanhNormal, ValueOperator
+from torchrl.objectives import ClipPPOLoss, DDPGLoss, SACLoss, SoftUpdate, ValueEstimators
+
+from marl.torchrl.env import GROUP
+from marl.train.config import TrainConfig
+from marl.train.networks import ACTIVATIONS, OBS_DIM, ActuatorPolicyNet, CableFeatures, StateIndependentScale
+
+__all__ = ["ALGORITHM_CLASSES", "Algorithm", "make_algorithm"]
+
+OBS = (GROUP, "observation")
+FEATURES = (GROUP, "features")
+ACTION = (GROUP, "action")
+
+
+def _shared_mlp(config: TrainConfig, n_agents: int, inputs: int, outputs: int, centralised: bool = False) -> MultiAgentMLP:
+    return MultiAgentMLP(
+        n_agent_inputs=inputs,
+        n_agent_outputs=outputs,
+        n_agents=n_agents,
+        centralised=centralised,
+        share_params=True,
+        depth=config.hidden_layers,
+        num_cells=config.hidden_units,
+        activation_class=ACTIVATIONS[config.activation],
+    )
+
+
+class _ObsAction(nn.Module):
+    """Q-network input: the features of a cable's observation next to its action."""
+
+    def __init__(self, mlp: nn.Module) -> None:
+        super().__init__()
+        self.mlp = mlp
+
+    def forward(self, features: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        return self.mlp(torch.cat([features, action], dim=-1))
+
+
+class Algorithm:
+    """Networks, loss and optimiser of one algorithm, bound to an env's specs."""
+
+    name = ""
+    off_policy = True
+
+    def __init__(self, config: TrainConfig, env: Any) -> None:
+        self.config = config
+        self.n_agents = env.n_cables
+        self.action_spec = env.full_action_spec_unbatched
+        self.features = TensorDictModule(CableFeatures(config.difference_gain), in_keys=[OBS], out_keys=[FEATURES])
+        self.actor_mlp: MultiAgentMLP
+        self.policy: TensorDictModule
+        self.loss: Any
+        self.optimizer: torch.optim.Optimizer
+        self.target_updater: SoftUpdate | None = None
+        self.buffer: TensorDictReplayBuffer | None = None
+
+    # -- what the loop uses -----------------------------------------------------------
+
+    @property
+    def collection_policy(self) -> TensorDictModule:
+        """The policy the collector runs (with exploration)."""
+        return self.policy
+
+    def update(self, batch: TensorDictBase, learn: bool = True) -> dict[str, float]:
+        """Take in one collected batch ``[num_envs, T]`` and, if ``learn``, learn from it
+        (off-policy warm-up batches only fill the replay buffer); returns mean losses."""
+        raise NotImplementedError
+
+    def after_collection(self, frames: int) -> None:
+        """Hook called once per collected batch (exploration annealing)."""
+
+    @property
+    def actor_outputs(self) -> int:
+        return 1
+
+    def deploy_module(self) -> ActuatorPolicyNet:
+        """A copy of the current actor as a plain module on ``[..., 6]``."""
+        c = self.config
+        net = ActuatorPolicyNet(c.hidden_units, c.hidden_layers, c.activation, c.difference_gain, self.actor_outputs)
+        state = {k: v.detach().clone() for k, v in self.actor_mlp.params.flatten_keys(".").items()}
+        net.mlp.load_state_dict(state)
+        net.eval()
+        return net
+
+    def network_metadata(self) -> dict[str, Any]:
+        c = self.config
+        return {
+            "hidden_units": c.hidden_units,
+            "hidden_layers": c.hidden_layers,
+            "activation": c.activation,
+            "difference_gain": c.difference_gain,
+            "outputs": self.actor_outputs,
+            "head": "tanh of the first output (the mean for stochastic policies)",
+        }
+
+    def state_dict(self) -> dict[str, Any]:
+        state = {"loss": self.loss.state_dict(), "optimizer": self.optimizer.state_dict()}
+        return state
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.loss.load_state_dict(state["loss"])
+        self.optimizer.load_state_dict(state["optimizer"])
+
+    # -- helpers ------------------------------------------------------------------------
+
+    def _step(self, losses: TensorDictBase) -> None:
+        total = sum(value for key, value in losses.items() if key.startswith("loss_"))
+        self.optimizer.zero_grad(set_to_none=True)
+        total.backward()
+        torch.nn.utils.clip_grad_norm_(self.loss.parameters(), self.config.max_grad_norm)
+        self.optimizer.step()
+        if self.target_updater is not None:
+            self.target_updater.step()
+
+    def _make_buffer(self) -> TensorDictReplayBuffer:
+        c = self.config
+        return TensorDictReplayBuffer(
+            storage=LazyTensorStorage(c.buffer_size), sampler=RandomSampler(), batch_size=c.batch_size
+        )
+
+    def _off_policy_update(self, batch: TensorDictBase, learn: bool) -> dict[str, float]:
+        assert self.buffer is not None
+        self.buffer.extend(batch.reshape(-1))
+        if not learn:
+            return {}
+        totals: dict[str, float] = {}
+        for _ in range(self.config.updates_per_batch):
+            losses = self.loss(self.buffer.sample())
+            self._step(losses)
+            for key, value in losses.items():
+                if key.startswith("loss_"):
+                    totals[key] = totals.get(key, 0.0) + float(value.detach())
+        return {k: v / self.config.updates_per_batch for k, v in totals.items()}
+
+    def _q_network(self) -> TensorDictSequential:
+        mlp = _shared_mlp(self.config, self.n_agents, OBS_DIM + 1, 1)
+        value = ValueOperator(_ObsAction(mlp), in_keys=[FEATURES, ACTION], out_keys=[(GROUP, "state_action_value")])
+        # The critic computes its own features so it never depends on what was stored.
+        return TensorDictSequential(self.features, value)
+
+    def _set_group_keys(self, **extra: Any) -> None:
+        self.loss.set_keys(
+            reward=(GROUP, "reward"), done=(GROUP, "done"), terminated=(GROUP, "terminated"), **extra
+        )
+
+    def _param_groups(self, actor_params: Any, critic_params: Any) -> list[dict[str, Any]]:
+        return [
+            {"params": list(actor_params.values(True, True)), "lr": self.config.actor_lr},
+            {"params": list(critic_params.values(True, True)), "lr": self.config.critic_lr},
+        ]
+
+
+class DDPG(Algorithm):
+    """Deterministic policy gradient with a shared per-cable Q critic (thesis 1.4, 4.2.1)."""
+
+    name = "ddpg"
+
+    def __init__(self, config: TrainConfig, env: Any) -> None:
+        super().__init__(config, env)
+        self.actor_mlp = _shared_mlp(config, self.n_agents, OBS_DIM, 1)
+        actor_module = TensorDictSequential(
+            self.features, TensorDictModule(self.actor_mlp, in_keys=[FEATURES], out_keys=[(GROUP, "param")])
+        )
+        self.actor = ProbabilisticActor(
+            module=actor_module,
+            spec=self.action_spec,
+            in_keys=[(GROUP, "param")],
+            out_keys=[ACTION],
+            distribution_class=TanhDelta,
+            distribution_kwargs={"low": -1.0, "high": 1.0},
+            return_log_prob=False,
+        )
+        self.exploration = AdditiveGaussianModule(
+            spec=self.action_spec,
+            sigma_init=float(config.exploration_std),
+            sigma_end=float(config.exploration_std),
+            annealing_num_steps=1,
+            action_key=ACTION,
+        )
+        self.policy = TensorDictSequential(self.actor, self.exploration)
+        self.loss = DDPGLoss(actor_network=self.actor, value_network=self._q_network(), delay_actor=True, delay_value=True)
+        self._set_group_keys(state_action_value=(GROUP, "state_action_value"))
+        self.loss.make_value_estimator(ValueEstimators.TD0, gamma=config.gamma)
+        self.target_updater = SoftUpdate(self.loss, tau=config.tau)
+        self.optimizer = torch.optim.Adam(self._param_groups(self.loss.actor_network_params, self.loss.value_network_params))
+        self.buffer = self._make_buffer()
+
+    def update(self, batch: TensorDictBase, learn: bool = True) -> dict[str, float]:
+        return self._off_policy_update(batch, learn)
+
+
+class SAC(Algorithm):
+    """Soft actor-critic with two shared per-cable Q critics (thesis 1.4, 4.2.3)."""
+
+    name = "sac"
+
+    def __init__(self, config: TrainConfig, env: Any) -> None:
+        super().__init__(config, env)
+        self.actor_mlp = _shared_mlp(config, self.n_agents, OBS_DIM, 2)
+        actor_module = TensorDictSequential(
+            self.features,
+            TensorDictModule(
+                nn.Sequential(self.actor_mlp, NormalParamExtractor()),
+                in_keys=[FEATURES],
+                out_keys=[(GROUP, "loc"), (GROUP, "scale")],
+            ),
+        )
+        self.actor = ProbabilisticActor(
+            module=actor_module,
+            spec=self.action_spec,
+            in_keys=[(GROUP, "loc"), (GROUP, "scale")],
+            out_keys=[ACTION],
+            distribution_class=TanhNormal,
+            distribution_kwargs={"low": -1.0, "high": 1.0},
+            return_log_prob=True,
+        )
+        self.policy = self.actor
+        self.loss = SACLoss(
+            actor_network=self.actor,
+            qvalue_network=self._q_network(),
+            num_qvalue_nets=2,
+            alpha_init=float(config.alpha),
+            fixed_alpha=bool(config.fixed_alpha),
+            action_spec=self.action_spec,
+            delay_qvalue=True,
+        )
+        self._set_group_keys(state_action_value=(GROUP, "state_action_value"), action=ACTION)
+        self.loss.make_value_estimator(ValueEstimators.TD0, gamma=config.gamma)
+        self.target_updater = SoftUpdate(self.loss, tau=config.tau)
+        groups = self._param_groups(self.loss.actor_network_params, self.loss.qvalue_network_params)
+        if not config.fixed_alpha:
+            groups.append({"params": [self.loss.log_alpha], "lr": config.actor_lr})
+        self.optimizer = torch.optim.Adam(groups)
+        self.buffer = self._make_buffer()
+
+    @property
+    def actor_outputs(self) -> int:
+        return 2
+
+    def update(self, batch: TensorDictBase, learn: bool = True) -> dict[str, float]:
+        return self._off_policy_update(batch, learn)
+
+
+class PPO(Algorithm):
+    """Clipped PPO with GAE; a per-cable or (``centralised_critic``) centralised value
+    network (thesis 1.4, 4.2.2)."""
+
+    name = "ppo"
+    off_policy = False
+
+    def __init__(self, config: TrainConfig, env: Any) -> None:
+        super().__init__(config, env)
+        self.actor_mlp = _shared_mlp(config, self.n_agents, OBS_DIM, 1)
+        actor_module = TensorDictSequential(
+            self.features,
+            TensorDictModule(
+                nn.Sequential(self.actor_mlp, StateIndependentScale(1, config.init_log_std)),
+                in_keys=[FEATURES],
+                out_keys=[(GROUP, "loc"), (GROUP, "scale")],
+            ),
+        )
+        self.actor = ProbabilisticActor(
+            module=actor_module,
+            spec=self.action_spec,
+            in_keys=[(GROUP, "loc"), (GROUP, "scale")],
+            out_keys=[ACTION],
+            distribution_class=TanhNormal,
+            distribution_kwargs={"low": -1.0, "high": 1.0},
+            return_log_prob=True,
+        )
+        self.policy = self.actor
+        value_mlp = _shared_mlp(config, self.n_agents, OBS_DIM, 1, centralised=config.centralised_critic)
+        critic = TensorDictSequential(
+            self.features, ValueOperator(value_mlp, in_keys=[FEATURES], out_keys=[(GROUP, "state_value")])
+        )
+        self.loss = ClipPPOLoss(
+            actor_network=self.actor,
+            critic_network=critic,
+            clip_epsilon=config.clip_epsilon,
+            entropy_coeff=config.entropy_coef,
+            # Standardise advantages over envs and cables together (one shared policy).
+            normalize_advantage=True,
+            normalize_advantage_exclude_dims=(-1,),
+        )
+        self._set_group_keys(
+            action=ACTION,
+            value=(GROUP, "state_value"),
+            advantage=(GROUP, "advantage"),
+            value_target=(GROUP, "value_target"),
+            sample_log_prob=(GROUP, "action_log_prob"),
+        )
+        self.loss.make_value_estimator(ValueEstimators.GAE, gamma=config.gamma, lmbda=config.gae_lambda)
+        self.optimizer = torch.optim.Adam(self._param_groups(self.loss.actor_network_params, self.loss.critic_network_params))
+
+    def update(self, batch: TensorDictBase, learn: bool = True) -> dict[str, float]:
+        with torch.no_grad():
+            self.loss.value_estimator(
+                batch, params=self.loss.critic_network_params, target_params=self.loss.target_critic_network_params
+            )
+        data = batch.reshape(-1)
+        size = data.shape[0]
+        minibatch = min(self.config.minibatch_size, size)
+        totals: dict[str, float] = {}
+        count = 0
+        for _ in range(self.config.epochs):
+            order = torch.randperm(size)
+            for start in range(0, size - minibatch + 1, minibatch):
+                losses = self.loss(data[order[start : start + minibatch]])
+                self._step(losses)
+                count += 1
+                for key, value in losses.items():
+                    if key.startswith("loss_"):
+                        totals[key] = totals.get(key, 0.0) + float(value.detach())
+        return {k: v / max(count, 1) for k, v in totals.items()}
+
+
+ALGORITHM_CLASSES: dict[str, type[Algorithm]] = {"ddpg": DDPG, "sac": SAC, "ppo": PPO}
+
+
+def make_algorithm(config: TrainConfig, env: Any) -> Algorithm:
+    """The algorithm ``config.algo`` for ``env`` (a :class:`marl.torchrl.CDPREnv`)."""
+    return ALGORITHM_CLASSES[config.algo](config, env)

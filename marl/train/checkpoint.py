@@ -1,0 +1,190 @@
+"""Policy checkpoints: weights plus everything needed to run them correctly.
+
+A checkpoint is a plain dict of tensors and JSON-like values written with ``torch.save``
+and read with ``torch.load(weights_only=True)`` (no code is unpickled). Besides the
+weights it records the observation layout and normalisation the policy was trained with
+(model.md §7: these belong to the *policy*), the action scaling, the network shape, the
+robot and configuration trained on, the seed, and the code version. :func:`load_policy`
+refuses a file of another format, and :func:`check_compatible` refuses a robot whose
+observations would mean something else to the policy, naming the setting that differs.
+"""
+
+from __future__ import annotations
+
+import datetime
+import os
+import subprocess
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from marl.robot import Robot
+from marl.train.networks import OBS_DIM, OBSERVATION_LAYOUT, ActuatorPolicyNet, CentralPolicyNet
+
+__all__ = ["FORMAT", "LoadedPolicy", "PolicyMismatchError", "check_compatible", "env_overrides", "load_policy", "save_policy"]
+
+FORMAT = "marl-policy-v1"
+
+
+class PolicyMismatchError(ValueError):
+    """A policy asked to run on a robot or file it does not fit."""
+
+
+@dataclass
+class LoadedPolicy:
+    """A policy read from a checkpoint: the module (in eval mode) and its metadata."""
+
+    module: torch.nn.Module
+    metadata: dict[str, Any]
+
+    @property
+    def kind(self) -> str:
+        return self.metadata["kind"]
+
+    def controller(self, name: str | None = None):
+        """This policy as a :class:`marl.eval.Controller` for the evaluation harness."""
+        from marl.eval import ActuatorPolicy, CentralPolicy
+
+        label = name or self.metadata.get("name", self.kind)
+        if self.kind == "actuator":
+            return ActuatorPolicy(self.module, name=label)
+        central = self.metadata["central"]
+        return CentralPolicy(self.module, n_cables=central["n_cables"], dof=central["dof"], name=label)
+
+
+def git_commit() -> str | None:
+    """The commit of the working tree the code runs from, if it is a git checkout."""
+    try:
+        result = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=Path(__file__).parent, capture_output=True, text=True, timeout=5, check=True
+        )
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return result.stdout.strip() or None
+
+
+def policy_metadata(kind: str, robot: Robot, network: dict[str, Any], training: dict[str, Any]) -> dict[str, Any]:
+    """Metadata of a policy of ``kind`` trained on ``robot``."""
+    import marl
+
+    observation = robot.config["observation"]
+    metadata: dict[str, Any] = {
+        "format": FORMAT,
+        "kind": kind,
+        "observation": {
+            "layout": list(OBSERVATION_LAYOUT) if kind == "actuator" else "central eq. 5.1 (X_t, X_t-1, e_t, e_t-1, I_t)",
+            "dim": OBS_DIM if kind == "actuator" else 4 * robot.dof + robot.n_cables,
+            "length_scale": float(observation["length_scale"]),
+            "current_range": [float(x) for x in observation["current_range"]],
+            "noise_std": float(observation["noise_std"]),
+            "noise_truncation": float(observation["noise_truncation"]),
+        },
+        "action": {"meaning": "set speed / speed_limit, in [-1, 1]", "speed_limit": robot.speed_limit},
+        "network": network,
+        "robot": {"name": robot.name, "config_yaml": robot.to_yaml()},
+        "training": training,
+        "provenance": {
+            "commit": git_commit(),
+            "marl_version": marl.__version__,
+            "torch_version": str(torch.__version__),
+            "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        },
+    }
+    if kind == "central":
+        metadata["central"] = {"n_cables": robot.n_cables, "dof": robot.dof, "in_features": 4 * robot.dof + robot.n_cables}
+    return metadata
+
+
+def save_policy(path: str | os.PathLike[str], module: torch.nn.Module, metadata: dict[str, Any]) -> Path:
+    """Write a policy checkpoint (atomically: a crash never leaves half a file)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    state = {k: v.detach().cpu().clone() for k, v in module.state_dict().items()}
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    torch.save({"format": FORMAT, "metadata": metadata, "state_dict": state}, tmp)
+    os.replace(tmp, path)
+    return path
+
+
+def build_module(metadata: dict[str, Any]) -> torch.nn.Module:
+    """An untrained module of the shape a checkpoint describes."""
+    net = metadata["network"]
+    shape = dict(hidden_units=net["hidden_units"], hidden_layers=net["hidden_layers"], activation=net["activation"])
+    if metadata["kind"] == "actuator":
+        return ActuatorPolicyNet(difference_gain=net["difference_gain"], outputs=net["outputs"], **shape)
+    central = metadata["central"]
+    return CentralPolicyNet(central["in_features"], central["n_cables"], outputs_per_cable=net["outputs"], **shape)
+
+
+def load_policy(path: str | os.PathLike[str]) -> LoadedPolicy:
+    """Read a checkpoint written by :func:`save_policy` (``weights_only``: no code runs)."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no policy checkpoint at {path}")
+    try:
+        blob = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as error:  # noqa: BLE001 - any unreadable file gets the same clear message
+        raise PolicyMismatchError(f"{path} is not a marl policy checkpoint ({error.__class__.__name__}: {error})") from error
+    if not isinstance(blob, dict) or blob.get("format") != FORMAT:
+        found = blob.get("format") if isinstance(blob, dict) else type(blob).__name__
+        raise PolicyMismatchError(f"{path} is not a {FORMAT} checkpoint (found format {found!r})")
+    metadata = blob["metadata"]
+    layout = metadata["observation"]["layout"]
+    if metadata["kind"] == "actuator" and list(layout) != list(OBSERVATION_LAYOUT):
+        raise PolicyMismatchError(
+            f"{path}: the policy expects observations {layout}, this version of marl produces {list(OBSERVATION_LAYOUT)}"
+        )
+    module = build_module(metadata)
+    try:
+        module.load_state_dict(blob["state_dict"])
+    except RuntimeError as error:
+        raise PolicyMismatchError(f"{path}: the weights do not fit the network the metadata describes: {error}") from error
+    module.eval()
+    return LoadedPolicy(module=module, metadata=metadata)
+
+
+def env_overrides(policy: LoadedPolicy | dict[str, Any]) -> dict[str, Any]:
+    """Robot-config overrides that make an env observe and act as the policy was trained:
+    ``marl.parallel_env(robot="cdpr12", **env_overrides(policy))``."""
+    metadata = policy.metadata if isinstance(policy, LoadedPolicy) else policy
+    obs = metadata["observation"]
+    return {
+        "observation": {
+            "length_scale": obs["length_scale"],
+            "current_range": obs["current_range"],
+            "noise_std": obs["noise_std"],
+            "noise_truncation": obs["noise_truncation"],
+        },
+        "speed_limit": metadata["action"]["speed_limit"],
+    }
+
+
+def check_compatible(policy: LoadedPolicy | dict[str, Any], robot: Robot) -> None:
+    """Raise :class:`PolicyMismatchError` if ``robot``'s observations or actions would mean
+    something else to the policy than they did in training (normalisation, action scale,
+    and for a centralised policy the number of cables and DOF)."""
+    metadata = policy.metadata if isinstance(policy, LoadedPolicy) else policy
+    trained = metadata["observation"]
+    here = robot.config["observation"]
+    problems = []
+    if float(here["length_scale"]) != trained["length_scale"]:
+        problems.append(f"length_scale {here['length_scale']} m (trained with {trained['length_scale']} m)")
+    if [float(x) for x in here["current_range"]] != trained["current_range"]:
+        problems.append(f"current_range {here['current_range']} A (trained with {trained['current_range']} A)")
+    if robot.speed_limit != metadata["action"]["speed_limit"]:
+        problems.append(f"speed_limit {robot.speed_limit} rps (trained with {metadata['action']['speed_limit']} rps)")
+    if metadata["kind"] == "central":
+        central = metadata["central"]
+        if (robot.n_cables, robot.dof) != (central["n_cables"], central["dof"]):
+            problems.append(
+                f"{robot.n_cables} cables and {robot.dof} DOF (the centralised policy was built for "
+                f"{central['n_cables']} cables and {central['dof']} DOF and cannot run on another robot)"
+            )
+    if problems:
+        raise PolicyMismatchError(
+            f"the policy trained on {metadata['robot']['name']!r} does not fit robot {robot.name!r}: "
+            + "; ".join(problems)
+            + ". Build the robot with marl.train.env_overrides(policy) to use the policy's normalisation."
+        )

@@ -1,0 +1,172 @@
+"""Training configuration: ``configs/train/{ddpg,sac,ppo}.yaml`` presets plus overrides.
+
+Each algorithm's file has a ``common`` section and ``presets`` (``thesis``: the thesis's
+hyperparameters, tables 4.2-4.4; ``fast``: tuned for a 2-core machine; ``smoke``: a few
+thousand frames for tests). A run's configuration is the dataclass defaults, then
+``common``, then the preset, then the caller's overrides (``--set key=value`` on the
+command line, dotted keys reach into ``env_overrides``). Unknown keys are errors that name
+the key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from marl._util import deep_merge
+
+__all__ = ["ALGORITHMS", "CONFIG_DIR", "PRESETS", "TrainConfig", "load_config", "parse_overrides"]
+
+ALGORITHMS = ("ddpg", "sac", "ppo")
+PRESETS = ("thesis", "fast", "smoke")
+POLICIES = ("actuator", "central")
+#: Defaults of `marl transfer` (kept here: importing them must not import torch).
+TRANSFER_ROBOTS = ("cdpr4", "cdpr8", "cdpr8_crossed", "cdpr12")
+TRANSFER_MASSES = (0.5, 1.45, 2.0)
+TRACKING_TRAJECTORIES = ("spiral", "cardioid", "insect")
+CONFIG_DIR = Path(__file__).resolve().parents[2] / "configs" / "train"
+
+
+@dataclass
+class TrainConfig:
+    """Every setting of a training run (units: frames are robot-steps, i.e. one env of
+    the batch advancing one control step; each holds one sample per cable)."""
+
+    algo: str = "ddpg"
+    preset: str = "fast"
+    robot: str = "cdpr4"
+    reward_mode: str = "collaborative"
+    #: ``actuator``: the shared per-cable policy; ``central``: the conventional policy
+    #: on the centralised observation of eq. 5.1 (cannot transfer to another robot).
+    policy: str = "actuator"
+    seed: int = 0
+    # -- environment --
+    num_envs: int = 64
+    max_cycles: int = 1000
+    #: Robot-config overrides for the training env (e.g. gentler random targets).
+    env_overrides: dict[str, Any] = field(default_factory=dict)
+    # -- collection --
+    frames_per_batch: int = 2048
+    total_frames: int = 1_000_000
+    # -- networks --
+    hidden_units: int = 128
+    hidden_layers: int = 2
+    activation: str = "relu"
+    #: Gain of the fixed length-difference features (0: the thesis's raw observation).
+    difference_gain: float = 100.0
+    # -- optimisation --
+    gamma: float = 0.99
+    actor_lr: float = 1e-4
+    critic_lr: float = 1e-3
+    max_grad_norm: float = 1.0
+    # -- off-policy (ddpg, sac) --
+    tau: float = 0.005
+    buffer_size: int = 200_000
+    batch_size: int = 256
+    updates_per_batch: int = 32
+    warmup_frames: int = 4096
+    exploration_std: float = 0.05
+    alpha: float = 0.01
+    fixed_alpha: bool = True
+    # -- on-policy (ppo) --
+    gae_lambda: float = 0.95
+    clip_epsilon: float = 0.2
+    epochs: int = 4
+    minibatch_size: int = 4096
+    init_log_std: float = -1.3
+    entropy_coef: float = 0.0
+    centralised_critic: bool = False
+    # -- hygiene --
+    validation_every: int = 10
+    validation_trajectory: str = "spiral"
+    validation_j_max: int | None = None
+    checkpoint_every: int = 10
+
+    def validate(self) -> None:
+        """Raise ValueError naming the first setting that cannot work."""
+        if self.algo not in ALGORITHMS:
+            raise ValueError(f"algo: unknown algorithm {self.algo!r}; choose one of {', '.join(ALGORITHMS)}")
+        if self.policy not in POLICIES:
+            raise ValueError(f"policy: choose one of {', '.join(POLICIES)}, got {self.policy!r}")
+        if self.policy == "central" and self.reward_mode != "collaborative":
+            raise ValueError("reward_mode: the centralised policy is trained on the collaborative reward (one reward per robot)")
+        from marl.train.networks import ACTIVATIONS
+
+        if self.activation not in ACTIVATIONS:
+            raise ValueError(f"activation: choose one of {', '.join(ACTIVATIONS)}, got {self.activation!r}")
+        positive_ints = ("num_envs", "max_cycles", "frames_per_batch", "total_frames", "hidden_units", "hidden_layers",
+                         "buffer_size", "batch_size", "updates_per_batch", "epochs", "minibatch_size",
+                         "validation_every", "checkpoint_every")
+        for name in positive_ints:
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name}: must be a positive integer, got {value!r}")
+        positive = ("actor_lr", "critic_lr", "max_grad_norm", "tau", "clip_epsilon")
+        for name in positive:
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or isinstance(value, bool) or not value > 0:
+                raise ValueError(f"{name}: must be a positive number, got {value!r}")
+        for name in ("gamma", "gae_lambda"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or not 0.0 <= value <= 1.0:
+                raise ValueError(f"{name}: must lie in [0, 1], got {value!r}")
+        for name in ("exploration_std", "alpha", "entropy_coef", "difference_gain", "warmup_frames"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or isinstance(value, bool) or value < 0:
+                raise ValueError(f"{name}: must be >= 0, got {value!r}")
+        if self.frames_per_batch % self.num_envs:
+            raise ValueError(
+                f"frames_per_batch ({self.frames_per_batch}) must be a multiple of num_envs ({self.num_envs}): "
+                "each iteration advances every env by the same number of steps"
+            )
+        if not isinstance(self.env_overrides, dict):
+            raise ValueError(f"env_overrides: must be a mapping of robot-config keys, got {self.env_overrides!r}")
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+def parse_overrides(pairs: list[str]) -> dict[str, Any]:
+    """``["actor_lr=1e-4", "env_overrides.reward.alpha=[1, 0, 0, 0]"]`` -> a nested dict;
+    values are read as YAML (numbers, lists, booleans, null)."""
+    overrides: dict[str, Any] = {}
+    for pair in pairs:
+        key, sep, raw = pair.partition("=")
+        if not sep or not key:
+            raise ValueError(f"override {pair!r} must look like key=value")
+        try:
+            value = yaml.safe_load(raw)
+        except yaml.YAMLError as error:
+            raise ValueError(f"override {pair!r}: cannot read the value: {error}") from error
+        target = overrides
+        *parents, leaf = key.split(".")
+        for part in parents:
+            target = target.setdefault(part, {})
+            if not isinstance(target, dict):
+                raise ValueError(f"override {pair!r}: {part} is already set to a value")
+        target[leaf] = value
+    return overrides
+
+
+def load_config(algo: str, preset: str = "fast", overrides: dict[str, Any] | None = None, config_dir: Path | None = None) -> TrainConfig:
+    """The configuration of ``algo`` with ``preset`` and ``overrides`` applied and validated."""
+    if algo not in ALGORITHMS:
+        raise ValueError(f"algo: unknown algorithm {algo!r}; choose one of {', '.join(ALGORITHMS)}")
+    path = (config_dir or CONFIG_DIR) / f"{algo}.yaml"
+    document = yaml.safe_load(path.read_text())
+    presets = document.get("presets", {})
+    if preset not in presets:
+        raise ValueError(f"preset: {path.name} has no preset {preset!r}; choose one of {', '.join(presets)}")
+    values = deep_merge(deep_merge(document.get("common", {}), presets[preset] or {}), overrides or {})
+    values.update(algo=algo, preset=preset)
+    known = {f.name for f in dataclasses.fields(TrainConfig)}
+    unknown = sorted(set(values) - known)
+    if unknown:
+        raise ValueError(f"unknown training settings {unknown}; valid ones are: {', '.join(sorted(known))}")
+    config = TrainConfig(**values)
+    config.validate()
+    return config

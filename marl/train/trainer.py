@@ -1,0 +1,291 @@
+"""The training loop: collect with torchrl's ``Collector``, learn, validate, checkpoint.
+
+A run lives in one folder (``runs/NAME``):
+
+- ``config.yaml``: the resolved :class:`~marl.train.config.TrainConfig`;
+- ``metrics.csv`` and ``tb/`` (TensorBoard): per iteration, frames, wall time, mean
+  episode return of the episodes that ended, losses, and the validation error when run;
+- ``best.pt``: the policy with the lowest validation error so far (mean tracking error
+  on the validation trajectory, an early termination counting as infinitely bad; thesis
+  3.7.1 keeps the best network on the validation trajectory the same way);
+- ``final.pt``: the policy at the end of training;
+- ``resume/``: everything needed to continue after an interruption (networks, optimiser,
+  target networks, replay buffer, counters and RNG states), rewritten every
+  ``checkpoint_every`` iterations and when the run stops (Ctrl-C included).
+
+Runs are repeatable: the same configuration and seed give the same metrics. A resumed
+run continues from its last ``resume/`` state, losing at most ``checkpoint_every``
+iterations; it is not bit-identical to an uninterrupted run (the environments restart
+their episodes).
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import math
+import os
+import random
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import yaml
+from torchrl.collectors import Collector
+from torchrl.envs import RewardSum, TransformedEnv
+from tqdm import tqdm
+
+from marl.robot import Robot
+from marl.torchrl.env import GROUP, CDPREnv
+from marl.train.algorithms import Algorithm, make_algorithm
+from marl.train.checkpoint import policy_metadata, save_policy
+from marl.train.config import TrainConfig
+
+__all__ = ["TrainResult", "train", "validate_policy"]
+
+_EPISODE_RETURN = (GROUP, "episode_reward")
+_METRIC_FIELDS = (
+    "iteration", "frames", "wall_s", "episodes", "episode_return", "loss_actor", "loss_critic",
+    "val_error_mean_m", "val_error_median_m", "val_terminated",
+)
+
+
+@dataclass
+class TrainResult:
+    """What a finished run produced."""
+
+    out: Path
+    frames: int
+    iterations: int
+    wall_s: float
+    best_validation_error_m: float
+    best_checkpoint: Path | None
+    final_checkpoint: Path
+
+
+def make_training_env(config: TrainConfig) -> TransformedEnv:
+    """The batched env of a run, summing each cable's episode return for the logs."""
+    env = CDPREnv(
+        config.robot,
+        num_envs=config.num_envs,
+        reward_mode=config.reward_mode,
+        max_cycles=config.max_cycles,
+        seed=config.seed,
+        **config.env_overrides,
+    )
+    return TransformedEnv(env, RewardSum(in_keys=[(GROUP, "reward")], out_keys=[_EPISODE_RETURN]))
+
+
+def validate_policy(module: torch.nn.Module, config: TrainConfig) -> dict[str, Any]:
+    """Run ``module`` on the validation trajectory of the training robot (the evaluation
+    harness, seed 0) and return its error statistics."""
+    from marl.eval import ActuatorPolicy, run_evaluation
+
+    evaluation = run_evaluation(
+        ActuatorPolicy(module, name="validation"),
+        robots=config.robot,
+        trajectories=config.validation_trajectory,
+        j_max=config.validation_j_max,
+        robot_overrides=config.env_overrides,
+        progress=False,
+    )
+    row = evaluation.summary.iloc[0]
+    terminated = bool(row["terminated"])
+    return {
+        "error_mean_m": float(row["error_mean_m"]),
+        "error_median_m": float(row["error_median_m"]),
+        "terminated": terminated,
+        # An early termination never counts as the best policy.
+        "score": math.inf if terminated else float(row["error_mean_m"]),
+    }
+
+
+class _Logs:
+    """metrics.csv plus TensorBoard, appended to (so a resumed run keeps its history)."""
+
+    def __init__(self, out: Path) -> None:
+        from torch.utils.tensorboard import SummaryWriter
+
+        path = out / "metrics.csv"
+        new = not path.exists()
+        self._file = open(path, "a", newline="")
+        self._csv = csv.DictWriter(self._file, fieldnames=_METRIC_FIELDS)
+        if new:
+            self._csv.writeheader()
+        self._tb = SummaryWriter(log_dir=str(out / "tb"))
+
+    def write(self, row: dict[str, Any]) -> None:
+        self._csv.writerow({k: row.get(k, "") for k in _METRIC_FIELDS})
+        self._file.flush()
+        for key, value in row.items():
+            if key not in ("iteration", "frames") and isinstance(value, (int, float)) and math.isfinite(value):
+                self._tb.add_scalar(key, value, row["frames"])
+
+    def close(self) -> None:
+        self._file.close()
+        self._tb.close()
+
+
+def _seed_everything(seed: int) -> None:
+    random.seed(seed)
+    np.random.seed(seed % 2**32)
+    torch.manual_seed(seed)
+
+
+def _rng_state() -> dict[str, Any]:
+    return {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate()}
+
+
+def _set_rng_state(state: dict[str, Any]) -> None:
+    torch.set_rng_state(state["torch"])
+    np.random.set_state(state["numpy"])
+    random.setstate(state["python"])
+
+
+def _episode_return(batch: Any) -> tuple[int, float]:
+    """(number of episodes that ended in the batch, their mean per-cable return)."""
+    done = batch.get(("next", "done")).squeeze(-1)
+    if not bool(done.any()):
+        return 0, float("nan")
+    returns = batch.get(("next", *_EPISODE_RETURN))[done]
+    return int(done.sum()), float(returns.mean())
+
+
+def _losses_for_log(losses: dict[str, float]) -> dict[str, float]:
+    actor = losses.get("loss_actor", losses.get("loss_objective"))
+    critic = losses.get("loss_value", losses.get("loss_qvalue", losses.get("loss_critic")))
+    return {"loss_actor": actor, "loss_critic": critic}
+
+
+def _save_resume(out: Path, algorithm: Algorithm, counters: dict[str, Any]) -> None:
+    folder = out / "resume"
+    folder.mkdir(parents=True, exist_ok=True)
+    state = {"algorithm": algorithm.state_dict(), "counters": counters, "rng": _rng_state()}
+    tmp = folder / "state.pt.tmp"
+    torch.save(state, tmp)
+    if algorithm.buffer is not None and len(algorithm.buffer):
+        algorithm.buffer.dumps(folder / "buffer")
+    os.replace(tmp, folder / "state.pt")
+
+
+def _load_resume(out: Path, algorithm: Algorithm) -> dict[str, Any]:
+    folder = out / "resume"
+    # The file holds numpy RNG state and optimiser state: it is our own, written above.
+    state = torch.load(folder / "state.pt", map_location="cpu", weights_only=False)
+    algorithm.load_state_dict(state["algorithm"])
+    if algorithm.buffer is not None and (folder / "buffer").exists():
+        algorithm.buffer.loads(folder / "buffer")
+    _set_rng_state(state["rng"])
+    return state["counters"]
+
+
+def train(config: TrainConfig, out: str | os.PathLike[str], *, resume: bool = False, progress: bool = True) -> TrainResult:
+    """Train ``config`` into the folder ``out`` (see the module docs for its contents).
+
+    Raises:
+        FileExistsError: ``out`` already holds a run and ``resume`` is False.
+        FileNotFoundError: ``resume`` is True but ``out`` has no resumable state.
+    """
+    config.validate()
+    out = Path(out)
+    has_state = (out / "resume" / "state.pt").exists()
+    if resume and not has_state:
+        raise FileNotFoundError(f"{out} has no resume/state.pt to continue from; start the run without --resume")
+    if not resume and (has_state or (out / "metrics.csv").exists()):
+        raise FileExistsError(f"{out} already holds a run; pass resume=True (--resume) to continue it, or choose another folder")
+    out.mkdir(parents=True, exist_ok=True)
+    if resume:
+        saved = TrainConfig(**yaml.safe_load((out / "config.yaml").read_text()))
+        if saved != config:
+            changed = [f.name for f in dataclasses.fields(TrainConfig) if getattr(saved, f.name) != getattr(config, f.name)]
+            if changed != ["total_frames"]:
+                raise ValueError(f"cannot resume {out} with a different configuration (changed: {changed}); only total_frames may grow")
+    (out / "config.yaml").write_text(yaml.safe_dump(config.to_dict(), sort_keys=False))
+
+    _seed_everything(config.seed)
+    env = make_training_env(config)
+    algorithm = make_algorithm(config, env.base_env)
+    counters = {"iteration": 0, "frames": 0, "wall_s": 0.0, "best_score": math.inf, "best_error_m": math.inf}
+    if resume:
+        counters = _load_resume(out, algorithm)
+    robot = Robot(config.robot, **config.env_overrides)
+    training_meta = {"algo": config.algo, "preset": config.preset, "seed": config.seed, "config": config.to_dict()}
+
+    def checkpoint(path: Path, validation: dict[str, Any] | None) -> Path:
+        meta = policy_metadata(
+            "actuator", robot, algorithm.network_metadata(),
+            {**training_meta, "frames": counters["frames"], "iteration": counters["iteration"], "validation": validation},
+        )
+        return save_policy(path, algorithm.deploy_module(), meta)
+
+    remaining = config.total_frames - counters["frames"]
+    logs = _Logs(out)
+    best_path = out / "best.pt" if (out / "best.pt").exists() else None
+    collector = None
+    try:
+        if remaining > 0:
+            # A resumed off-policy run has its buffer back: no second warm-up.
+            warmup = config.warmup_frames if algorithm.off_policy and counters["frames"] == 0 else 0
+            collector = Collector(
+                env,
+                algorithm.collection_policy,
+                frames_per_batch=config.frames_per_batch,
+                total_frames=remaining,
+                init_random_frames=warmup or None,
+                auto_register_policy_transforms=False,
+            )
+            bar = tqdm(
+                total=config.total_frames, initial=counters["frames"], unit="frame", unit_scale=True,
+                desc=f"train {config.algo}", disable=not progress, file=sys.stderr,
+            )
+            start = time.perf_counter() - counters["wall_s"]
+            for batch in collector:
+                frames = batch.numel()
+                counters["frames"] += frames
+                counters["iteration"] += 1
+                losses = algorithm.update(batch, learn=counters["frames"] > warmup)
+                algorithm.after_collection(frames)
+                collector.update_policy_weights_()
+                episodes, episode_return = _episode_return(batch)
+                counters["wall_s"] = time.perf_counter() - start
+                row = {"iteration": counters["iteration"], "frames": counters["frames"], "wall_s": round(counters["wall_s"], 3),
+                       "episodes": episodes, "episode_return": episode_return, **_losses_for_log(losses)}
+                if counters["iteration"] % config.validation_every == 0:
+                    validation = validate_policy(algorithm.deploy_module(), config)
+                    row.update(val_error_mean_m=validation["error_mean_m"], val_error_median_m=validation["error_median_m"],
+                               val_terminated=validation["terminated"])
+                    if validation["score"] < counters["best_score"]:
+                        counters["best_score"] = validation["score"]
+                        counters["best_error_m"] = validation["error_mean_m"]
+                        best_path = checkpoint(out / "best.pt", validation)
+                logs.write(row)
+                bar.update(frames)
+                bar.set_postfix(ret=f"{episode_return:.2f}", val=f"{counters['best_error_m']:.4f}m", refresh=False)
+                if counters["iteration"] % config.checkpoint_every == 0:
+                    _save_resume(out, algorithm, counters)
+            bar.close()
+        final_validation = validate_policy(algorithm.deploy_module(), config)
+        final_path = checkpoint(out / "final.pt", final_validation)
+        if final_validation["score"] < counters["best_score"]:
+            counters["best_score"] = final_validation["score"]
+            counters["best_error_m"] = final_validation["error_mean_m"]
+            best_path = checkpoint(out / "best.pt", final_validation)
+    finally:
+        # Whatever stopped the loop (the end, Ctrl-C, an error), keep what was learned.
+        _save_resume(out, algorithm, counters)
+        logs.close()
+        if collector is not None:
+            collector.shutdown()
+    return TrainResult(
+        out=out,
+        frames=counters["frames"],
+        iterations=counters["iteration"],
+        wall_s=counters["wall_s"],
+        best_validation_error_m=counters["best_error_m"],
+        best_checkpoint=best_path,
+        final_checkpoint=final_path,
+    )

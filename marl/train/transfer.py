@@ -1,0 +1,127 @@
+"""Zero-shot transfer: run a policy trained on one robot, unchanged, on others.
+
+:func:`transfer` evaluates the policy next to the PID baseline (and optionally a
+centralised policy, which cannot run on another number of cables: its runs are recorded
+as incompatible, never hidden) with the evaluation harness, in the folders the
+robustness report reads, and writes the report:
+
+- ``cables/``: every robot on the test trajectories (spiral, cardioid, insect);
+- ``mass/``: the training robot at other end-effector masses;
+- ``noisy/``: the training robot on ``noisy_fixed``;
+- ``pose/``: the training robot with pose-estimation noise (only the PID estimates a
+  pose; the policy's runs are there for the comparison);
+- ``mismatch/``: the training robot with the elastic dynamics when the core has it;
+- ``report.md``: thesis table 5.1 with the numbers behind every mark, and
+  ``transfer.md``: the per-robot error table with its ratio to the policy's own error on
+  the training robot.
+
+Every robot is built with the policy's observation settings
+(:func:`marl.train.env_overrides`), so it sees what it saw in training.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+import marl
+from marl.eval import PIDController, run_evaluation
+from marl.eval.artifacts import markdown_table
+from marl.eval.report import write_report
+from marl.robot import Robot
+from marl.train.checkpoint import env_overrides, load_policy
+from marl.train.config import TRACKING_TRAJECTORIES, TRANSFER_MASSES, TRANSFER_ROBOTS
+
+__all__ = ["transfer", "transfer_table"]
+
+
+
+def _elastic_available(robot: str) -> bool:
+    try:
+        Robot(robot, dynamics="elastic")
+    except marl.ConfigError:
+        return False
+    return True
+
+
+def transfer(
+    policy: str | os.PathLike[str],
+    robots: Sequence[str] = TRANSFER_ROBOTS,
+    out: str | os.PathLike[str] = "transfer",
+    *,
+    central: str | os.PathLike[str] | None = None,
+    trajectories: Sequence[str] = TRACKING_TRAJECTORIES,
+    masses: Sequence[float] = TRANSFER_MASSES,
+    pose_noise: float = 0.01,
+    seeds: Sequence[int] = (0,),
+    j_max: int | None = None,
+    plots: bool = True,
+    progress: bool = True,
+    command: str | None = None,
+) -> dict[str, Any]:
+    """Evaluate ``policy`` (a checkpoint of :mod:`marl.train`) on ``robots`` and the
+    robustness conditions next to the PID; returns the summaries and the report paths."""
+    loaded = load_policy(policy)
+    trained = loaded.metadata["robot"]["name"]
+    overrides = env_overrides(loaded)
+    controllers = [loaded.controller(name=Path(policy).parent.name or "policy"), PIDController()]
+    if central is not None:
+        controllers.append(load_policy(central).controller(name="central"))
+    out = Path(out)
+    common = dict(seeds=list(seeds), j_max=j_max, robot_overrides=overrides, progress=progress, on_incompatible="record")
+    studies: dict[str, dict[str, Any]] = {
+        "cables": dict(robots=list(robots), trajectories=list(trajectories)),
+        "mass": dict(robots=[trained], trajectories=list(trajectories), masses=list(masses)),
+        "noisy": dict(robots=[trained], trajectories=["noisy_fixed"]),
+        "pose": dict(robots=[trained], trajectories=list(trajectories), pose_noise=[pose_noise]),
+    }
+    if _elastic_available(trained):
+        studies["mismatch"] = dict(robots=[trained], trajectories=list(trajectories), dynamics=["elastic"])
+    summaries = {}
+    for name, study in studies.items():
+        evaluation = run_evaluation(controllers, **study, **common)
+        if command:
+            evaluation.config["command"] = command
+        evaluation.write(out / name, plots=plots, step_records=False)
+        summaries[name] = evaluation.summary
+    report = write_report([out / name for name in studies], out / "report.md", trained_robot=trained)
+    table = transfer_table(summaries["cables"], controllers[0].name, trained)
+    (out / "transfer.md").write_text(
+        f"# Zero-shot transfer of `{policy}` (trained on {trained})\n\n"
+        + (f"Command: `{command}`\n\n" if command else "")
+        + "Median tracking error (m), command smoothness (rps) and early terminations per robot and trajectory; "
+        "`vs own` is the policy's median error divided by its median error on the training robot on the same "
+        "trajectory, `vs pid` by the PID's on the same robot.\n\n"
+        + markdown_table(table)
+        + "\n"
+    )
+    return {"summaries": summaries, "report": report, "transfer": out / "transfer.md"}
+
+
+def transfer_table(summary: pd.DataFrame, policy_name: str, trained: str) -> pd.DataFrame:
+    """Per robot and trajectory: the policy's and the PID's median error, smoothness and
+    terminations, and the policy's error relative to its own on the training robot."""
+    rows = []
+    mine = summary[summary["controller"] == policy_name]
+    pid = summary[summary["controller"] == "pid"]
+    for (robot, trajectory), group in mine.groupby(["robot", "trajectory"], sort=False):
+        own = mine[(mine["robot"] == trained) & (mine["trajectory"] == trajectory)]["error_median_m"].median()
+        reference = pid[(pid["robot"] == robot) & (pid["trajectory"] == trajectory)]["error_median_m"].median()
+        median = group["error_median_m"].median()
+        rows.append(
+            {
+                "robot": robot,
+                "trajectory": trajectory,
+                "policy_median_m": median,
+                "vs_own": median / own,
+                "pid_median_m": reference,
+                "vs_pid": median / reference,
+                "policy_smoothness_rps": group["smoothness_rps"].median(),
+                "policy_terminated": int(group["terminated"].sum()),
+            }
+        )
+    return pd.DataFrame(rows)
