@@ -18,6 +18,8 @@ key                               shape                dtype
 ``"done"``, ``"terminated"``,
 ``"truncated"``                   ``[B, 1]``           bool
 ``"state"`` (``return_state``)    ``[B, 5 dof + n]``   float32
+``"central_observation"``
+(``return_central_observation``)  ``[B, 4 dof + n]``   float32
 ``("cable", "info", key)``
 (``return_info``)                 ``[B, n, ...]``      float32
 ================================  ===================  ========================
@@ -67,6 +69,10 @@ class CDPREnv(EnvBase):
             oversubscription.
         return_state: add the centralised state (:meth:`CDPRParallelEnv.state`) as ``"state"``.
         return_info: add the parallel env's infos under ``("cable", "info", key)``.
+        return_central_observation: add the conventional centralised observation
+            (eq. 5.1, the observation of :func:`marl.single_agent_env`) as
+            ``"central_observation"``; with the collaborative reward this is a batch of
+            single-agent envs (the centralised baseline of ``marl train --policy central``).
 
     The outputs are copied out of the core's buffers each step (torchrl keeps every
     step's tensors, for instance in ``rollout``, so it needs tensors of its own); the
@@ -94,6 +100,7 @@ class CDPREnv(EnvBase):
         num_threads: int | None = None,
         return_state: bool = False,
         return_info: bool = False,
+        return_central_observation: bool = False,
         **overrides: Any,
     ) -> None:
         self._batch = CDPRBatch(
@@ -113,6 +120,7 @@ class CDPREnv(EnvBase):
         self.group_map = {GROUP: list(self.possible_agents)}
         self.return_state = bool(return_state)
         self.return_info = bool(return_info)
+        self.return_central_observation = bool(return_central_observation)
         self._pending_seed: int | None = None
         self._buffers = self._batch._buffers
         self._make_specs()
@@ -140,6 +148,9 @@ class CDPREnv(EnvBase):
         if self.return_state:
             dim = self._buffers["state"].shape[1]
             observation["state"] = Bounded(-1.0, 1.0, shape=(b, dim), dtype=torch.float32, device=device)
+        if self.return_central_observation:
+            dim = self._buffers["central_observation"].shape[1]
+            observation["central_observation"] = Bounded(-1.0, 1.0, shape=(b, dim), dtype=torch.float32, device=device)
         self.observation_spec = Composite(observation, shape=(b,), device=device)
         action = Bounded(-1.0, 1.0, shape=(b, n, 1), dtype=torch.float32, device=device)
         self.action_spec = Composite({GROUP: Composite({"action": action}, shape=(b, n))}, shape=(b,), device=device)
@@ -190,6 +201,8 @@ class CDPREnv(EnvBase):
         out = {GROUP: TensorDict(group, batch_size=(b, n)), **flags}
         if self.return_state:
             out["state"] = torch.from_numpy(buffers["state"]).clone()
+        if self.return_central_observation:
+            out["central_observation"] = torch.from_numpy(buffers["central_observation"]).clone()
         return TensorDict(out, batch_size=(b,)).to(self.device, non_blocking=True)
 
     def _info(self, key: str) -> torch.Tensor:

@@ -27,15 +27,21 @@ _EXPORTS = {
     "check_compatible": "checkpoint",
     "env_overrides": "checkpoint",
     "load_policy": "checkpoint",
+    "save_policy": "checkpoint",
+    "Algorithm": "algorithms",
+    "make_algorithm": "algorithms",
     "TrainConfig": "config",
     "load_config": "config",
     "parse_overrides": "config",
     "TrainResult": "trainer",
     "train": "trainer",
+    "make_training_env": "trainer",
+    "validate_policy": "trainer",
     "transfer": "transfer",
 }
 
 __all__ = [
+    "Algorithm",
     "LoadedPolicy",
     "PolicyMismatchError",
     "TrainConfig",
@@ -44,9 +50,13 @@ __all__ = [
     "env_overrides",
     "load_config",
     "load_policy",
+    "make_algorithm",
+    "make_training_env",
     "parse_overrides",
+    "save_policy",
     "train",
     "transfer",
+    "validate_policy",
 ]
 
 

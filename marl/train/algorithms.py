@@ -29,13 +29,22 @@ from torchrl.objectives import ClipPPOLoss, DDPGLoss, SACLoss, SoftUpdate, Value
 
 from marl.torchrl.env import GROUP
 from marl.train.config import TrainConfig
-from marl.train.networks import ACTIVATIONS, OBS_DIM, ActuatorPolicyNet, CableFeatures, StateIndependentScale
+from marl.train.networks import (
+    ACTIVATIONS,
+    OBS_DIM,
+    ActuatorPolicyNet,
+    CableFeatures,
+    CentralPolicyNet,
+    StateIndependentScale,
+    make_mlp,
+)
 
 __all__ = ["ALGORITHM_CLASSES", "Algorithm", "make_algorithm"]
 
 OBS = (GROUP, "observation")
 FEATURES = (GROUP, "features")
 ACTION = (GROUP, "action")
+CENTRAL_OBS = "central_observation"
 
 
 def _shared_mlp(config: TrainConfig, n_agents: int, inputs: int, outputs: int, centralised: bool = False) -> MultiAgentMLP:
@@ -62,6 +71,32 @@ class _ObsAction(nn.Module):
         return self.mlp(torch.cat([features, action], dim=-1))
 
 
+class _PerCable(nn.Module):
+    """A centralised network's flat output ``[..., n k]`` as per-cable outputs ``[..., n, k]``."""
+
+    def __init__(self, mlp: nn.Module, n_cables: int, outputs: int) -> None:
+        super().__init__()
+        self.mlp, self.n_cables, self.outputs = mlp, n_cables, outputs
+
+    def forward(self, observation: torch.Tensor) -> torch.Tensor:
+        return self.mlp(observation).unflatten(-1, (self.n_cables, self.outputs))
+
+
+class _CentralCritic(nn.Module):
+    """V(central observation) or Q(central observation, every cable's action): one value
+    per robot, repeated for each cable so the losses see the group's ``[..., n, 1]``
+    layout (the collaborative reward is the same for every cable)."""
+
+    def __init__(self, mlp: nn.Module, n_cables: int) -> None:
+        super().__init__()
+        self.mlp, self.n_cables = mlp, n_cables
+
+    def forward(self, observation: torch.Tensor, action: torch.Tensor | None = None) -> torch.Tensor:
+        inputs = observation if action is None else torch.cat([observation, action.flatten(-2)], dim=-1)
+        value = self.mlp(inputs).unsqueeze(-2)
+        return value.expand(*value.shape[:-2], self.n_cables, 1)
+
+
 class Algorithm:
     """Networks, loss and optimiser of one algorithm, bound to an env's specs."""
 
@@ -72,8 +107,11 @@ class Algorithm:
         self.config = config
         self.n_agents = env.n_cables
         self.action_spec = env.full_action_spec_unbatched
+        #: ``policy: central``: one network on the centralised observation (eq. 5.1).
+        self.central = config.policy == "central"
+        self.central_dim = env.observation_spec[CENTRAL_OBS].shape[-1] if self.central else 0
         self.features = TensorDictModule(CableFeatures(config.difference_gain), in_keys=[OBS], out_keys=[FEATURES])
-        self.actor_mlp: MultiAgentMLP
+        self.actor_mlp: nn.Module
         self.policy: TensorDictModule
         self.loss: Any
         self.optimizer: torch.optim.Optimizer
@@ -99,14 +137,24 @@ class Algorithm:
     def actor_outputs(self) -> int:
         return 1
 
-    def deploy_module(self) -> ActuatorPolicyNet:
-        """A copy of the current actor as a plain module on ``[..., 6]``."""
+    def deploy_module(self) -> ActuatorPolicyNet | CentralPolicyNet:
+        """A copy of the current actor as a plain module: on ``[..., 6]`` for the actuator
+        policy, on the centralised observation for the central one."""
         c = self.config
-        net = ActuatorPolicyNet(c.hidden_units, c.hidden_layers, c.activation, c.difference_gain, self.actor_outputs)
-        state = {k: v.detach().clone() for k, v in self.actor_mlp.params.flatten_keys(".").items()}
+        shape = (c.hidden_units, c.hidden_layers, c.activation)
+        if self.central:
+            net = CentralPolicyNet(self.central_dim, self.n_agents, *shape, self.actor_outputs)
+            state = {k: v.detach().clone() for k, v in self.actor_mlp.state_dict().items()}
+        else:
+            net = ActuatorPolicyNet(*shape, c.difference_gain, self.actor_outputs)
+            state = {k: v.detach().clone() for k, v in self.actor_mlp.params.flatten_keys(".").items()}
         net.mlp.load_state_dict(state)
         net.eval()
         return net
+
+    @property
+    def policy_kind(self) -> str:
+        return "central" if self.central else "actuator"
 
     def network_metadata(self) -> dict[str, Any]:
         c = self.config
@@ -158,11 +206,41 @@ class Algorithm:
                     totals[key] = totals.get(key, 0.0) + float(value.detach())
         return {k: v / self.config.updates_per_batch for k, v in totals.items()}
 
-    def _q_network(self) -> TensorDictSequential:
+    def _mlp(self, inputs: int, outputs: int) -> nn.Module:
+        c = self.config
+        return make_mlp(inputs, outputs, c.hidden_units, c.hidden_layers, c.activation)
+
+    def _actor_body(self, out_keys: list[Any], head: nn.Module | None = None) -> TensorDictModule:
+        """Observation -> the actor's distribution parameters under ``out_keys``: the
+        shared per-cable network behind the cable features, or the centralised network."""
+        outputs = self.actor_outputs
+        if self.central:
+            self.actor_mlp = self._mlp(self.central_dim, self.n_agents * outputs)
+            net: nn.Module = _PerCable(self.actor_mlp, self.n_agents, outputs)
+            in_keys = [CENTRAL_OBS]
+        else:
+            self.actor_mlp = _shared_mlp(self.config, self.n_agents, OBS_DIM, outputs)
+            net, in_keys = self.actor_mlp, [FEATURES]
+        module = TensorDictModule(net if head is None else nn.Sequential(net, head), in_keys=in_keys, out_keys=out_keys)
+        return module if self.central else TensorDictSequential(self.features, module)
+
+    def _q_network(self) -> TensorDictModule:
+        out_keys = [(GROUP, "state_action_value")]
+        if self.central:
+            critic = _CentralCritic(self._mlp(self.central_dim + self.n_agents, 1), self.n_agents)
+            return ValueOperator(critic, in_keys=[CENTRAL_OBS, ACTION], out_keys=out_keys)
         mlp = _shared_mlp(self.config, self.n_agents, OBS_DIM + 1, 1)
-        value = ValueOperator(_ObsAction(mlp), in_keys=[FEATURES, ACTION], out_keys=[(GROUP, "state_action_value")])
+        value = ValueOperator(_ObsAction(mlp), in_keys=[FEATURES, ACTION], out_keys=out_keys)
         # The critic computes its own features so it never depends on what was stored.
         return TensorDictSequential(self.features, value)
+
+    def _v_network(self) -> TensorDictModule:
+        out_keys = [(GROUP, "state_value")]
+        if self.central:
+            critic = _CentralCritic(self._mlp(self.central_dim, 1), self.n_agents)
+            return ValueOperator(critic, in_keys=[CENTRAL_OBS], out_keys=out_keys)
+        mlp = _shared_mlp(self.config, self.n_agents, OBS_DIM, 1, centralised=self.config.centralised_critic)
+        return TensorDictSequential(self.features, ValueOperator(mlp, in_keys=[FEATURES], out_keys=out_keys))
 
     def _set_group_keys(self, **extra: Any) -> None:
         self.loss.set_keys(
@@ -183,12 +261,8 @@ class DDPG(Algorithm):
 
     def __init__(self, config: TrainConfig, env: Any) -> None:
         super().__init__(config, env)
-        self.actor_mlp = _shared_mlp(config, self.n_agents, OBS_DIM, 1)
-        actor_module = TensorDictSequential(
-            self.features, TensorDictModule(self.actor_mlp, in_keys=[FEATURES], out_keys=[(GROUP, "param")])
-        )
         self.actor = ProbabilisticActor(
-            module=actor_module,
+            module=self._actor_body([(GROUP, "param")]),
             spec=self.action_spec,
             in_keys=[(GROUP, "param")],
             out_keys=[ACTION],
@@ -222,17 +296,8 @@ class SAC(Algorithm):
 
     def __init__(self, config: TrainConfig, env: Any) -> None:
         super().__init__(config, env)
-        self.actor_mlp = _shared_mlp(config, self.n_agents, OBS_DIM, 2)
-        actor_module = TensorDictSequential(
-            self.features,
-            TensorDictModule(
-                nn.Sequential(self.actor_mlp, NormalParamExtractor()),
-                in_keys=[FEATURES],
-                out_keys=[(GROUP, "loc"), (GROUP, "scale")],
-            ),
-        )
         self.actor = ProbabilisticActor(
-            module=actor_module,
+            module=self._actor_body([(GROUP, "loc"), (GROUP, "scale")], NormalParamExtractor()),
             spec=self.action_spec,
             in_keys=[(GROUP, "loc"), (GROUP, "scale")],
             out_keys=[ACTION],
@@ -276,17 +341,8 @@ class PPO(Algorithm):
 
     def __init__(self, config: TrainConfig, env: Any) -> None:
         super().__init__(config, env)
-        self.actor_mlp = _shared_mlp(config, self.n_agents, OBS_DIM, 1)
-        actor_module = TensorDictSequential(
-            self.features,
-            TensorDictModule(
-                nn.Sequential(self.actor_mlp, StateIndependentScale(1, config.init_log_std)),
-                in_keys=[FEATURES],
-                out_keys=[(GROUP, "loc"), (GROUP, "scale")],
-            ),
-        )
         self.actor = ProbabilisticActor(
-            module=actor_module,
+            module=self._actor_body([(GROUP, "loc"), (GROUP, "scale")], StateIndependentScale(1, config.init_log_std)),
             spec=self.action_spec,
             in_keys=[(GROUP, "loc"), (GROUP, "scale")],
             out_keys=[ACTION],
@@ -295,13 +351,9 @@ class PPO(Algorithm):
             return_log_prob=True,
         )
         self.policy = self.actor
-        value_mlp = _shared_mlp(config, self.n_agents, OBS_DIM, 1, centralised=config.centralised_critic)
-        critic = TensorDictSequential(
-            self.features, ValueOperator(value_mlp, in_keys=[FEATURES], out_keys=[(GROUP, "state_value")])
-        )
         self.loss = ClipPPOLoss(
             actor_network=self.actor,
-            critic_network=critic,
+            critic_network=self._v_network(),
             clip_epsilon=config.clip_epsilon,
             entropy_coeff=config.entropy_coef,
             # Standardise advantages over envs and cables together (one shared policy).

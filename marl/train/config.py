@@ -130,6 +130,18 @@ class TrainConfig:
         return dataclasses.asdict(self)
 
 
+def _number_or_yaml(raw: str) -> Any:
+    # PyYAML follows YAML 1.1, where "3e-4" (no dot) is a string; users mean a number.
+    try:
+        return int(raw)
+    except ValueError:
+        pass
+    try:
+        return float(raw)
+    except ValueError:
+        return yaml.safe_load(raw)
+
+
 def parse_overrides(pairs: list[str]) -> dict[str, Any]:
     """``["actor_lr=1e-4", "env_overrides.reward.alpha=[1, 0, 0, 0]"]`` -> a nested dict;
     values are read as YAML (numbers, lists, booleans, null)."""
@@ -139,7 +151,7 @@ def parse_overrides(pairs: list[str]) -> dict[str, Any]:
         if not sep or not key:
             raise ValueError(f"override {pair!r} must look like key=value")
         try:
-            value = yaml.safe_load(raw)
+            value = _number_or_yaml(raw)
         except yaml.YAMLError as error:
             raise ValueError(f"override {pair!r}: cannot read the value: {error}") from error
         target = overrides

@@ -6,8 +6,9 @@ A run lives in one folder (``runs/NAME``):
 - ``metrics.csv`` and ``tb/`` (TensorBoard): per iteration, frames, wall time, mean
   episode return of the episodes that ended, losses, and the validation error when run;
 - ``best.pt``: the policy with the lowest validation error so far (mean tracking error
-  on the validation trajectory, an early termination counting as infinitely bad; thesis
-  3.7.1 keeps the best network on the validation trajectory the same way);
+  on the validation trajectory; a policy that terminated early ranks behind every one
+  that finished it; thesis 3.7.1 keeps the best network on the validation trajectory the
+  same way);
 - ``final.pt``: the policy at the end of training;
 - ``resume/``: everything needed to continue after an interruption (networks, optimiser,
   target networks, replay buffer, counters and RNG states), rewritten every
@@ -45,9 +46,11 @@ from marl.train.algorithms import Algorithm, make_algorithm
 from marl.train.checkpoint import policy_metadata, save_policy
 from marl.train.config import TrainConfig
 
-__all__ = ["TrainResult", "train", "validate_policy"]
+__all__ = ["TrainResult", "make_training_env", "train", "validate_policy"]
 
 _EPISODE_RETURN = (GROUP, "episode_reward")
+#: Added to the validation score of a run that terminated early (errors are < 10 m).
+_TERMINATION_RANK = 1000.0
 _METRIC_FIELDS = (
     "iteration", "frames", "wall_s", "episodes", "episode_return", "loss_actor", "loss_critic",
     "val_error_mean_m", "val_error_median_m", "val_terminated",
@@ -75,6 +78,7 @@ def make_training_env(config: TrainConfig) -> TransformedEnv:
         reward_mode=config.reward_mode,
         max_cycles=config.max_cycles,
         seed=config.seed,
+        return_central_observation=config.policy == "central",
         **config.env_overrides,
     )
     return TransformedEnv(env, RewardSum(in_keys=[(GROUP, "reward")], out_keys=[_EPISODE_RETURN]))
@@ -83,10 +87,15 @@ def make_training_env(config: TrainConfig) -> TransformedEnv:
 def validate_policy(module: torch.nn.Module, config: TrainConfig) -> dict[str, Any]:
     """Run ``module`` on the validation trajectory of the training robot (the evaluation
     harness, seed 0) and return its error statistics."""
-    from marl.eval import ActuatorPolicy, run_evaluation
+    from marl.eval import ActuatorPolicy, CentralPolicy, run_evaluation
 
+    if config.policy == "central":
+        robot = Robot(config.robot, **config.env_overrides)
+        controller = CentralPolicy(module, n_cables=robot.n_cables, dof=robot.dof, name="validation")
+    else:
+        controller = ActuatorPolicy(module, name="validation")
     evaluation = run_evaluation(
-        ActuatorPolicy(module, name="validation"),
+        controller,
         robots=config.robot,
         trajectories=config.validation_trajectory,
         j_max=config.validation_j_max,
@@ -99,8 +108,8 @@ def validate_policy(module: torch.nn.Module, config: TrainConfig) -> dict[str, A
         "error_mean_m": float(row["error_mean_m"]),
         "error_median_m": float(row["error_median_m"]),
         "terminated": terminated,
-        # An early termination never counts as the best policy.
-        "score": math.inf if terminated else float(row["error_mean_m"]),
+        # An early termination ranks behind every policy that finished the path.
+        "score": float(row["error_mean_m"]) + (_TERMINATION_RANK if terminated else 0.0),
     }
 
 
@@ -200,10 +209,12 @@ def train(config: TrainConfig, out: str | os.PathLike[str], *, resume: bool = Fa
     out.mkdir(parents=True, exist_ok=True)
     if resume:
         saved = TrainConfig(**yaml.safe_load((out / "config.yaml").read_text()))
-        if saved != config:
-            changed = [f.name for f in dataclasses.fields(TrainConfig) if getattr(saved, f.name) != getattr(config, f.name)]
-            if changed != ["total_frames"]:
-                raise ValueError(f"cannot resume {out} with a different configuration (changed: {changed}); only total_frames may grow")
+        changed = [
+            f.name for f in dataclasses.fields(TrainConfig)
+            if f.name != "total_frames" and getattr(saved, f.name) != getattr(config, f.name)
+        ]
+        if changed:
+            raise ValueError(f"cannot resume {out} with a different configuration (changed: {changed}); only total_frames may grow")
     (out / "config.yaml").write_text(yaml.safe_dump(config.to_dict(), sort_keys=False))
 
     _seed_everything(config.seed)
@@ -217,7 +228,7 @@ def train(config: TrainConfig, out: str | os.PathLike[str], *, resume: bool = Fa
 
     def checkpoint(path: Path, validation: dict[str, Any] | None) -> Path:
         meta = policy_metadata(
-            "actuator", robot, algorithm.network_metadata(),
+            algorithm.policy_kind, robot, algorithm.network_metadata(),
             {**training_meta, "frames": counters["frames"], "iteration": counters["iteration"], "validation": validation},
         )
         return save_policy(path, algorithm.deploy_module(), meta)

@@ -1,0 +1,61 @@
+# SAC for the shared actuator-level policy (marl train --algo sac).
+# common: applies to every preset; a preset overrides it; `--set key=value` overrides both.
+# thesis: table 4.4 (the Q and state-value rates are one critic rate here: torchrl's
+#   SACLoss has no separate state-value network), buffer 4x larger for the 4 samples per
+#   step (thesis 5.6.3).
+# fast: tuned for a 2-core machine (docs/results.md shows the runs behind it).
+# smoke: a few thousand frames, for tests and CI.
+algo: sac
+common:
+  hidden_layers: 2
+  hidden_units: 128
+  activation: relu
+  difference_gain: 100.0
+  gamma: 0.99
+  max_grad_norm: 1.0
+  alpha: 0.01                     # entropy coefficient (table 4.4)
+  fixed_alpha: true
+  validation_trajectory: spiral
+presets:
+  thesis:
+    num_envs: 1
+    frames_per_batch: 1000
+    total_frames: 10_000_000      # 10,000 episodes (table 4.4: 10,000-30,000)
+    actor_lr: 3.0e-4
+    critic_lr: 3.0e-4
+    tau: 5.0e-4
+    buffer_size: 50_000
+    batch_size: 128
+    updates_per_batch: 1000
+    warmup_frames: 1000
+    difference_gain: 0.0          # the thesis's raw observation vector
+    validation_every: 50
+    checkpoint_every: 50
+  fast:
+    num_envs: 64
+    frames_per_batch: 2048
+    total_frames: 2_000_000
+    actor_lr: 3.0e-4
+    critic_lr: 1.0e-3
+    tau: 5.0e-3
+    buffer_size: 250_000
+    batch_size: 256
+    updates_per_batch: 64
+    warmup_frames: 8192
+    validation_every: 10
+    checkpoint_every: 10
+  smoke:
+    num_envs: 16
+    frames_per_batch: 256
+    total_frames: 2048
+    actor_lr: 3.0e-4
+    critic_lr: 1.0e-3
+    tau: 5.0e-3
+    buffer_size: 10_000
+    batch_size: 64
+    updates_per_batch: 4
+    warmup_frames: 512
+    hidden_units: 32
+    validation_every: 4
+    validation_j_max: 2
+    checkpoint_every: 2

@@ -1,0 +1,172 @@
+"""marl.train: every algorithm trains for a few thousand frames with finite losses and
+writes checkpoints that load back to the same policy; runs resume; mismatched
+checkpoints and settings are refused with messages that name what is wrong."""
+
+from __future__ import annotations
+
+import csv
+import math
+
+import numpy as np
+import pytest
+import torch
+import yaml
+
+import marl
+from marl.train import (
+    PolicyMismatchError,
+    check_compatible,
+    env_overrides,
+    load_config,
+    load_policy,
+    parse_overrides,
+    save_policy,
+    train,
+)
+
+
+def rows(run):
+    with open(run / "metrics.csv") as f:
+        return list(csv.DictReader(f))
+
+
+def smoke(algo, policy="actuator", **overrides):
+    return load_config(algo, "smoke", {"policy": policy, **overrides})
+
+
+def module_outputs(module, observation):
+    with torch.no_grad():
+        return module(torch.as_tensor(observation)).numpy()
+
+
+@pytest.mark.parametrize("algo", ["ddpg", "sac", "ppo"])
+def test_smoke_training_has_finite_losses_and_a_checkpoint_that_round_trips(tmp_path, algo):
+    result = train(smoke(algo), tmp_path / algo, progress=False)
+    assert result.frames >= 2048
+    log = rows(tmp_path / algo)
+    learned = [r for r in log if r["loss_actor"] != ""]
+    assert learned, "no iteration learned"
+    for r in learned:
+        assert math.isfinite(float(r["loss_actor"])) and math.isfinite(float(r["loss_critic"]))
+    assert any(r["val_error_mean_m"] != "" for r in log), "no validation ran"
+    assert (tmp_path / algo / "tb").is_dir()
+
+    policy = load_policy(result.final_checkpoint)
+    assert policy.kind == "actuator"
+    meta = policy.metadata
+    assert meta["robot"]["name"] == "cdpr4" and meta["training"]["algo"] == algo and meta["training"]["seed"] == 0
+    assert meta["observation"]["layout"] == ["L_t-3", "L_t-2", "L_t-1", "L_t", "L_target_t", "I_t"]
+    # The file holds only tensors and plain values.
+    torch.load(result.final_checkpoint, weights_only=True)
+    # One network for every cable: the loaded policy runs unchanged on 4 and 12 cables.
+    for n in (4, 12):
+        observation = np.random.default_rng(n).uniform(-1, 1, size=(3, n, 6)).astype(np.float32)
+        actions = module_outputs(policy.module, observation)
+        assert actions.shape == (3, n, 1) and np.all(np.abs(actions) <= 1)
+    # Saving the loaded module again gives the same outputs after another load.
+    again = load_policy(save_policy(tmp_path / "again.pt", policy.module, meta))
+    observation = np.random.default_rng(0).uniform(-1, 1, size=(5, 4, 6)).astype(np.float32)
+    np.testing.assert_array_equal(module_outputs(again.module, observation), module_outputs(policy.module, observation))
+
+
+def test_same_seed_same_run(tmp_path):
+    train(smoke("ppo"), tmp_path / "a", progress=False)
+    train(smoke("ppo"), tmp_path / "b", progress=False)
+    keep = ("frames", "episodes", "episode_return", "loss_actor", "loss_critic", "val_error_mean_m")
+    assert [{k: r[k] for k in keep} for r in rows(tmp_path / "a")] == [{k: r[k] for k in keep} for r in rows(tmp_path / "b")]
+
+
+def test_centralised_policy_trains_and_refuses_other_robots(tmp_path):
+    result = train(smoke("ppo", policy="central"), tmp_path / "central", progress=False)
+    policy = load_policy(result.final_checkpoint)
+    assert policy.kind == "central"
+    check_compatible(policy, marl.Robot("cdpr4", **env_overrides(policy)))
+    with pytest.raises(PolicyMismatchError, match="8 cables"):
+        check_compatible(policy, marl.Robot("cdpr8", **env_overrides(policy)))
+    summary = marl.eval.evaluate(policy.controller(name="central"), ["cdpr4", "cdpr8"], "spiral", max_cycles=20,
+                                 progress=False, on_incompatible="record")
+    assert summary.set_index("robot").loc["cdpr4", "steps"] == 20
+    assert summary.set_index("robot").loc["cdpr8", "status"] == "incompatible"
+
+
+def test_resume_continues_without_losing_finished_iterations(tmp_path):
+    run = tmp_path / "run"
+    train(smoke("ddpg", total_frames=1024), run, progress=False)
+    first = rows(run)
+    assert [int(r["iteration"]) for r in first] == [1, 2, 3, 4]
+    with pytest.raises(FileExistsError, match="resume"):
+        train(smoke("ddpg", total_frames=2048), run, progress=False)
+    result = train(smoke("ddpg", total_frames=2048), run, resume=True, progress=False)
+    log = rows(run)
+    assert [int(r["iteration"]) for r in log] == list(range(1, 9))
+    assert log[:4] == first
+    assert result.frames == 2048
+    # The warm-up is not repeated: the restored replay buffer lets every new batch learn.
+    assert all(r["loss_actor"] != "" for r in log[4:])
+    with pytest.raises(ValueError, match="changed: \\['actor_lr'\\]"):
+        train(smoke("ddpg", total_frames=4096, actor_lr=1e-3), run, resume=True, progress=False)
+
+
+def test_mismatched_checkpoints_are_refused(tmp_path):
+    result = train(smoke("ppo", total_frames=512, validation_every=100), tmp_path / "run", progress=False)
+    blob = torch.load(result.final_checkpoint, weights_only=True)
+
+    other_layout = dict(blob, metadata={**blob["metadata"], "observation": {**blob["metadata"]["observation"], "layout": ["L_t", "I_t"]}})
+    torch.save(other_layout, tmp_path / "layout.pt")
+    with pytest.raises(PolicyMismatchError, match="expects observations"):
+        load_policy(tmp_path / "layout.pt")
+
+    bigger = dict(blob, metadata={**blob["metadata"], "network": {**blob["metadata"]["network"], "hidden_units": 64}})
+    torch.save(bigger, tmp_path / "shape.pt")
+    with pytest.raises(PolicyMismatchError, match="do not fit the network"):
+        load_policy(tmp_path / "shape.pt")
+
+    torch.save({"weights": torch.zeros(3)}, tmp_path / "foreign.pt")
+    with pytest.raises(PolicyMismatchError, match="not a marl-policy-v1 checkpoint"):
+        load_policy(tmp_path / "foreign.pt")
+
+    policy = load_policy(result.final_checkpoint)
+    with pytest.raises(PolicyMismatchError, match="length_scale 4.0 m"):
+        check_compatible(policy, marl.Robot("cdpr12", observation={"length_scale": 4.0}))
+    check_compatible(policy, marl.Robot("cdpr12", **env_overrides(policy)))
+
+
+def test_configuration_errors_name_the_setting():
+    with pytest.raises(ValueError, match="unknown training settings \\['actor_learning_rate'\\]"):
+        load_config("ddpg", "fast", {"actor_learning_rate": 1e-3})
+    with pytest.raises(ValueError, match="gamma: must lie in \\[0, 1\\]"):
+        load_config("sac", "fast", {"gamma": 1.5})
+    with pytest.raises(ValueError, match="preset: .* no preset 'huge'"):
+        load_config("ppo", "huge")
+    with pytest.raises(ValueError, match="frames_per_batch .* multiple of num_envs"):
+        load_config("ppo", "smoke", {"num_envs": 3})
+    with pytest.raises(ValueError, match="reward_mode: the centralised policy"):
+        load_config("ppo", "smoke", {"policy": "central", "reward_mode": "individual"})
+    assert parse_overrides(["actor_lr=3e-4", "env_overrides.reward.alpha=[1, 0, 0, 0]"]) == {
+        "actor_lr": 3e-4,
+        "env_overrides": {"reward": {"alpha": [1, 0, 0, 0]}},
+    }
+    with pytest.raises(ValueError, match="key=value"):
+        parse_overrides(["actor_lr"])
+
+
+@pytest.mark.parametrize("algo", ["ddpg", "sac", "ppo"])
+def test_thesis_presets_hold_the_thesis_hyperparameters(algo):
+    """Tables 4.2-4.4 of the thesis, as the `thesis` preset."""
+    config = load_config(algo, "thesis")
+    expected = {
+        "ddpg": {"actor_lr": 2e-5, "critic_lr": 4e-5, "tau": 5e-4, "batch_size": 128, "exploration_std": 0.033},
+        "sac": {"actor_lr": 3e-4, "critic_lr": 3e-4, "tau": 5e-4, "batch_size": 128, "alpha": 0.01},
+        "ppo": {"actor_lr": 2e-5, "critic_lr": 1e-5, "minibatch_size": 50, "epochs": 4, "init_log_std": -1.3,
+                "gae_lambda": 0.95},
+    }[algo]
+    for key, value in expected.items():
+        assert getattr(config, key) == pytest.approx(value), key
+    assert (config.gamma, config.hidden_layers, config.hidden_units) == (0.99, 2, 128)
+
+
+def test_run_folder_records_the_resolved_configuration(tmp_path):
+    config = smoke("sac", total_frames=512, validation_every=100, seed=3)
+    train(config, tmp_path / "run", progress=False)
+    saved = yaml.safe_load((tmp_path / "run" / "config.yaml").read_text())
+    assert saved == config.to_dict()
