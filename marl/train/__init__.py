@@ -8,7 +8,7 @@ with torchrl on the native batched env :class:`marl.torchrl.CDPREnv`.
 - :mod:`marl.train.trainer`: the loop (collection, updates, validation, checkpoints,
   logs, resume);
 - :mod:`marl.train.checkpoint`: policy files that carry their observation settings;
-- :mod:`marl.train.transfer`: zero-shot transfer to other robots, with the report.
+- :mod:`marl.train.zero_shot`: zero-shot transfer to other robots, with the report.
 
 Example::
 
@@ -37,7 +37,7 @@ _EXPORTS = {
     "train": "trainer",
     "make_training_env": "trainer",
     "validate_policy": "trainer",
-    "transfer": "transfer",
+    "transfer": "zero_shot",
 }
 
 __all__ = [
