@@ -59,3 +59,25 @@ def test_evaluate_reports_bad_input_clearly(tmp_path, capsys):
     assert "`dynamics`" in capsys.readouterr().err
     assert main(["report", "--results", str(tmp_path / "nothing")]) == 2
     assert "does not exist" in capsys.readouterr().err
+
+
+def test_train_then_transfer_commands(tmp_path, capsys):
+    """The README's main job at smoke size: train, then the transfer report."""
+    run = tmp_path / "run"
+    code = main(["train", "--algo", "ppo", "--reward-mode", "individual", "--preset", "smoke", "--out", str(run), "--quiet"])
+    assert code == 0
+    assert "Run written to" in capsys.readouterr().out
+    assert (run / "best.pt").is_file() and (run / "final.pt").is_file()
+    out = tmp_path / "transfer"
+    code = main(["transfer", "--policy", str(run / "best.pt"), "--robots", "cdpr4", "cdpr12", "--trajectory", "cardioid",
+                 "--mass", "1.45", "--out", str(out), "--no-plots", "--quiet"])
+    assert code == 0
+    table = (out / "transfer.md").read_text()
+    assert "cdpr12" in table and "vs_own" in table
+    assert (out / "report.md").is_file()
+
+
+def test_train_refuses_bad_settings_clearly(tmp_path, capsys):
+    code = main(["train", "--preset", "smoke", "--set", "gamma=2", "--out", str(tmp_path / "run"), "--quiet"])
+    assert code == 2
+    assert "gamma: must lie in [0, 1]" in capsys.readouterr().err

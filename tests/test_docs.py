@@ -15,7 +15,7 @@ def test_readme_has_exactly_two_setup_commands_and_ci_runs_the_test_one():
     commands = [b.strip() for b in _blocks("bash")]
     assert len(commands) == 2
     main, test = commands
-    assert "marl rollout" in main
+    assert "marl train" in main and "--preset fast" in main and "marl transfer --policy runs/main/best.pt" in main
     assert "pytest" in test and "cargo test" in test
     ci = (ROOT / ".ci" / "run").read_text().splitlines()
     assert test in ci

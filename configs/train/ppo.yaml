@@ -29,13 +29,17 @@ presets:
   fast:
     num_envs: 256
     frames_per_batch: 8192        # 32 steps of 256 robots = 32,768 cable samples
-    total_frames: 4_000_000
+    total_frames: 2_400_000
     actor_lr: 3.0e-4
     critic_lr: 1.0e-3
     minibatch_size: 2048
     epochs: 4
     init_log_std: -2.0
-    env_overrides: {reward: {termination_penalty: 2000.0}}
+    gamma: 0.95
+    env_overrides:                # the training env of the fast presets (docs/training.md)
+      reward: {termination_penalty: 200.0, alpha: [1.0, 0.0, 0.001, 0.05]}
+      trajectories: {random: {max_acceleration: 10.0, acceleration_std: 5.0, max_speed: 3.0}}
+    validation_j_max: 12
     validation_every: 10
     checkpoint_every: 10
   smoke:

@@ -32,18 +32,23 @@ presets:
     validation_every: 50
     checkpoint_every: 50
   fast:
-    num_envs: 64
-    frames_per_batch: 2048
-    total_frames: 2_000_000
+    num_envs: 256
+    frames_per_batch: 8192
+    total_frames: 2_400_000
     actor_lr: 3.0e-4
     critic_lr: 1.0e-3
     tau: 5.0e-3
-    buffer_size: 250_000
-    batch_size: 256
-    updates_per_batch: 64
-    warmup_frames: 8192
-    validation_every: 10
-    checkpoint_every: 10
+    buffer_size: 1_000_000
+    batch_size: 1024
+    updates_per_batch: 32
+    warmup_frames: 16384
+    gamma: 0.95
+    env_overrides:                # the training env of the fast presets (docs/training.md)
+      reward: {termination_penalty: 200.0, alpha: [1.0, 0.0, 0.001, 0.05]}
+      trajectories: {random: {max_acceleration: 10.0, acceleration_std: 5.0, max_speed: 3.0}}
+    validation_j_max: 12
+    validation_every: 5
+    checkpoint_every: 5
   smoke:
     num_envs: 16
     frames_per_batch: 256

@@ -245,7 +245,8 @@ def train(config: TrainConfig, out: str | os.PathLike[str], *, resume: bool = Fa
                 env,
                 algorithm.collection_policy,
                 frames_per_batch=config.frames_per_batch,
-                total_frames=remaining,
+                # Whole batches (the collector would round up anyway, with a warning).
+                total_frames=-(-remaining // config.frames_per_batch) * config.frames_per_batch,
                 init_random_frames=warmup or None,
                 auto_register_policy_transforms=False,
             )

@@ -1,0 +1,117 @@
+"""Learning curves of training runs (`marl train` folders), grouped by algorithm, reward
+mode and policy kind: validation error and episode return against frames, the mean over
+seeds with the min-max spread, and a table of the time each run needed to reach the
+PID's error on the same validation path (the PID is evaluated here, with the harness,
+on each group's validation settings).
+
+    python scripts/learning_curves.py runs/* --out docs/results/learning_curves.png --table docs/results/learning_curves.md
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import warnings
+from collections import defaultdict
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import numpy as np
+import pandas as pd
+import yaml
+from matplotlib.figure import Figure
+
+from marl.eval import PIDController, run_evaluation
+from marl.eval.artifacts import markdown_table
+
+
+def load_run(folder: Path) -> tuple[dict, pd.DataFrame] | None:
+    if not (folder / "metrics.csv").is_file() or not (folder / "config.yaml").is_file():
+        return None
+    return yaml.safe_load((folder / "config.yaml").read_text()), pd.read_csv(folder / "metrics.csv")
+
+
+def pid_validation_error(config: dict) -> float:
+    """The PID's mean error on the run's validation trajectory and training robot."""
+    evaluation = run_evaluation(
+        PIDController(),
+        robots=config["robot"],
+        trajectories=config["validation_trajectory"],
+        j_max=config["validation_j_max"],
+        robot_overrides=config["env_overrides"],
+        progress=False,
+    )
+    return float(evaluation.summary.iloc[0]["error_mean_m"])
+
+
+def first_reaching(metrics: pd.DataFrame, bound: float) -> tuple[float, float]:
+    """(frames, wall seconds) of the first validation with a finished path and a mean
+    error at most ``bound``; NaN if none."""
+    val = metrics.dropna(subset=["val_error_mean_m"])
+    hit = val[(val["val_error_mean_m"] <= bound) & (~val["val_terminated"].astype(bool))]
+    if hit.empty:
+        return math.nan, math.nan
+    return float(hit.iloc[0]["frames"]), float(hit.iloc[0]["wall_s"])
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("runs", nargs="+", type=Path)
+    parser.add_argument("--out", type=Path, default=Path("learning_curves.png"))
+    parser.add_argument("--table", type=Path, default=None)
+    args = parser.parse_args()
+
+    groups: dict[tuple, list[tuple[dict, pd.DataFrame, Path]]] = defaultdict(list)
+    for folder in args.runs:
+        run = load_run(folder)
+        if run is not None:
+            config, metrics = run
+            groups[(config["algo"], config["reward_mode"], config["policy"])].append((config, metrics, folder))
+    if not groups:
+        raise SystemExit("no run folders with metrics.csv and config.yaml")
+
+    fig = Figure(figsize=(11, 4.2), layout="constrained")
+    ax_err, ax_ret = fig.subplots(1, 2)
+    rows = []
+    for (algo, reward, policy), runs in sorted(groups.items()):
+        label = f"{algo} {reward}" + (" central" if policy == "central" else "")
+        pid = pid_validation_error(runs[0][0])
+        horizon = min(m["frames"].max() for _, m, _ in runs)
+        grid = np.linspace(0, horizon, 60)
+        curves, returns = [], []
+        for config, metrics, folder in runs:
+            val = metrics.dropna(subset=["val_error_mean_m"])
+            curves.append(np.interp(grid, val["frames"], val["val_error_mean_m"], left=np.nan))
+            ret = metrics.dropna(subset=["episode_return"])
+            returns.append(np.interp(grid, ret["frames"], ret["episode_return"], left=np.nan))
+            frames, wall = first_reaching(metrics, pid)
+            best = val[~val["val_terminated"].astype(bool)]["val_error_mean_m"].min()
+            rows.append({
+                "run": folder.name, "algo": algo, "reward_mode": reward, "policy": policy, "seed": config["seed"],
+                "frames": int(metrics["frames"].max()), "wall_s": round(float(metrics["wall_s"].max())),
+                "best_val_error_m": best, "pid_val_error_m": pid,
+                "frames_to_pid": frames, "wall_s_to_pid": wall,
+            })
+        for ax, data in ((ax_err, np.array(curves)), (ax_ret, np.array(returns))):
+            with warnings.catch_warnings():  # grid points before a run's first validation are NaN
+                warnings.simplefilter("ignore", RuntimeWarning)
+                mean, low, high = np.nanmean(data, axis=0), np.nanmin(data, axis=0), np.nanmax(data, axis=0)
+            line = ax.plot(grid, mean, label=f"{label} ({len(runs)} seeds)")[0]
+            ax.fill_between(grid, low, high, color=line.get_color(), alpha=0.2)
+        ax_err.axhline(pid, color="0.3", linestyle=":", linewidth=1)
+    ax_err.set(xlabel="frames (robot steps)", ylabel="validation mean error (m)", yscale="log",
+               title="validation on the spiral (dotted: PID)")
+    ax_ret.set(xlabel="frames (robot steps)", ylabel="episode return per cable", title="training episodes")
+    ax_err.legend(fontsize=8)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(args.out, dpi=110)
+    table = markdown_table(pd.DataFrame(rows))
+    print(table)
+    if args.table:
+        args.table.write_text(table + "\n")
+
+
+if __name__ == "__main__":
+    main()
