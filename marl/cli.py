@@ -175,7 +175,7 @@ def _add_train_parsers(commands) -> None:
     )
 
     tr = commands.add_parser("train", help="train the shared actuator policy (or the centralised baseline) with torchrl")
-    tr.add_argument("--algo", choices=ALGORITHMS, default="ddpg")
+    tr.add_argument("--algo", choices=ALGORITHMS, default="ppo", help="default ppo (the algorithm whose fast preset learns; docs/results.md)")
     tr.add_argument("--robot", default="cdpr4", help="robot to train on (default cdpr4)")
     tr.add_argument("--reward-mode", choices=marl.reward_modes(), default="collaborative")
     tr.add_argument("--preset", choices=PRESETS, default="fast", help="configs/train/<algo>.yaml preset (default fast)")

@@ -36,7 +36,7 @@ class TrainConfig:
     """Every setting of a training run (units: frames are robot-steps, i.e. one env of
     the batch advancing one control step; each holds one sample per cable)."""
 
-    algo: str = "ddpg"
+    algo: str = "ppo"
     preset: str = "fast"
     robot: str = "cdpr4"
     reward_mode: str = "collaborative"

@@ -313,6 +313,36 @@ fn terminates_when_the_end_effector_leaves_the_workspace() {
     }
 }
 
+/// `reward.termination_penalty` is subtracted from every cable's reward on the step that
+/// terminates, and nowhere else: the same run with and without it differs only there.
+#[test]
+fn termination_penalty_applies_once_on_the_terminating_step() {
+    for mode in [RewardMode::Collaborative, RewardMode::Individual] {
+        let plain = arc_robot("cdpr4", None);
+        let penalised = arc_robot("cdpr4", Some("reward: {termination_penalty: 250.0}"));
+        let opts = EnvOptions { reward_mode: mode, ..options(TrajectoryKind::Random, 1000, 3) };
+        let mut a = Env::new(plain, opts.clone(), None).unwrap();
+        let mut b = Env::new(penalised, opts, None).unwrap();
+        a.reset(None).unwrap();
+        b.reset(None).unwrap();
+        let mut steps = 0;
+        loop {
+            let ra = a.step(&[-1.0; 4]).unwrap().clone();
+            let rb = b.step(&[-1.0; 4]).unwrap();
+            steps += 1;
+            assert_eq!(ra.terminated, rb.terminated);
+            for (x, y) in ra.reward.iter().zip(&rb.reward) {
+                let expected = if ra.terminated { x - 250.0 } else { *x };
+                assert_eq!(*y, expected, "{mode:?}, step {steps}");
+            }
+            if ra.terminated {
+                break;
+            }
+            assert!(steps < 300);
+        }
+    }
+}
+
 /// A start pose that cannot be held (just under cdpr4's top edge) is refused up front.
 #[test]
 fn infeasible_start_is_refused() {
