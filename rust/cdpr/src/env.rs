@@ -531,6 +531,10 @@ impl EnvState {
             || self.checks.terminates(!robot.workspace.contains(&position), &report, out.slack);
         *out.terminated = ended;
         *out.truncated = !ended && self.steps >= self.episode_length(options.max_cycles);
+        if ended {
+            let penalty = robot.config.reward.termination_penalty;
+            out.reward.iter_mut().for_each(|r| *r -= penalty);
+        }
         if out.done() {
             self.phase = Phase::Over;
             self.continue_from = (!ended && robot.target_box.contains(&position)).then_some(position);
