@@ -224,6 +224,20 @@ class Algorithm:
         module = TensorDictModule(net if head is None else nn.Sequential(net, head), in_keys=in_keys, out_keys=out_keys)
         return module if self.central else TensorDictSequential(self.features, module)
 
+    def _tanh_normal_actor(self, head: nn.Module) -> ProbabilisticActor:
+        """A stochastic actor: ``head`` turns the network's output into loc and scale of a
+        Gaussian squashed into the action range by tanh."""
+        params = [(GROUP, "loc"), (GROUP, "scale")]
+        return ProbabilisticActor(
+            module=self._actor_body(params, head),
+            spec=self.action_spec,
+            in_keys=params,
+            out_keys=[ACTION],
+            distribution_class=TanhNormal,
+            distribution_kwargs={"low": -1.0, "high": 1.0},
+            return_log_prob=True,
+        )
+
     def _q_network(self) -> TensorDictModule:
         out_keys = [(GROUP, "state_action_value")]
         if self.central:
@@ -296,15 +310,7 @@ class SAC(Algorithm):
 
     def __init__(self, config: TrainConfig, env: Any) -> None:
         super().__init__(config, env)
-        self.actor = ProbabilisticActor(
-            module=self._actor_body([(GROUP, "loc"), (GROUP, "scale")], NormalParamExtractor()),
-            spec=self.action_spec,
-            in_keys=[(GROUP, "loc"), (GROUP, "scale")],
-            out_keys=[ACTION],
-            distribution_class=TanhNormal,
-            distribution_kwargs={"low": -1.0, "high": 1.0},
-            return_log_prob=True,
-        )
+        self.actor = self._tanh_normal_actor(NormalParamExtractor())
         self.policy = self.actor
         self.loss = SACLoss(
             actor_network=self.actor,
@@ -341,15 +347,7 @@ class PPO(Algorithm):
 
     def __init__(self, config: TrainConfig, env: Any) -> None:
         super().__init__(config, env)
-        self.actor = ProbabilisticActor(
-            module=self._actor_body([(GROUP, "loc"), (GROUP, "scale")], StateIndependentScale(1, config.init_log_std)),
-            spec=self.action_spec,
-            in_keys=[(GROUP, "loc"), (GROUP, "scale")],
-            out_keys=[ACTION],
-            distribution_class=TanhNormal,
-            distribution_kwargs={"low": -1.0, "high": 1.0},
-            return_log_prob=True,
-        )
+        self.actor = self._tanh_normal_actor(StateIndependentScale(1, config.init_log_std))
         self.policy = self.actor
         self.loss = ClipPPOLoss(
             actor_network=self.actor,
