@@ -55,18 +55,25 @@ class LoadedPolicy:
 
 
 def git_commit() -> str | None:
-    """The commit of the working tree the code runs from, if it is a git checkout."""
+    """The commit of the checkout the code runs from, with ``+dirty`` when the working
+    tree has uncommitted changes to tracked files; None outside a git checkout."""
+    here = Path(__file__).parent
     try:
-        result = subprocess.run(
-            ["git", "rev-parse", "HEAD"], cwd=Path(__file__).parent, capture_output=True, text=True, timeout=5, check=True
+        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=5, check=True)
+        status = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"], cwd=here, capture_output=True, text=True, timeout=5, check=True
         )
     except (OSError, subprocess.SubprocessError):
         return None
-    return result.stdout.strip() or None
+    commit = head.stdout.strip()
+    return (commit + "+dirty" if status.stdout.strip() else commit) or None
 
 
-def policy_metadata(kind: str, robot: Robot, network: dict[str, Any], training: dict[str, Any]) -> dict[str, Any]:
-    """Metadata of a policy of ``kind`` trained on ``robot``."""
+def policy_metadata(
+    kind: str, robot: Robot, network: dict[str, Any], training: dict[str, Any], commit: str | None = None
+) -> dict[str, Any]:
+    """Metadata of a policy of ``kind`` trained on ``robot`` by the code at ``commit``
+    (default: the checkout's commit now)."""
     import marl
 
     observation = robot.config["observation"]
@@ -86,7 +93,7 @@ def policy_metadata(kind: str, robot: Robot, network: dict[str, Any], training: 
         "robot": {"name": robot.name, "config_yaml": robot.to_yaml()},
         "training": training,
         "provenance": {
-            "commit": git_commit(),
+            "commit": commit if commit is not None else git_commit(),
             "marl_version": marl.__version__,
             "torch_version": str(torch.__version__),
             "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),

@@ -43,7 +43,7 @@ from tqdm import tqdm
 from marl.robot import Robot
 from marl.torchrl.env import GROUP, CDPREnv
 from marl.train.algorithms import Algorithm, make_algorithm
-from marl.train.checkpoint import policy_metadata, save_policy
+from marl.train.checkpoint import git_commit, policy_metadata, save_policy
 from marl.train.config import TrainConfig
 
 __all__ = ["TrainResult", "make_training_env", "train", "validate_policy"]
@@ -225,11 +225,13 @@ def train(config: TrainConfig, out: str | os.PathLike[str], *, resume: bool = Fa
         counters = _load_resume(out, algorithm)
     robot = Robot(config.robot, **config.env_overrides)
     training_meta = {"algo": config.algo, "preset": config.preset, "seed": config.seed, "config": config.to_dict()}
+    commit = git_commit()  # the code that runs is the code at the start (a later commit is not)
 
     def checkpoint(path: Path, validation: dict[str, Any] | None) -> Path:
         meta = policy_metadata(
             algorithm.policy_kind, robot, algorithm.network_metadata(),
             {**training_meta, "frames": counters["frames"], "iteration": counters["iteration"], "validation": validation},
+            commit=commit,
         )
         return save_policy(path, algorithm.deploy_module(), meta)
 
