@@ -170,3 +170,16 @@ def test_run_folder_records_the_resolved_configuration(tmp_path):
     train(config, tmp_path / "run", progress=False)
     saved = yaml.safe_load((tmp_path / "run" / "config.yaml").read_text())
     assert saved == config.to_dict()
+
+
+def test_evaluate_cli_runs_a_training_checkpoint(tmp_path, capsys):
+    from marl.cli import main
+
+    result = train(smoke("ppo", total_frames=512, validation_every=100), tmp_path / "run", progress=False)
+    code = main(["evaluate", "--controller", f"mine=actuator:{result.final_checkpoint}", "--robot", "cdpr4", "cdpr8",
+                 "--trajectory", "cardioid", "--max-cycles", "20", "--out", str(tmp_path / "eval"), "--no-plots", "--quiet"])
+    assert code == 0
+    code = main(["evaluate", "--controller", f"central:{result.final_checkpoint}", "--robot", "cdpr4",
+                 "--trajectory", "cardioid", "--max-cycles", "20", "--out", str(tmp_path / "eval2"), "--quiet"])
+    assert code == 2
+    assert "holds a policy of kind 'actuator'" in capsys.readouterr().err

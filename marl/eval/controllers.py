@@ -334,9 +334,9 @@ def controller_from_spec(spec: str) -> Controller:
     """A controller from a command-line spec ``[NAME=]KIND``:
 
     - ``pid``: the PID baseline with the shipped gains;
-    - ``actuator:PATH``: a torch module (``.pt2`` from ``torch.export``, or pickled),
-      shared by every cable;
-    - ``central:PATH``: a centralised torch module;
+    - ``actuator:PATH``: a policy checkpoint of ``marl train`` (``best.pt``), or a torch
+      module (``.pt2`` from ``torch.export``, or pickled), shared by every cable;
+    - ``central:PATH``: the same for a centralised policy;
     - ``callable:MODULE:ATTR``: ``MODULE.ATTR``, a Controller (instance or class) or a
       function of the :class:`ObservationBatch`.
     """
@@ -346,8 +346,15 @@ def controller_from_spec(spec: str) -> Controller:
     if kind == "pid":
         return PIDController(name=label or "pid")
     if head in ("actuator", "central") and rest:
-        module = _load_module(rest)
         default = Path(rest).stem
+        if _is_policy_checkpoint(rest):
+            from marl.train import load_policy
+
+            policy = load_policy(rest)
+            if policy.kind != head:
+                raise ValueError(f"controller {spec!r}: {rest} holds a policy of kind {policy.kind!r}; write {policy.kind}:{rest}")
+            return policy.controller(name=label or default)
+        module = _load_module(rest)
         if head == "actuator":
             return ActuatorPolicy(module, name=label or default)
         return CentralPolicy(module, name=label or default)
@@ -361,6 +368,19 @@ def controller_from_spec(spec: str) -> Controller:
             target = target()
         return as_controller(target, name=label or attr)
     raise ValueError(f"unknown controller {spec!r}; use [NAME=]KIND with KIND one of {', '.join(CONTROLLER_KINDS)}")
+
+
+def _is_policy_checkpoint(path: str) -> bool:
+    """Whether ``path`` is a checkpoint of ``marl train`` (read without running code)."""
+    if not Path(path).is_file() or path.endswith(".pt2"):
+        return False
+    try:
+        blob = _torch().load(path, map_location="cpu", weights_only=True)
+    except Exception:  # noqa: BLE001 - a pickled module is not loadable this way
+        return False
+    from marl.train.checkpoint import FORMAT
+
+    return isinstance(blob, dict) and blob.get("format") == FORMAT
 
 
 def _load_module(path: str) -> Any:
