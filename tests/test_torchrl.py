@@ -17,7 +17,11 @@ from marl.torchrl import GROUP, CDPREnv
 
 @pytest.mark.parametrize(
     ("robot", "kwargs"),
-    [("cdpr4", {}), ("cdpr12", {"return_state": True, "return_info": True}), ("cdpr8", {"trajectory": "spiral"})],
+    [
+        ("cdpr4", {}),
+        ("cdpr12", {"return_state": True, "return_info": True}),
+        ("cdpr8", {"trajectory": "spiral", "return_central_observation": True}),
+    ],
 )
 def test_specs_pass_torchrl_checks(robot, kwargs):
     env = CDPREnv(robot=robot, num_envs=5, max_cycles=7, seed=0, **kwargs)
@@ -35,6 +39,26 @@ def test_specs_pass_torchrl_checks(robot, kwargs):
     rollout = env.rollout(20, break_when_any_done=False)
     assert rollout.batch_size == torch.Size([5, 20])
     assert rollout["next", "truncated"].any()
+
+
+def test_central_observation_is_the_single_agent_envs():
+    """The centralised baseline trains on CDPREnv's "central_observation": per env, the
+    observation and reward of marl.single_agent_env with the same seed and actions."""
+    env = CDPREnv(robot="cdpr4", num_envs=3, seed=5, return_central_observation=True, reward_mode="collaborative")
+    td = env.reset()
+    singles = [marl.single_agent_env(robot="cdpr4") for _ in range(3)]
+    firsts = [s.reset(seed=marl.env_seed(5, i))[0] for i, s in enumerate(singles)]
+    np.testing.assert_array_equal(td["central_observation"].numpy(), np.stack(firsts))
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        actions = rng.uniform(-0.05, 0.1, size=(3, 4)).astype(np.float32)
+        td["cable", "action"] = torch.from_numpy(actions).unsqueeze(-1)
+        td = env.step(td)
+        for i, single in enumerate(singles):
+            observation, reward, *_ = single.step(actions[i])
+            np.testing.assert_array_equal(td["next", "central_observation"][i].numpy(), observation)
+            assert td["next", "cable", "reward"][i, 0, 0].item() == pytest.approx(reward, rel=1e-6)
+        td = td["next"]
 
 
 def test_reward_sum_accumulates_per_cable_and_resets():
