@@ -4,36 +4,33 @@ import numpy as np
 import pytest
 
 import marl
-from marl.envs.cdpr import INFO_KEYS
+from marl.envs.cdpr import INFO_KEYS, ROBOT_INFO_KEYS
 
 
 def _parallel_step(env, actions_row):
     return env.step({a: actions_row[k : k + 1] for k, a in enumerate(env.possible_agents)})
 
 
-_PER_ENV = ("ee_position", "ee_velocity", "target_position", "tracking_error")
-
-
 def _assert_infos_equal(batch_infos, i, infos, context):
     """Env i's infos in the batch equal a parallel env's per-agent infos."""
     for k, agent in enumerate(infos):  # the parallel env's infos are in agent order
         for key in INFO_KEYS:
-            got = batch_infos[key][i] if key in _PER_ENV else batch_infos[key][i, k]
+            got = batch_infos[key][i] if key in ROBOT_INFO_KEYS else batch_infos[key][i, k]
             assert np.array_equal(got, infos[agent][key]), f"{context}: {key} of {agent}: {got} != {infos[agent][key]}"
 
 
-@pytest.mark.parametrize("trajectory", ["random", "insect"])
-def test_batch_replays_parallel_envs_exactly(robot_name, reward_mode, trajectory):
+def _assert_batch_replays_parallel_envs(robot, reward_mode, trajectory, max_cycles, action_scale=0.2, **overrides):
     """Env i of a batch seeded s and parallel_env reset with env_seed(s, i) see the same
     observations, rewards, ends and infos for the same actions, across episode ends
-    (the batch resets an env as the parallel env's reset() without a seed does)."""
-    num_envs, seed, max_cycles = 3, 5, 40
+    (the batch resets an env as the parallel env's reset() without a seed does).
+    Returns the parallel envs' infos (every agent's) at the steps that terminated episodes."""
+    num_envs, seed = 3, 5
     batch = marl.make_batch(
-        robot=robot_name, num_envs=num_envs, reward_mode=reward_mode, trajectory=trajectory, max_cycles=max_cycles, seed=seed
+        robot=robot, num_envs=num_envs, reward_mode=reward_mode, trajectory=trajectory, max_cycles=max_cycles, seed=seed, **overrides
     )
-    assert batch.possible_agents == marl.Robot(robot_name).cable_names
+    assert batch.possible_agents == marl.Robot(robot, **overrides).cable_names
     envs = [
-        marl.parallel_env(robot=robot_name, reward_mode=reward_mode, trajectory=trajectory, max_cycles=max_cycles)
+        marl.parallel_env(robot=robot, reward_mode=reward_mode, trajectory=trajectory, max_cycles=max_cycles, **overrides)
         for _ in range(num_envs)
     ]
     obs, infos = batch.reset()
@@ -42,9 +39,9 @@ def test_batch_replays_parallel_envs_exactly(robot_name, reward_mode, trajectory
         assert np.array_equal(obs[i], np.stack([p_obs[a] for a in env.possible_agents]))
         _assert_infos_equal(infos, i, p_infos, f"reset of env {i}")
     rng = np.random.default_rng(0)
-    ends = 0
+    ends, terminations = 0, []
     for step in range(90):
-        actions = rng.uniform(-0.2, 0.2, size=(num_envs, batch.n_cables)).astype(np.float32)
+        actions = rng.uniform(-action_scale, action_scale, size=(num_envs, batch.n_cables)).astype(np.float32)
         obs, rewards, terminated, truncated, infos = batch.step(actions)
         for i, env in enumerate(envs):
             context = f"env {i}, step {step}"
@@ -57,6 +54,8 @@ def test_batch_replays_parallel_envs_exactly(robot_name, reward_mode, trajectory
                 assert np.array_equal(obs[i], np.stack([p_obs[a] for a in agents])), context
                 _assert_infos_equal(infos, i, p_infos, context)
                 continue
+            if p_term[agents[0]]:
+                terminations.append(p_infos)
             ends += 1
             assert np.array_equal(infos["final_observation"][i], np.stack([p_obs[a] for a in agents])), context
             _assert_infos_equal(infos["final_info"], i, p_infos, context + " (final)")
@@ -64,6 +63,42 @@ def test_batch_replays_parallel_envs_exactly(robot_name, reward_mode, trajectory
             assert np.array_equal(obs[i], np.stack([p_obs[a] for a in agents])), context + " (reset)"
             _assert_infos_equal(infos, i, p_infos, context + " (reset)")
     assert ends >= num_envs
+    return terminations
+
+
+@pytest.mark.parametrize("trajectory", ["random", "insect"])
+def test_batch_replays_parallel_envs_exactly(robot_name, reward_mode, trajectory):
+    _assert_batch_replays_parallel_envs(robot_name, reward_mode, trajectory, max_cycles=40)
+
+
+def test_batch_replays_elastic_dynamics_and_check_terminations():
+    """The elastic model, slack cables and episodes ended by the checks (an obstacle under
+    the start, slack and wrench infeasibility terminating) step in the batch exactly as in
+    parallel_env."""
+    terminations = _assert_batch_replays_parallel_envs(
+        "cdpr4",
+        "collaborative",
+        "random",
+        max_cycles=60,
+        action_scale=0.6,
+        dynamics="elastic",
+        obstacles=[{"shape": "sphere", "centre": [3.41445, 0.75], "radius": 0.3}],
+        terminate_on=["workspace", "obstacle_collision", "slack", "wrench_infeasible"],
+    )
+    causes = [
+        [cause for cause in ("obstacle_collision", "slack", "wrench_infeasible") if _failed(infos, cause)]
+        for infos in terminations
+    ]
+    assert any(causes), f"no episode was ended by a check: {causes}"
+
+
+def _failed(infos, cause):
+    """Whether the check `cause` (a termination cause) failed in a parallel env's infos."""
+    if cause == "slack":
+        return any(info["slack"] for info in infos.values())
+    if cause == "wrench_infeasible":
+        return not infos["cable_0"]["wrench_feasible"]
+    return infos["cable_0"][cause]
 
 
 def test_outputs_are_views_overwritten_in_place_unless_copied():
@@ -104,9 +139,13 @@ def test_shapes_of_outputs_and_infos(robot_name):
     assert terminated.dtype == truncated.dtype == np.bool_
     for key in ("ee_position", "ee_velocity", "target_position"):
         assert infos[key].shape == (num_envs, dof), key
-    assert infos["tracking_error"].shape == (num_envs,)
-    for key in ("cable_length", "target_length", "current", "tension", "set_speed", "saturated"):
+    for key in ("tracking_error", "min_cable_distance", "capacity_margin"):
+        assert infos[key].shape == (num_envs,) and infos[key].dtype == np.float64, key
+    for key in ("interference", "ee_collision", "obstacle_collision", "wrench_feasible"):
+        assert infos[key].shape == (num_envs,) and infos[key].dtype == np.bool_, key
+    for key in ("cable_length", "target_length", "current", "tension", "set_speed", "saturated", "slack"):
         assert infos[key].shape == (num_envs, n), key
+    assert set(INFO_KEYS) <= set(infos)
     assert infos["final_observation"].shape == obs.shape
     assert batch.state().shape == (num_envs, 5 * dof + n)
     assert batch.episode_steps.tolist() == [1] * num_envs

@@ -178,8 +178,8 @@ def test_bad_input_gives_clear_errors():
         evaluate("pid", "cdpr4", "spirale", progress=False)
     with pytest.raises(marl.ConfigError, match="mass"):
         evaluate("pid", "cdpr4", "spiral", masses=[-1.0], progress=False)
-    with pytest.raises(marl.ConfigError, match="`dynamics`.*elastic"):
-        evaluate("pid", "cdpr4", "spiral", dynamics="elastic", progress=False)
+    with pytest.raises(marl.ConfigError, match="`dynamics`.*rigid"):
+        evaluate("pid", "cdpr4", "spiral", dynamics="rigid", progress=False)
     with pytest.raises(marl.ConfigError, match="kp"):
         PIDController(kp=-2.0)
     with pytest.raises(marl.ConfigError, match="unknown field `kq`"):

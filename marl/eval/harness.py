@@ -217,7 +217,7 @@ def run_evaluation(
 
     Raises:
         marl.ConfigError: an unknown robot or trajectory, an invalid mass, an
-            unimplemented dynamics model; the message names it.
+            unknown dynamics model; the message names it.
         ValueError: an unknown controller, or bad actions from a controller.
         IncompatibleRobotError: with ``on_incompatible="raise"``.
     """

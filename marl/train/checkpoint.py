@@ -3,7 +3,7 @@
 A checkpoint is a plain dict of tensors and JSON-like values written with ``torch.save``
 and read with ``torch.load(weights_only=True)`` (no code is unpickled). Besides the
 weights it records the observation layout and normalisation the policy was trained with
-(model.md §7: these belong to the *policy*), the action scaling, the network shape, the
+(model.md §5: these belong to the *policy*), the action scaling, the network shape, the
 robot and configuration trained on, the seed, and the code version. :func:`load_policy`
 refuses a file of another format, and :func:`check_compatible` refuses a robot whose
 observations would mean something else to the policy, naming the setting that differs.

@@ -1,4 +1,4 @@
-//! The environment (model.md §5-7): determinism, errors, clipping, episode ends.
+//! The environment (model.md §4-6, §8): determinism, errors, clipping, episode ends.
 
 mod common;
 
