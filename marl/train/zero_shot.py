@@ -39,6 +39,11 @@ from marl.train.config import TRACKING_TRAJECTORIES, TRANSFER_MASSES, TRANSFER_R
 __all__ = ["transfer", "transfer_table"]
 
 
+def _policy_name(path: str | os.PathLike[str]) -> str:
+    """``runs/NAME/best.pt`` -> NAME, ``policies/cdpr4_actuator.pt`` -> cdpr4_actuator."""
+    path = Path(path)
+    return path.parent.name if path.stem in ("best", "final") and path.parent.name else path.stem
+
 
 def _elastic_available(robot: str) -> bool:
     try:
@@ -68,7 +73,7 @@ def transfer(
     loaded = load_policy(policy)
     trained = loaded.metadata["robot"]["name"]
     overrides = env_overrides(loaded)
-    controllers = [loaded.controller(name=Path(policy).parent.name or "policy"), PIDController()]
+    controllers = [loaded.controller(name=_policy_name(policy)), PIDController()]
     if central is not None:
         controllers.append(load_policy(central).controller(name="central"))
     out = Path(out)
