@@ -1,7 +1,7 @@
 """Learning curves of training runs (`marl train` folders), grouped by algorithm, reward
 mode and policy kind: validation error and episode return against frames, the mean over
 seeds with the min-max spread, and a table of the time each run needed to reach the
-PID's error on the same validation path (the PID is evaluated here, with the harness,
+PID's error (and 1.5x it) on the same validation path (the PID is evaluated here, with the harness,
 on each group's validation settings).
 
     python scripts/learning_curves.py runs/* --out docs/results/learning_curves.png --table docs/results/learning_curves.md
@@ -87,18 +87,20 @@ def main() -> None:
             ret = metrics.dropna(subset=["episode_return"])
             returns.append(np.interp(grid, ret["frames"], ret["episode_return"], left=np.nan))
             frames, wall = first_reaching(metrics, pid)
+            frames_15, wall_15 = first_reaching(metrics, 1.5 * pid)
             best = val[~val["val_terminated"].astype(bool)]["val_error_mean_m"].min()
             rows.append({
                 "run": folder.name, "algo": algo, "reward_mode": reward, "policy": policy, "seed": config["seed"],
                 "frames": int(metrics["frames"].max()), "wall_s": round(float(metrics["wall_s"].max())),
                 "best_val_error_m": best, "pid_val_error_m": pid,
                 "frames_to_pid": frames, "wall_s_to_pid": wall,
+                "frames_to_1.5x_pid": frames_15, "wall_s_to_1.5x_pid": wall_15,
             })
         for ax, data in ((ax_err, np.array(curves)), (ax_ret, np.array(returns))):
             with warnings.catch_warnings():  # grid points before a run's first validation are NaN
                 warnings.simplefilter("ignore", RuntimeWarning)
                 mean, low, high = np.nanmean(data, axis=0), np.nanmin(data, axis=0), np.nanmax(data, axis=0)
-            line = ax.plot(grid, mean, label=f"{label} ({len(runs)} seeds)")[0]
+            line = ax.plot(grid, mean, label=f"{label} ({len(runs)} seed{'s' if len(runs) > 1 else ''})")[0]
             ax.fill_between(grid, low, high, color=line.get_color(), alpha=0.2)
         ax_err.axhline(pid, color="0.3", linestyle=":", linewidth=1)
     ax_err.set(xlabel="frames (robot steps)", ylabel="validation mean error (m)", yscale="log",
