@@ -139,7 +139,9 @@ def _train_command(args: argparse.Namespace) -> int:
     config = load_config(args.algo, args.preset, overrides)
     out = Path(args.out or f"runs/{args.algo}_{args.preset}_{args.policy}_{args.robot}_{args.reward_mode}_s{args.seed}")
     result = train(config, out, resume=args.resume, progress=not args.quiet)
-    best = f"{result.best_validation_error_m:.4f} m" if result.best_checkpoint else "none (every validation ended early)"
+    best = f"{result.best_validation_error_m:.4f} m"
+    if result.best_validation_terminated:
+        best += " (no validation finished the path: every policy ended it early)"
     print(
         f"\n{result.frames} frames in {result.wall_s:.0f} s ({result.iterations} iterations); "
         f"best validation mean error: {best}\nRun written to {out}/ (best.pt, final.pt, metrics.csv, tb/)"

@@ -10,6 +10,7 @@ on each group's validation settings).
 from __future__ import annotations
 
 import argparse
+import functools
 import math
 import warnings
 from collections import defaultdict
@@ -23,8 +24,10 @@ import pandas as pd
 import yaml
 from matplotlib.figure import Figure
 
-from marl.eval import PIDController, run_evaluation
+from marl.eval import PIDController
 from marl.eval.artifacts import markdown_table
+from marl.train.config import TrainConfig
+from marl.train.trainer import validate_controller
 
 
 def load_run(folder: Path) -> tuple[dict, pd.DataFrame] | None:
@@ -34,16 +37,15 @@ def load_run(folder: Path) -> tuple[dict, pd.DataFrame] | None:
 
 
 def pid_validation_error(config: dict) -> float:
-    """The PID's mean error on the run's validation trajectory and training robot."""
-    evaluation = run_evaluation(
-        PIDController(),
-        robots=config["robot"],
-        trajectories=config["validation_trajectory"],
-        j_max=config["validation_j_max"],
-        robot_overrides=config["env_overrides"],
-        progress=False,
-    )
-    return float(evaluation.summary.iloc[0]["error_mean_m"])
+    """The PID's mean error on the run's validation path (the trainer's own validation)."""
+    keys = ("robot", "validation_trajectory", "validation_j_max", "env_overrides")
+    return _pid_error(yaml.safe_dump({k: config[k] for k in keys}))
+
+
+@functools.cache  # one evaluation per distinct validation setting: groups usually share it
+def _pid_error(settings_yaml: str) -> float:
+    settings = TrainConfig(**yaml.safe_load(settings_yaml))
+    return validate_controller(PIDController(), settings)["error_mean_m"]
 
 
 def first_reaching(metrics: pd.DataFrame, bound: float) -> tuple[float, float]:

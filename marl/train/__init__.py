@@ -37,6 +37,7 @@ _EXPORTS = {
     "train": "trainer",
     "make_training_env": "trainer",
     "validate_policy": "trainer",
+    "validate_controller": "trainer",
     "transfer": "zero_shot",
 }
 
@@ -56,6 +57,7 @@ __all__ = [
     "save_policy",
     "train",
     "transfer",
+    "validate_controller",
     "validate_policy",
 ]
 

@@ -46,7 +46,7 @@ from marl.train.algorithms import Algorithm, make_algorithm
 from marl.train.checkpoint import git_commit, policy_metadata, save_policy
 from marl.train.config import TrainConfig
 
-__all__ = ["TrainResult", "make_training_env", "train", "validate_policy"]
+__all__ = ["TrainResult", "make_training_env", "train", "validate_controller", "validate_policy"]
 
 _EPISODE_RETURN = (GROUP, "episode_reward")
 #: Added to the validation score of a run that terminated early (errors are < 10 m).
@@ -66,7 +66,9 @@ class TrainResult:
     iterations: int
     wall_s: float
     best_validation_error_m: float
-    best_checkpoint: Path | None
+    #: Whether the best policy still ended its validation path early (then no policy finished it).
+    best_validation_terminated: bool
+    best_checkpoint: Path
     final_checkpoint: Path
 
 
@@ -87,13 +89,21 @@ def make_training_env(config: TrainConfig) -> TransformedEnv:
 def validate_policy(module: torch.nn.Module, config: TrainConfig) -> dict[str, Any]:
     """Run ``module`` on the validation trajectory of the training robot (the evaluation
     harness, seed 0) and return its error statistics."""
-    from marl.eval import ActuatorPolicy, CentralPolicy, run_evaluation
+    from marl.eval import ActuatorPolicy, CentralPolicy
 
     if config.policy == "central":
         robot = Robot(config.robot, **config.env_overrides)
         controller = CentralPolicy(module, n_cables=robot.n_cables, dof=robot.dof, name="validation")
     else:
         controller = ActuatorPolicy(module, name="validation")
+    return validate_controller(controller, config)
+
+
+def validate_controller(controller: Any, config: TrainConfig) -> dict[str, Any]:
+    """Any :class:`marl.eval.Controller` (the PID too) on a run's validation path: mean and
+    median error, whether it ended early, and the score that ranks policies."""
+    from marl.eval import run_evaluation
+
     evaluation = run_evaluation(
         controller,
         robots=config.robot,
@@ -226,18 +236,29 @@ def train(config: TrainConfig, out: str | os.PathLike[str], *, resume: bool = Fa
     robot = Robot(config.robot, **config.env_overrides)
     training_meta = {"algo": config.algo, "preset": config.preset, "seed": config.seed, "config": config.to_dict()}
     commit = git_commit()  # the code that runs is the code at the start (a later commit is not)
+    best_path = out / "best.pt"
 
-    def checkpoint(path: Path, validation: dict[str, Any] | None) -> Path:
+    def checkpoint(path: Path, module: torch.nn.Module, validation: dict[str, Any]) -> Path:
         meta = policy_metadata(
             algorithm.policy_kind, robot, algorithm.network_metadata(),
             {**training_meta, "frames": counters["frames"], "iteration": counters["iteration"], "validation": validation},
             commit=commit,
         )
-        return save_policy(path, algorithm.deploy_module(), meta)
+        return save_policy(path, module, meta)
+
+    def validate() -> tuple[torch.nn.Module, dict[str, Any]]:
+        """Validate the current actor; keep it as best.pt if it beats every earlier one."""
+        module = algorithm.deploy_module()
+        validation = validate_policy(module, config)
+        if validation["score"] < counters["best_score"]:
+            counters["best_score"] = validation["score"]
+            counters["best_error_m"] = validation["error_mean_m"]
+            checkpoint(best_path, module, validation)
+        return module, validation
 
     remaining = config.total_frames - counters["frames"]
     logs = _Logs(out)
-    best_path = out / "best.pt" if (out / "best.pt").exists() else None
+    last_validation: tuple[int, torch.nn.Module, dict[str, Any]] | None = None
     collector = None
     try:
         if remaining > 0:
@@ -269,25 +290,22 @@ def train(config: TrainConfig, out: str | os.PathLike[str], *, resume: bool = Fa
                 row = {"iteration": counters["iteration"], "frames": counters["frames"], "wall_s": round(counters["wall_s"], 3),
                        "episodes": episodes, "episode_return": episode_return, **_losses_for_log(losses)}
                 if counters["iteration"] % config.validation_every == 0:
-                    validation = validate_policy(algorithm.deploy_module(), config)
+                    module, validation = validate()
+                    last_validation = (counters["iteration"], module, validation)
                     row.update(val_error_mean_m=validation["error_mean_m"], val_error_median_m=validation["error_median_m"],
                                val_terminated=validation["terminated"])
-                    if validation["score"] < counters["best_score"]:
-                        counters["best_score"] = validation["score"]
-                        counters["best_error_m"] = validation["error_mean_m"]
-                        best_path = checkpoint(out / "best.pt", validation)
                 logs.write(row)
                 bar.update(frames)
                 bar.set_postfix(ret=f"{episode_return:.2f}", val=f"{counters['best_error_m']:.4f}m", refresh=False)
                 if counters["iteration"] % config.checkpoint_every == 0:
                     _save_resume(out, algorithm, counters)
             bar.close()
-        final_validation = validate_policy(algorithm.deploy_module(), config)
-        final_path = checkpoint(out / "final.pt", final_validation)
-        if final_validation["score"] < counters["best_score"]:
-            counters["best_score"] = final_validation["score"]
-            counters["best_error_m"] = final_validation["error_mean_m"]
-            best_path = checkpoint(out / "best.pt", final_validation)
+        # The final policy is validated once: the last iteration's validation serves if it ran.
+        if last_validation is not None and last_validation[0] == counters["iteration"]:
+            _, module, final_validation = last_validation
+        else:
+            module, final_validation = validate()
+        final_path = checkpoint(out / "final.pt", module, final_validation)
     finally:
         # Whatever stopped the loop (the end, Ctrl-C, an error), keep what was learned.
         _save_resume(out, algorithm, counters)
@@ -300,6 +318,7 @@ def train(config: TrainConfig, out: str | os.PathLike[str], *, resume: bool = Fa
         iterations=counters["iteration"],
         wall_s=counters["wall_s"],
         best_validation_error_m=counters["best_error_m"],
+        best_validation_terminated=counters["best_score"] >= _TERMINATION_RANK,
         best_checkpoint=best_path,
         final_checkpoint=final_path,
     )

@@ -10,7 +10,7 @@ robustness report reads, and writes the report:
 - ``noisy/``: the training robot on ``noisy_fixed``;
 - ``pose/``: the training robot with pose-estimation noise (only the PID estimates a
   pose; the policy's runs are there for the comparison);
-- ``mismatch/``: the training robot with the elastic dynamics when the core has it;
+- ``mismatch/``: the training robot with the elastic cable dynamics (model mismatch);
 - ``report.md``: thesis table 5.1 with the numbers behind every mark, and
   ``transfer.md``: the per-robot error table with its ratio to the policy's own error on
   the training robot.
@@ -28,11 +28,9 @@ from typing import Any
 
 import pandas as pd
 
-import marl
 from marl.eval import PIDController, run_evaluation
 from marl.eval.artifacts import markdown_table
 from marl.eval.report import write_report
-from marl.robot import Robot
 from marl.train.checkpoint import env_overrides, load_policy
 from marl.train.config import TRACKING_TRAJECTORIES, TRANSFER_MASSES, TRANSFER_ROBOTS
 
@@ -43,14 +41,6 @@ def _policy_name(path: str | os.PathLike[str]) -> str:
     """``runs/NAME/best.pt`` -> NAME, ``policies/cdpr4_actuator.pt`` -> cdpr4_actuator."""
     path = Path(path)
     return path.parent.name if path.stem in ("best", "final") and path.parent.name else path.stem
-
-
-def _elastic_available(robot: str) -> bool:
-    try:
-        Robot(robot, dynamics="elastic")
-    except marl.ConfigError:
-        return False
-    return True
 
 
 def transfer(
@@ -83,9 +73,8 @@ def transfer(
         "mass": dict(robots=[trained], trajectories=list(trajectories), masses=list(masses)),
         "noisy": dict(robots=[trained], trajectories=["noisy_fixed"]),
         "pose": dict(robots=[trained], trajectories=list(trajectories), pose_noise=[pose_noise]),
+        "mismatch": dict(robots=[trained], trajectories=list(trajectories), dynamics=["elastic"]),
     }
-    if _elastic_available(trained):
-        studies["mismatch"] = dict(robots=[trained], trajectories=list(trajectories), dynamics=["elastic"])
     summaries = {}
     for name, study in studies.items():
         evaluation = run_evaluation(controllers, **study, **common)
