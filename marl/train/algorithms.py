@@ -16,6 +16,7 @@ the plain module that checkpoints store and the evaluation harness runs.
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Iterator
 from typing import Any
 
 import torch
@@ -100,7 +101,6 @@ class _CentralCritic(nn.Module):
 class Algorithm:
     """Networks, loss and optimiser of one algorithm, bound to an env's specs."""
 
-    name = ""
     off_policy = True
 
     def __init__(self, config: TrainConfig, env: Any) -> None:
@@ -126,12 +126,14 @@ class Algorithm:
         return self.policy
 
     def update(self, batch: TensorDictBase, learn: bool = True) -> dict[str, float]:
-        """Take in one collected batch ``[num_envs, T]`` and, if ``learn``, learn from it
-        (off-policy warm-up batches only fill the replay buffer); returns mean losses."""
-        raise NotImplementedError
-
-    def after_collection(self, frames: int) -> None:
-        """Hook called once per collected batch (exploration annealing)."""
+        """Take in one collected batch ``[num_envs, T]`` and, if ``learn``, learn from it;
+        returns mean losses. Off-policy (this default): the batch joins the replay buffer
+        (warm-up batches only fill it), then ``updates_per_batch`` sampled minibatches."""
+        assert self.buffer is not None
+        self.buffer.extend(batch.reshape(-1))
+        if not learn:
+            return {}
+        return self._learn(self.buffer.sample() for _ in range(self.config.updates_per_batch))
 
     @property
     def actor_outputs(self) -> int:
@@ -192,19 +194,18 @@ class Algorithm:
             storage=LazyTensorStorage(c.buffer_size), sampler=RandomSampler(), batch_size=c.batch_size
         )
 
-    def _off_policy_update(self, batch: TensorDictBase, learn: bool) -> dict[str, float]:
-        assert self.buffer is not None
-        self.buffer.extend(batch.reshape(-1))
-        if not learn:
-            return {}
+    def _learn(self, minibatches: Iterable[TensorDictBase]) -> dict[str, float]:
+        """One optimiser step per minibatch; the mean of each loss term over the steps."""
         totals: dict[str, float] = {}
-        for _ in range(self.config.updates_per_batch):
-            losses = self.loss(self.buffer.sample())
+        count = 0
+        for minibatch in minibatches:
+            losses = self.loss(minibatch)
             self._step(losses)
+            count += 1
             for key, value in losses.items():
                 if key.startswith("loss_"):
                     totals[key] = totals.get(key, 0.0) + float(value.detach())
-        return {k: v / self.config.updates_per_batch for k, v in totals.items()}
+        return {k: v / max(count, 1) for k, v in totals.items()}
 
     def _mlp(self, inputs: int, outputs: int) -> nn.Module:
         c = self.config
@@ -271,8 +272,6 @@ class Algorithm:
 class DDPG(Algorithm):
     """Deterministic policy gradient with a shared per-cable Q critic (thesis 1.4, 4.2.1)."""
 
-    name = "ddpg"
-
     def __init__(self, config: TrainConfig, env: Any) -> None:
         super().__init__(config, env)
         self.actor = ProbabilisticActor(
@@ -299,14 +298,9 @@ class DDPG(Algorithm):
         self.optimizer = torch.optim.Adam(self._param_groups(self.loss.actor_network_params, self.loss.value_network_params))
         self.buffer = self._make_buffer()
 
-    def update(self, batch: TensorDictBase, learn: bool = True) -> dict[str, float]:
-        return self._off_policy_update(batch, learn)
-
 
 class SAC(Algorithm):
     """Soft actor-critic with two shared per-cable Q critics (thesis 1.4, 4.2.3)."""
-
-    name = "sac"
 
     def __init__(self, config: TrainConfig, env: Any) -> None:
         super().__init__(config, env)
@@ -334,15 +328,11 @@ class SAC(Algorithm):
     def actor_outputs(self) -> int:
         return 2
 
-    def update(self, batch: TensorDictBase, learn: bool = True) -> dict[str, float]:
-        return self._off_policy_update(batch, learn)
-
 
 class PPO(Algorithm):
     """Clipped PPO with GAE; a per-cable or (``centralised_critic``) centralised value
     network (thesis 1.4, 4.2.2)."""
 
-    name = "ppo"
     off_policy = False
 
     def __init__(self, config: TrainConfig, env: Any) -> None:
@@ -376,18 +366,14 @@ class PPO(Algorithm):
         data = batch.reshape(-1)
         size = data.shape[0]
         minibatch = min(self.config.minibatch_size, size)
-        totals: dict[str, float] = {}
-        count = 0
-        for _ in range(self.config.epochs):
-            order = torch.randperm(size)
-            for start in range(0, size - minibatch + 1, minibatch):
-                losses = self.loss(data[order[start : start + minibatch]])
-                self._step(losses)
-                count += 1
-                for key, value in losses.items():
-                    if key.startswith("loss_"):
-                        totals[key] = totals.get(key, 0.0) + float(value.detach())
-        return {k: v / max(count, 1) for k, v in totals.items()}
+
+        def minibatches() -> Iterator[TensorDictBase]:
+            for _ in range(self.config.epochs):
+                order = torch.randperm(size)
+                for start in range(0, size - minibatch + 1, minibatch):
+                    yield data[order[start : start + minibatch]]
+
+        return self._learn(minibatches())
 
 
 ALGORITHM_CLASSES: dict[str, type[Algorithm]] = {"ddpg": DDPG, "sac": SAC, "ppo": PPO}

@@ -283,7 +283,6 @@ def train(config: TrainConfig, out: str | os.PathLike[str], *, resume: bool = Fa
                 counters["frames"] += frames
                 counters["iteration"] += 1
                 losses = algorithm.update(batch, learn=counters["frames"] > warmup)
-                algorithm.after_collection(frames)
                 collector.update_policy_weights_()
                 episodes, episode_return = _episode_return(batch)
                 counters["wall_s"] = time.perf_counter() - start
