@@ -141,7 +141,7 @@ def _train_command(args: argparse.Namespace) -> int:
     result = train(config, out, resume=args.resume, progress=not args.quiet)
     best = f"{result.best_validation_error_m:.4f} m"
     if result.best_validation_terminated:
-        best += " (no validation finished the path: every policy ended it early)"
+        best += " (every validation ended the path early)"
     print(
         f"\n{result.frames} frames in {result.wall_s:.0f} s ({result.iterations} iterations); "
         f"best validation mean error: {best}\nRun written to {out}/ (best.pt, final.pt, metrics.csv, tb/)"

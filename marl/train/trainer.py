@@ -66,9 +66,9 @@ class TrainResult:
     iterations: int
     wall_s: float
     best_validation_error_m: float
-    #: Whether the best policy still ended its validation path early (then no policy finished it).
+    #: Whether the best policy still ended its validation path early (then none finished it).
     best_validation_terminated: bool
-    best_checkpoint: Path
+    best_checkpoint: Path | None
     final_checkpoint: Path
 
 
@@ -236,29 +236,18 @@ def train(config: TrainConfig, out: str | os.PathLike[str], *, resume: bool = Fa
     robot = Robot(config.robot, **config.env_overrides)
     training_meta = {"algo": config.algo, "preset": config.preset, "seed": config.seed, "config": config.to_dict()}
     commit = git_commit()  # the code that runs is the code at the start (a later commit is not)
-    best_path = out / "best.pt"
 
-    def checkpoint(path: Path, module: torch.nn.Module, validation: dict[str, Any]) -> Path:
+    def checkpoint(path: Path, validation: dict[str, Any] | None) -> Path:
         meta = policy_metadata(
             algorithm.policy_kind, robot, algorithm.network_metadata(),
             {**training_meta, "frames": counters["frames"], "iteration": counters["iteration"], "validation": validation},
             commit=commit,
         )
-        return save_policy(path, module, meta)
-
-    def validate() -> tuple[torch.nn.Module, dict[str, Any]]:
-        """Validate the current actor; keep it as best.pt if it beats every earlier one."""
-        module = algorithm.deploy_module()
-        validation = validate_policy(module, config)
-        if validation["score"] < counters["best_score"]:
-            counters["best_score"] = validation["score"]
-            counters["best_error_m"] = validation["error_mean_m"]
-            checkpoint(best_path, module, validation)
-        return module, validation
+        return save_policy(path, algorithm.deploy_module(), meta)
 
     remaining = config.total_frames - counters["frames"]
     logs = _Logs(out)
-    last_validation: tuple[int, torch.nn.Module, dict[str, Any]] | None = None
+    best_path = out / "best.pt" if (out / "best.pt").exists() else None
     collector = None
     try:
         if remaining > 0:
@@ -289,22 +278,28 @@ def train(config: TrainConfig, out: str | os.PathLike[str], *, resume: bool = Fa
                 row = {"iteration": counters["iteration"], "frames": counters["frames"], "wall_s": round(counters["wall_s"], 3),
                        "episodes": episodes, "episode_return": episode_return, **_losses_for_log(losses)}
                 if counters["iteration"] % config.validation_every == 0:
-                    module, validation = validate()
-                    last_validation = (counters["iteration"], module, validation)
+                    # deploy_module() builds a network (drawing its initial weights from torch's
+                    # RNG), so validation and checkpoints are part of a run's random stream:
+                    # changing how often they call it changes every later iteration.
+                    validation = validate_policy(algorithm.deploy_module(), config)
                     row.update(val_error_mean_m=validation["error_mean_m"], val_error_median_m=validation["error_median_m"],
                                val_terminated=validation["terminated"])
+                    if validation["score"] < counters["best_score"]:
+                        counters["best_score"] = validation["score"]
+                        counters["best_error_m"] = validation["error_mean_m"]
+                        best_path = checkpoint(out / "best.pt", validation)
                 logs.write(row)
                 bar.update(frames)
                 bar.set_postfix(ret=f"{episode_return:.2f}", val=f"{counters['best_error_m']:.4f}m", refresh=False)
                 if counters["iteration"] % config.checkpoint_every == 0:
                     _save_resume(out, algorithm, counters)
             bar.close()
-        # The final policy is validated once: the last iteration's validation serves if it ran.
-        if last_validation is not None and last_validation[0] == counters["iteration"]:
-            _, module, final_validation = last_validation
-        else:
-            module, final_validation = validate()
-        final_path = checkpoint(out / "final.pt", module, final_validation)
+        final_validation = validate_policy(algorithm.deploy_module(), config)
+        final_path = checkpoint(out / "final.pt", final_validation)
+        if final_validation["score"] < counters["best_score"]:
+            counters["best_score"] = final_validation["score"]
+            counters["best_error_m"] = final_validation["error_mean_m"]
+            best_path = checkpoint(out / "best.pt", final_validation)
     finally:
         # Whatever stopped the loop (the end, Ctrl-C, an error), keep what was learned.
         _save_resume(out, algorithm, counters)
