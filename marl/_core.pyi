@@ -6,13 +6,11 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-OBS_DIM: int
-
 class ConfigError(ValueError): ...
 class EnvStateError(RuntimeError): ...
 
 StepResult = tuple[
-    npt.NDArray[np.float32],  # observation (n, OBS_DIM)
+    npt.NDArray[np.float32],  # observation (n, len(Robot.observation_entries))
     npt.NDArray[np.float64],  # reward (n,)
     npt.NDArray[np.float64],  # (7, n): cable_length, target_length, current, tension, set_speed, action, saturated
     npt.NDArray[np.float64],  # (3, dof): ee_position, ee_velocity, target_position
@@ -28,6 +26,7 @@ class Robot:
     description: str
     dof: int
     n_cables: int
+    observation_entries: list[str]
     anchors: npt.NDArray[np.float64]
     attachments: npt.NDArray[np.float64]
     frame: npt.NDArray[np.float64]

@@ -132,10 +132,13 @@ def _torch_quiet_threads() -> None:
 
 def _train_command(args: argparse.Namespace) -> int:
     _torch_quiet_threads()
+    from marl._util import deep_merge
     from marl.train import load_config, parse_overrides, train
 
     overrides = parse_overrides(args.set)
     overrides.update(robot=args.robot, reward_mode=args.reward_mode, seed=args.seed, policy=args.policy)
+    if args.observation is not None:
+        overrides = deep_merge(overrides, {"env_overrides": {"observation": {"layout": args.observation}}})
     config = load_config(args.algo, args.preset, overrides)
     out = Path(args.out or f"runs/{args.algo}_{args.preset}_{args.policy}_{args.robot}_{args.reward_mode}_s{args.seed}")
     result = train(config, out, resume=args.resume, progress=not args.quiet)
@@ -175,6 +178,7 @@ def _transfer_command(args: argparse.Namespace) -> int:
 def _add_train_parsers(commands) -> None:
     from marl.train.config import (
         ALGORITHMS,
+        OBSERVATION_LAYOUTS,
         POLICIES,
         PRESETS,
         TRACKING_TRAJECTORIES,
@@ -188,6 +192,11 @@ def _add_train_parsers(commands) -> None:
     tr.add_argument("--reward-mode", choices=marl.reward_modes(), default="collaborative")
     tr.add_argument("--preset", choices=PRESETS, default="fast", help="configs/train/<algo>.yaml preset (default fast)")
     tr.add_argument("--policy", choices=POLICIES, default="actuator", help="actuator: shared per-cable policy; central: the conventional policy")
+    tr.add_argument(
+        "--observation", choices=list(OBSERVATION_LAYOUTS), default=None,
+        help="per-cable observation layout: thesis (eq. 5.2) or anticipation (eq. 5.2 and the previous target "
+        "length); default: the preset's (thesis unless it sets env_overrides.observation.layout)",
+    )
     tr.add_argument("--seed", type=int, default=0)
     tr.add_argument("--out", default=None, help="run folder (default runs/<algo>_<preset>_<policy>_<robot>_<reward>_s<seed>)")
     tr.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="override any training setting, e.g. actor_lr=1e-4 env_overrides.mass=1.45")

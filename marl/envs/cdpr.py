@@ -141,7 +141,7 @@ class CDPRParallelEnv(ParallelEnv):
         # One space object per agent, created once: PettingZoo requires the same object
         # on every call (so that seeding a space sticks).
         self.observation_spaces = {
-            agent: spaces.Box(-1.0, 1.0, shape=(_core.OBS_DIM,), dtype=np.float32) for agent in self.possible_agents
+            agent: spaces.Box(-1.0, 1.0, shape=(len(self.robot.observation_entries),), dtype=np.float32) for agent in self.possible_agents
         }
         self.action_spaces = {agent: spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32) for agent in self.possible_agents}
         state_dim = _core.central_dims(self.robot.n_cables, self.robot.dof)[1]

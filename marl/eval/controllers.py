@@ -100,6 +100,9 @@ class Controller(ABC):
     #: Whether the controller estimates the end-effector pose (so that a pose-estimation
     #: error applies to it).
     uses_pose_estimate: bool = False
+    #: The ``observation.layout`` the controller reads (``"thesis"``, ``"anticipation"``);
+    #: None: any. The harness runs it on robots built with that layout.
+    observation_layout: str | None = None
 
     @abstractmethod
     def reset(self, robot: Robot, *, seeds: Sequence[int] = (0,), pose_noise_std: float = 0.0) -> None: ...
@@ -231,23 +234,30 @@ def _run_module(module: Any, inputs: np.ndarray) -> np.ndarray:
 
 class ActuatorPolicy(Controller):
     """A shared actuator-level torch policy (the thesis's "multiRL"): one module maps each
-    cable's observation [..., 6] to its action [..., 1], so the same weights drive 4, 8
-    or 12 cables. The module is put in eval mode and run without gradients."""
+    cable's observation [..., d] to its action [..., 1], so the same weights drive 4, 8
+    or 12 cables. The module is put in eval mode and run without gradients.
+    ``observation_layout`` names the layout the module reads (d = 6 for ``"thesis"``,
+    7 for ``"anticipation"``); a robot of another layout is refused."""
 
-    def __init__(self, module: Any, *, name: str = "actuator_policy") -> None:
+    def __init__(self, module: Any, *, name: str = "actuator_policy", observation_layout: str | None = None) -> None:
         _torch()
         self.module = _eval_mode(module)
         self.name = name
+        self.observation_layout = observation_layout
 
     def reset(self, robot: Robot, *, seeds: Sequence[int] = (0,), pose_noise_std: float = 0.0) -> None:
-        pass
+        if self.observation_layout is not None and robot.observation_layout != self.observation_layout:
+            raise IncompatibleRobotError(
+                f"{self.name} reads the {self.observation_layout!r} observation layout; robot {robot.name!r} "
+                f"produces {robot.observation_layout!r} (build it with observation.layout: {self.observation_layout})"
+            )
 
     def act(self, batch: ObservationBatch) -> np.ndarray:
         out = _run_module(self.module, batch.observation)
         if out.shape not in ((batch.batch_size, batch.n_cables, 1), (batch.batch_size, batch.n_cables)):
             raise ValueError(
                 f"{self.name}: the module maps observations {batch.observation.shape} to {out.shape}; "
-                "an actuator-level policy must map [..., 6] to [..., 1]"
+                "an actuator-level policy must map [..., d] to [..., 1]"
             )
         return out.reshape(batch.batch_size, batch.n_cables)
 

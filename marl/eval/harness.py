@@ -235,22 +235,33 @@ def run_evaluation(
     if any(not np.isfinite(p) or p < 0 for p in noise_list):
         raise ValueError(f"pose_noise must be finite and >= 0, got {noise_list}")
 
-    # Build (and so validate) every robot variant and env before running anything.
+    # Build (and so validate) every robot variant and env before running anything; a
+    # controller that reads another observation layout gets the same robot with that layout.
+    layouts = sorted({c.observation_layout for c in resolved if c.observation_layout is not None})
     variants = []
     for robot_name, mass, model in itertools.product(
         _as_list(robots, "robots"), _as_list(masses, "masses"), _as_list(dynamics, "dynamics")
     ):
-        robot = Robot(robot_name, **deep_merge(robot_overrides or {}, _robot_overrides(mass, model, j_max)))
-        envs = {t: _core.Env(robot._core, _REWARD_MODE, t, _episode_cap(robot, t, max_cycles), 0) for t in trajectory_list}
-        variants.append((robot, envs))
+        overrides = deep_merge(robot_overrides or {}, _robot_overrides(mass, model, j_max))
+        robot = Robot(robot_name, **overrides)
+        by_layout = {robot.observation_layout: robot}
+        for layout in layouts:
+            if layout not in by_layout:
+                by_layout[layout] = Robot(robot_name, **deep_merge(overrides, {"observation": {"layout": layout}}))
+        envs = {
+            layout: {t: _core.Env(r._core, _REWARD_MODE, t, _episode_cap(r, t, max_cycles), 0) for t in trajectory_list}
+            for layout, r in by_layout.items()
+        }
+        variants.append((robot, by_layout, envs))
 
     jobs = [
-        (controller, robot, envs, trajectory, noise, seed)
-        for robot, envs in variants
+        (controller, by_layout[layout], envs[layout], trajectory, noise, seed)
+        for robot, by_layout, envs in variants
         for trajectory in trajectory_list
         for noise in noise_list
         for seed in seed_list
         for controller in resolved
+        for layout in [controller.observation_layout or robot.observation_layout]
     ]
     runs: list[Run] = []
     started = time.perf_counter()
@@ -285,10 +296,10 @@ def run_evaluation(
     config = {
         "marl_version": marl.__version__,
         "controllers": {c.name: c.describe() for c in resolved},
-        "robots": [robot.name for robot, _ in variants],
+        "robots": [robot.name for robot, _, _ in variants],
         "trajectories": trajectory_list,
-        "masses_kg": sorted({robot.mass for robot, _ in variants}),
-        "dynamics": sorted({robot.dynamics for robot, _ in variants}),
+        "masses_kg": sorted({robot.mass for robot, _, _ in variants}),
+        "dynamics": sorted({robot.dynamics for robot, _, _ in variants}),
         "pose_noise_m": noise_list,
         "seeds": seed_list,
         "j_max": j_max,
@@ -296,7 +307,7 @@ def run_evaluation(
         "robot_overrides": dict(robot_overrides or {}),
         "reward_mode": _REWARD_MODE,
     }
-    robot_yaml = {f"{robot.name}__m{robot.mass:g}__{robot.dynamics}": robot.to_yaml() for robot, _ in variants}
+    robot_yaml = {f"{robot.name}__m{robot.mass:g}__{robot.dynamics}": robot.to_yaml() for robot, _, _ in variants}
     return Evaluation(runs=runs, config=config, robot_yaml=robot_yaml, elapsed_s=elapsed)
 
 

@@ -10,7 +10,7 @@ the wrapped PettingZoo env work unchanged:
 ================================  ===================  ========================
 key                               shape                dtype
 ================================  ===================  ========================
-``("cable", "observation")``      ``[B, n, 6]``        float32, in [-1, 1]
+``("cable", "observation")``      ``[B, n, d]``        float32, in [-1, 1]
 ``("cable", "action")``           ``[B, n, 1]``        float32, in [-1, 1]
 ``("cable", "reward")``           ``[B, n, 1]``        float32
 ``("cable", "done")`` (and
@@ -23,6 +23,9 @@ key                               shape                dtype
 ``("cable", "info", key)``
 (``return_info``)                 ``[B, n, ...]``      float32
 ================================  ===================  ========================
+
+d is the length of the robot's observation layout (6 for the thesis's eq. 5.2, 7 for
+``observation.layout: anticipation``; ``robot.observation_entries`` names them).
 
 Episodes end per env (all cables of a robot end together); torchrl resets ended envs
 through ``"_reset"`` (``Collector`` and ``rollout`` do this), and only those envs move to
@@ -134,7 +137,8 @@ class CDPREnv(EnvBase):
 
     def _make_specs(self) -> None:
         b, n, device = self.num_envs, self.n_cables, self.device
-        group_obs = {"observation": Bounded(-1.0, 1.0, shape=(b, n, 6), dtype=torch.float32, device=device)}
+        obs_dim = len(self.robot.observation_entries)
+        group_obs = {"observation": Bounded(-1.0, 1.0, shape=(b, n, obs_dim), dtype=torch.float32, device=device)}
         if self.return_info:
             group_obs["info"] = Composite(
                 {key: Unbounded(shape=(b, n, *self._info(key).shape[2:]), device=device) for key in INFO_KEYS},

@@ -1,10 +1,10 @@
-"""DDPG, SAC and PPO for the shared actuator-level policy, from torchrl's building blocks.
+"""DDPG, TD3, SAC and PPO for the shared actuator-level policy, from torchrl's building blocks.
 
 Every algorithm works on the ``"cable"`` group of :class:`marl.torchrl.CDPREnv`:
 observations ``[B, n, 6]``, actions, rewards and dones ``[B, n, 1]``. Actor and critics are
 ``MultiAgentMLP``\\ s with ``share_params=True`` (one network for every cable) behind the
 fixed :class:`~marl.train.networks.CableFeatures`; the losses are torchrl's
-(``DDPGLoss``, ``SACLoss``, ``ClipPPOLoss``), target networks follow ``SoftUpdate``,
+(``DDPGLoss``, ``TD3Loss``, ``SACLoss``, ``ClipPPOLoss``), target networks follow ``SoftUpdate``,
 off-policy data goes through a ``TensorDictReplayBuffer``, DDPG explores with additive
 Gaussian noise (``AdditiveGaussianModule``).
 
@@ -26,13 +26,12 @@ from torch import nn
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.data.replay_buffers.samplers import RandomSampler
 from torchrl.modules import AdditiveGaussianModule, MultiAgentMLP, ProbabilisticActor, TanhDelta, TanhNormal, ValueOperator
-from torchrl.objectives import ClipPPOLoss, DDPGLoss, SACLoss, SoftUpdate, ValueEstimators
+from torchrl.objectives import ClipPPOLoss, DDPGLoss, SACLoss, SoftUpdate, TD3Loss, ValueEstimators
 
 from marl.torchrl.env import GROUP
 from marl.train.config import TrainConfig
 from marl.train.networks import (
     ACTIVATIONS,
-    OBS_DIM,
     ActuatorPolicyNet,
     CableFeatures,
     CentralPolicyNet,
@@ -48,13 +47,15 @@ ACTION = (GROUP, "action")
 CENTRAL_OBS = "central_observation"
 
 
-def _shared_mlp(config: TrainConfig, n_agents: int, inputs: int, outputs: int, centralised: bool = False) -> MultiAgentMLP:
+def _shared_mlp(
+    config: TrainConfig, n_agents: int, inputs: int, outputs: int, centralised: bool = False, share_params: bool = True
+) -> MultiAgentMLP:
     return MultiAgentMLP(
         n_agent_inputs=inputs,
         n_agent_outputs=outputs,
         n_agents=n_agents,
         centralised=centralised,
-        share_params=True,
+        share_params=share_params,
         depth=config.hidden_layers,
         num_cells=config.hidden_units,
         activation_class=ACTIVATIONS[config.activation],
@@ -110,7 +111,11 @@ class Algorithm:
         #: ``policy: central``: one network on the centralised observation (eq. 5.1).
         self.central = config.policy == "central"
         self.central_dim = env.observation_spec[CENTRAL_OBS].shape[-1] if self.central else 0
-        self.features = TensorDictModule(CableFeatures(config.difference_gain), in_keys=[OBS], out_keys=[FEATURES])
+        #: The robot's observation layout (``observation.layout``), which the policy records.
+        self.layout = env.robot.observation_layout
+        features = CableFeatures(config.difference_gain, self.layout)
+        self.obs_dim = features.dim
+        self.features = TensorDictModule(features, in_keys=[OBS], out_keys=[FEATURES])
         self.actor_mlp: nn.Module
         self.policy: TensorDictModule
         self.loss: Any
@@ -148,7 +153,7 @@ class Algorithm:
             net = CentralPolicyNet(self.central_dim, self.n_agents, *shape, self.actor_outputs)
             state = {k: v.detach().clone() for k, v in self.actor_mlp.state_dict().items()}
         else:
-            net = ActuatorPolicyNet(*shape, c.difference_gain, self.actor_outputs)
+            net = ActuatorPolicyNet(*shape, c.difference_gain, self.actor_outputs, self.layout)
             state = {k: v.detach().clone() for k, v in self.actor_mlp.params.flatten_keys(".").items()}
         net.mlp.load_state_dict(state)
         net.eval()
@@ -179,8 +184,12 @@ class Algorithm:
 
     # -- helpers ------------------------------------------------------------------------
 
+    def _loss_terms(self, losses: TensorDictBase) -> list[str]:
+        """The loss terms this optimiser step minimises (all of them by default)."""
+        return [key for key in losses.keys() if key.startswith("loss_")]
+
     def _step(self, losses: TensorDictBase) -> None:
-        total = sum(value for key, value in losses.items() if key.startswith("loss_"))
+        total = sum(losses[key] for key in self._loss_terms(losses))
         self.optimizer.zero_grad(set_to_none=True)
         total.backward()
         torch.nn.utils.clip_grad_norm_(self.loss.parameters(), self.config.max_grad_norm)
@@ -220,7 +229,7 @@ class Algorithm:
             net: nn.Module = _PerCable(self.actor_mlp, self.n_agents, outputs)
             in_keys = [CENTRAL_OBS]
         else:
-            self.actor_mlp = _shared_mlp(self.config, self.n_agents, OBS_DIM, outputs)
+            self.actor_mlp = _shared_mlp(self.config, self.n_agents, self.obs_dim, outputs)
             net, in_keys = self.actor_mlp, [FEATURES]
         module = TensorDictModule(net if head is None else nn.Sequential(net, head), in_keys=in_keys, out_keys=out_keys)
         return module if self.central else TensorDictSequential(self.features, module)
@@ -239,12 +248,37 @@ class Algorithm:
             return_log_prob=True,
         )
 
+    def _deterministic_actor(self) -> ProbabilisticActor:
+        """DDPG's and TD3's actor: the network's output squashed into the action range."""
+        return ProbabilisticActor(
+            module=self._actor_body([(GROUP, "param")]),
+            spec=self.action_spec,
+            in_keys=[(GROUP, "param")],
+            out_keys=[ACTION],
+            distribution_class=TanhDelta,
+            distribution_kwargs={"low": -1.0, "high": 1.0},
+            return_log_prob=False,
+        )
+
+    def _exploration(self) -> AdditiveGaussianModule:
+        """Additive Gaussian exploration noise of constant ``exploration_std``."""
+        std = float(self.config.exploration_std)
+        return AdditiveGaussianModule(
+            spec=self.action_spec, sigma_init=std, sigma_end=std, annealing_num_steps=1, action_key=ACTION
+        )
+
     def _q_network(self) -> TensorDictModule:
         out_keys = [(GROUP, "state_action_value")]
         if self.central:
             critic = _CentralCritic(self._mlp(self.central_dim + self.n_agents, 1), self.n_agents)
             return ValueOperator(critic, in_keys=[CENTRAL_OBS, ACTION], out_keys=out_keys)
-        mlp = _shared_mlp(self.config, self.n_agents, OBS_DIM + 1, 1)
+        # centralised_critic: Q_k of every cable's features and action, one network per
+        # cable (MADDPG). It sees the other winches' commands, so dQ_k/da_k is the effect
+        # of cable k's own command with the others held: what a decentralised critic
+        # cannot tell apart from the commands of the other cables that the shared policy
+        # correlates with its own (docs/training.md).
+        centralised = self.config.centralised_critic
+        mlp = _shared_mlp(self.config, self.n_agents, self.obs_dim + 1, 1, centralised=centralised, share_params=not centralised)
         value = ValueOperator(_ObsAction(mlp), in_keys=[FEATURES, ACTION], out_keys=out_keys)
         # The critic computes its own features so it never depends on what was stored.
         return TensorDictSequential(self.features, value)
@@ -254,7 +288,7 @@ class Algorithm:
         if self.central:
             critic = _CentralCritic(self._mlp(self.central_dim, 1), self.n_agents)
             return ValueOperator(critic, in_keys=[CENTRAL_OBS], out_keys=out_keys)
-        mlp = _shared_mlp(self.config, self.n_agents, OBS_DIM, 1, centralised=self.config.centralised_critic)
+        mlp = _shared_mlp(self.config, self.n_agents, self.obs_dim, 1, centralised=self.config.centralised_critic)
         return TensorDictSequential(self.features, ValueOperator(mlp, in_keys=[FEATURES], out_keys=out_keys))
 
     def _set_group_keys(self, **extra: Any) -> None:
@@ -274,29 +308,48 @@ class DDPG(Algorithm):
 
     def __init__(self, config: TrainConfig, env: Any) -> None:
         super().__init__(config, env)
-        self.actor = ProbabilisticActor(
-            module=self._actor_body([(GROUP, "param")]),
-            spec=self.action_spec,
-            in_keys=[(GROUP, "param")],
-            out_keys=[ACTION],
-            distribution_class=TanhDelta,
-            distribution_kwargs={"low": -1.0, "high": 1.0},
-            return_log_prob=False,
-        )
-        self.exploration = AdditiveGaussianModule(
-            spec=self.action_spec,
-            sigma_init=float(config.exploration_std),
-            sigma_end=float(config.exploration_std),
-            annealing_num_steps=1,
-            action_key=ACTION,
-        )
-        self.policy = TensorDictSequential(self.actor, self.exploration)
+        self.actor = self._deterministic_actor()
+        self.policy = TensorDictSequential(self.actor, self._exploration())
         self.loss = DDPGLoss(actor_network=self.actor, value_network=self._q_network(), delay_actor=True, delay_value=True)
         self._set_group_keys(state_action_value=(GROUP, "state_action_value"))
         self.loss.make_value_estimator(ValueEstimators.TD0, gamma=config.gamma)
         self.target_updater = SoftUpdate(self.loss, tau=config.tau)
         self.optimizer = torch.optim.Adam(self._param_groups(self.loss.actor_network_params, self.loss.value_network_params))
         self.buffer = self._make_buffer()
+
+
+class TD3(DDPG):
+    """DDPG with the three fixes of Fujimoto et al. (2018) that keep its critic honest:
+    two Q critics and the smaller of their targets, smoothed target actions (clipped
+    Gaussian noise on the target policy's action) and a delayed actor (one actor step per
+    ``policy_delay`` critic steps)."""
+
+    def __init__(self, config: TrainConfig, env: Any) -> None:
+        Algorithm.__init__(self, config, env)
+        self.actor = self._deterministic_actor()
+        self.policy = TensorDictSequential(self.actor, self._exploration())
+        self.loss = TD3Loss(
+            actor_network=self.actor,
+            qvalue_network=self._q_network(),
+            action_spec=self.action_spec[ACTION],
+            num_qvalue_nets=2,
+            policy_noise=float(config.target_noise),
+            noise_clip=float(config.target_noise_clip),
+            loss_function="l2",
+        )
+        self._set_group_keys(state_action_value=(GROUP, "state_action_value"), action=ACTION)
+        self.loss.make_value_estimator(ValueEstimators.TD0, gamma=config.gamma)
+        self.target_updater = SoftUpdate(self.loss, tau=config.tau)
+        self.optimizer = torch.optim.Adam(self._param_groups(self.loss.actor_network_params, self.loss.qvalue_network_params))
+        self.buffer = self._make_buffer()
+        self._critic_steps = 0
+
+    def _loss_terms(self, losses: TensorDictBase) -> list[str]:
+        # The actor (and, through the shared step, the targets) every policy_delay steps.
+        self._critic_steps += 1
+        if self._critic_steps % self.config.policy_delay:
+            return ["loss_qvalue"]
+        return ["loss_actor", "loss_qvalue"]
 
 
 class SAC(Algorithm):
@@ -376,7 +429,7 @@ class PPO(Algorithm):
         return self._learn(minibatches())
 
 
-ALGORITHM_CLASSES: dict[str, type[Algorithm]] = {"ddpg": DDPG, "sac": SAC, "ppo": PPO}
+ALGORITHM_CLASSES: dict[str, type[Algorithm]] = {"ddpg": DDPG, "td3": TD3, "sac": SAC, "ppo": PPO}
 
 
 def make_algorithm(config: TrainConfig, env: Any) -> Algorithm:

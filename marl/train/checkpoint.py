@@ -21,7 +21,8 @@ from typing import Any
 import torch
 
 from marl.robot import Robot
-from marl.train.networks import OBS_DIM, OBSERVATION_LAYOUT, ActuatorPolicyNet, CentralPolicyNet
+from marl.train.config import OBSERVATION_LAYOUTS
+from marl.train.networks import ActuatorPolicyNet, CentralPolicyNet, layout_name
 
 __all__ = ["FORMAT", "LoadedPolicy", "PolicyMismatchError", "check_compatible", "env_overrides", "load_policy", "save_policy"]
 
@@ -49,7 +50,7 @@ class LoadedPolicy:
 
         label = name or self.metadata.get("name", self.kind)
         if self.kind == "actuator":
-            return ActuatorPolicy(self.module, name=label)
+            return ActuatorPolicy(self.module, name=label, observation_layout=layout_name(self.metadata["observation"]["layout"]))
         central = self.metadata["central"]
         return CentralPolicy(self.module, n_cables=central["n_cables"], dof=central["dof"], name=label)
 
@@ -81,8 +82,9 @@ def policy_metadata(
         "format": FORMAT,
         "kind": kind,
         "observation": {
-            "layout": list(OBSERVATION_LAYOUT) if kind == "actuator" else "central eq. 5.1 (X_t, X_t-1, e_t, e_t-1, I_t)",
-            "dim": OBS_DIM if kind == "actuator" else 4 * robot.dof + robot.n_cables,
+            "layout": list(robot.observation_entries) if kind == "actuator" else "central eq. 5.1 (X_t, X_t-1, e_t, e_t-1, I_t)",
+            "layout_name": robot.observation_layout,
+            "dim": len(robot.observation_entries) if kind == "actuator" else 4 * robot.dof + robot.n_cables,
             "length_scale": float(observation["length_scale"]),
             "current_range": [float(x) for x in observation["current_range"]],
             "noise_std": float(observation["noise_std"]),
@@ -120,7 +122,8 @@ def build_module(metadata: dict[str, Any]) -> torch.nn.Module:
     net = metadata["network"]
     shape = dict(hidden_units=net["hidden_units"], hidden_layers=net["hidden_layers"], activation=net["activation"])
     if metadata["kind"] == "actuator":
-        return ActuatorPolicyNet(difference_gain=net["difference_gain"], outputs=net["outputs"], **shape)
+        layout = layout_name(metadata["observation"]["layout"])
+        return ActuatorPolicyNet(difference_gain=net["difference_gain"], outputs=net["outputs"], layout=layout, **shape)
     central = metadata["central"]
     return CentralPolicyNet(central["in_features"], central["n_cables"], outputs_per_cable=net["outputs"], **shape)
 
@@ -139,9 +142,10 @@ def load_policy(path: str | os.PathLike[str]) -> LoadedPolicy:
         raise PolicyMismatchError(f"{path} is not a {FORMAT} checkpoint (found format {found!r})")
     metadata = blob["metadata"]
     layout = metadata["observation"]["layout"]
-    if metadata["kind"] == "actuator" and list(layout) != list(OBSERVATION_LAYOUT):
+    if metadata["kind"] == "actuator" and tuple(layout) not in OBSERVATION_LAYOUTS.values():
         raise PolicyMismatchError(
-            f"{path}: the policy expects observations {layout}, this version of marl produces {list(OBSERVATION_LAYOUT)}"
+            f"{path}: the policy expects observations {layout}, which is none of this version's layouts "
+            f"({', '.join(f'{name}: {list(entries)}' for name, entries in OBSERVATION_LAYOUTS.items())})"
         )
     module = build_module(metadata)
     try:
@@ -157,8 +161,10 @@ def env_overrides(policy: LoadedPolicy | dict[str, Any]) -> dict[str, Any]:
     ``marl.parallel_env(robot="cdpr12", **env_overrides(policy))``."""
     metadata = policy.metadata if isinstance(policy, LoadedPolicy) else policy
     obs = metadata["observation"]
+    observation = {"layout": layout_name(obs["layout"])} if metadata["kind"] == "actuator" else {}
     return {
         "observation": {
+            **observation,
             "length_scale": obs["length_scale"],
             "current_range": obs["current_range"],
             "noise_std": obs["noise_std"],
@@ -176,6 +182,11 @@ def check_compatible(policy: LoadedPolicy | dict[str, Any], robot: Robot) -> Non
     trained = metadata["observation"]
     here = robot.config["observation"]
     problems = []
+    if metadata["kind"] == "actuator" and tuple(robot.observation_entries) != tuple(trained["layout"]):
+        problems.append(
+            f"observation layout {robot.observation_layout!r} {list(robot.observation_entries)} "
+            f"(the policy reads {layout_name(trained['layout'])!r} {list(trained['layout'])})"
+        )
     if float(here["length_scale"]) != trained["length_scale"]:
         problems.append(f"length_scale {here['length_scale']} m (trained with {trained['length_scale']} m)")
     if [float(x) for x in here["current_range"]] != trained["current_range"]:

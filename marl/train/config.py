@@ -21,13 +21,20 @@ from marl._util import deep_merge
 
 __all__ = ["ALGORITHMS", "CONFIG_DIR", "PRESETS", "TrainConfig", "load_config", "parse_overrides"]
 
-ALGORITHMS = ("ddpg", "sac", "ppo")
+ALGORITHMS = ("ddpg", "td3", "sac", "ppo")
 PRESETS = ("thesis", "fast", "smoke")
 POLICIES = ("actuator", "central")
 #: Defaults of `marl transfer` (kept here: importing them must not import torch).
 TRANSFER_ROBOTS = ("cdpr4", "cdpr8", "cdpr8_crossed", "cdpr12")
 TRANSFER_MASSES = (0.5, 1.45, 2.0)
 TRACKING_TRAJECTORIES = ("spiral", "cardioid", "insect")
+#: The per-cable observation of each ``observation.layout`` (docs/model.md §5), in order:
+#: thesis eq. 5.2, and eq. 5.2 followed by the previous target length (the core's
+#: ``ObservationLayout::entries``, which ``marl.Robot(...).observation_entries`` returns).
+OBSERVATION_LAYOUTS: dict[str, tuple[str, ...]] = {
+    "thesis": ("L_t-3", "L_t-2", "L_t-1", "L_t", "L_target_t", "I_t"),
+    "anticipation": ("L_t-3", "L_t-2", "L_t-1", "L_t", "L_target_t", "I_t", "L_target_t-1"),
+}
 CONFIG_DIR = Path(__file__).resolve().parents[2] / "configs" / "train"
 
 
@@ -70,6 +77,10 @@ class TrainConfig:
     updates_per_batch: int = 32
     warmup_frames: int = 4096
     exploration_std: float = 0.05
+    #: TD3: std and clip of the noise on the target policy's action, critic steps per actor step.
+    target_noise: float = 0.05
+    target_noise_clip: float = 0.1
+    policy_delay: int = 2
     alpha: float = 0.01
     fixed_alpha: bool = True
     # -- on-policy (ppo) --
@@ -100,7 +111,7 @@ class TrainConfig:
             raise ValueError(f"activation: choose one of {', '.join(ACTIVATIONS)}, got {self.activation!r}")
         positive_ints = ("num_envs", "max_cycles", "frames_per_batch", "total_frames", "hidden_units", "hidden_layers",
                          "buffer_size", "batch_size", "updates_per_batch", "epochs", "minibatch_size",
-                         "validation_every", "checkpoint_every")
+                         "validation_every", "checkpoint_every", "policy_delay")
         for name in positive_ints:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
@@ -114,7 +125,8 @@ class TrainConfig:
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or not 0.0 <= value <= 1.0:
                 raise ValueError(f"{name}: must lie in [0, 1], got {value!r}")
-        for name in ("exploration_std", "alpha", "entropy_coef", "difference_gain", "warmup_frames"):
+        for name in ("exploration_std", "alpha", "entropy_coef", "difference_gain", "warmup_frames", "target_noise",
+                     "target_noise_clip"):
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or isinstance(value, bool) or value < 0:
                 raise ValueError(f"{name}: must be >= 0, got {value!r}")

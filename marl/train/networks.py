@@ -5,7 +5,9 @@ One small network is shared by every winch: it maps one cable's observation
 winch's action. During training it is a torchrl ``MultiAgentMLP`` with
 ``share_params=True`` over the ``"cable"`` group; for deployment the same weights are
 loaded into :class:`ActuatorPolicyNet`, a plain module on ``[..., 6]`` that runs on any
-number of cables.
+number of cables. The ``anticipation`` layout (``observation.layout`` of the robot config)
+appends L_target,t-1, so that the policy can feed the target's rate forward as a tracking
+controller does; its networks take ``[..., 7]``.
 
 :class:`CableFeatures` is a fixed (not learned) linear map placed in front of every
 network: length *differences* matter at the millimetre scale, which in the normalised
@@ -14,6 +16,7 @@ turns the observation into the target-length error and the three most recent len
 changes, multiplied by ``difference_gain``, plus L_t and I_t unchanged. It is part of the
 policy (recorded in every checkpoint) and identical for every cable, so it changes
 nothing about transfer; ``difference_gain=0`` selects the thesis's raw vector instead.
+For the anticipation layout it adds the target-length change L_target,t - L_target,t-1.
 """
 
 from __future__ import annotations
@@ -22,45 +25,62 @@ import torch
 from torch import nn
 from torchrl.modules import MLP
 
+from marl.train.config import OBSERVATION_LAYOUTS
+
 __all__ = [
     "ACTIVATIONS",
-    "OBSERVATION_LAYOUT",
+    "OBSERVATION_LAYOUTS",
     "ActuatorPolicyNet",
     "CableFeatures",
     "CentralPolicyNet",
     "StateIndependentScale",
+    "layout_name",
     "make_mlp",
 ]
-
-#: The per-cable observation a policy expects (thesis eq. 5.2), in order.
-OBSERVATION_LAYOUT = ("L_t-3", "L_t-2", "L_t-1", "L_t", "L_target_t", "I_t")
-OBS_DIM = len(OBSERVATION_LAYOUT)
 
 ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh, "elu": nn.ELU}
 
 
+def layout_name(entries: tuple[str, ...] | list[str]) -> str:
+    """The name of the layout with these entries; ValueError for any other list."""
+    for name, layout in OBSERVATION_LAYOUTS.items():
+        if tuple(entries) == layout:
+            return name
+    raise ValueError(f"unknown observation layout {list(entries)}; this version of marl has {list(OBSERVATION_LAYOUTS)}")
+
+
 class CableFeatures(nn.Module):
-    """[L_t - L_target, L_t - L_t-1, L_t-1 - L_t-2, L_t-2 - L_t-3] x gain, then L_t, I_t.
+    """[L_t - L_target, L_t - L_t-1, L_t-1 - L_t-2, L_t-2 - L_t-3] x gain, then L_t, I_t;
+    for the anticipation layout also (L_target,t - L_target,t-1) x gain, the target's rate.
 
     With ``gain == 0`` the observation passes through unchanged (the thesis's vector).
     """
 
-    def __init__(self, difference_gain: float = 100.0) -> None:
+    def __init__(self, difference_gain: float = 100.0, layout: str = "thesis") -> None:
         super().__init__()
         self.difference_gain = float(difference_gain)
+        dim = len(OBSERVATION_LAYOUTS[layout])
         if self.difference_gain == 0.0:
-            weight = torch.eye(OBS_DIM)
+            weight = torch.eye(dim)
         else:
             g = self.difference_gain
-            weight = torch.zeros(OBS_DIM, OBS_DIM)
-            l3, l2, l1, l0, target, current = range(OBS_DIM)
-            for column, (plus, minus) in enumerate(((l0, target), (l0, l1), (l1, l2), (l2, l3))):
+            weight = torch.zeros(dim, dim)
+            l3, l2, l1, l0, target, current = range(6)
+            differences = [(l0, target), (l0, l1), (l1, l2), (l2, l3)]
+            for column, (plus, minus) in enumerate(differences):
                 weight[plus, column] = g
                 weight[minus, column] = -g
             weight[l0, 4] = 1.0
             weight[current, 5] = 1.0
+            if layout == "anticipation":
+                weight[target, 6] = g
+                weight[6, 6] = -g
         # A buffer, not a parameter: the map is fixed, and it travels with the weights.
         self.register_buffer("weight", weight)
+
+    @property
+    def dim(self) -> int:
+        return self.weight.shape[0]
 
     def forward(self, observation: torch.Tensor) -> torch.Tensor:
         return observation @ self.weight
@@ -92,13 +112,16 @@ class StateIndependentScale(nn.Module):
 
 class ActuatorPolicyNet(nn.Module):
     """The deployable shared policy: features -> MLP -> tanh of the first output (the
-    deterministic action; stochastic policies keep their mean). Works on ``[..., 6]``
-    for any number of cables and returns ``[..., 1]`` in [-1, 1]."""
+    deterministic action; stochastic policies keep their mean). Works on ``[..., d]``
+    (d: the layout's length) for any number of cables and returns ``[..., 1]`` in [-1, 1]."""
 
-    def __init__(self, hidden_units: int, hidden_layers: int, activation: str, difference_gain: float, outputs: int) -> None:
+    def __init__(
+        self, hidden_units: int, hidden_layers: int, activation: str, difference_gain: float, outputs: int,
+        layout: str = "thesis",
+    ) -> None:
         super().__init__()
-        self.features = CableFeatures(difference_gain)
-        self.mlp = make_mlp(OBS_DIM, outputs, hidden_units, hidden_layers, activation)
+        self.features = CableFeatures(difference_gain, layout)
+        self.mlp = make_mlp(self.features.dim, outputs, hidden_units, hidden_layers, activation)
 
     def forward(self, observation: torch.Tensor) -> torch.Tensor:
         return torch.tanh(self.mlp(self.features(observation))[..., :1])

@@ -2,7 +2,7 @@
 //!
 //! A [`Batch`] holds `num_envs` [`EnvState`]s that share one robot and one set of
 //! options, and writes their outputs into structure-of-arrays buffers allocated once
-//! ([`BatchOutputs`]: observations `[num_envs, n, OBS_DIM]`, rewards `[num_envs, n]`, ...;
+//! ([`BatchOutputs`]: observations `[num_envs, n, obs_dim]`, rewards `[num_envs, n]`, ...;
 //! quantities of one shape and type share a buffer, named by the `*_FIELDS` lists),
 //! so that a binding can hand them out as arrays without copying. A step validates every
 //! action first (a bad one rejects the whole call and advances no env), then steps the
@@ -32,7 +32,7 @@ use std::sync::{Arc, OnceLock};
 use rayon::prelude::*;
 
 use crate::env::{
-    central_observation_dim, check_actions, state_dim, EnvOptions, EnvState, Outputs, OutputsMut, OBS_DIM,
+    central_observation_dim, check_actions, state_dim, EnvOptions, EnvState, Outputs, OutputsMut,
 };
 use crate::error::{BatchError, ConfigError, EnvError};
 use crate::robot::{Robot, Vec3};
@@ -82,7 +82,9 @@ pub struct BatchOptions {
 pub struct BatchOutputs {
     n_cables: usize,
     dof: usize,
-    /// `[num_envs, n, OBS_DIM]`.
+    /// Entries of one agent's observation.
+    obs_dim: usize,
+    /// `[num_envs, n, obs_dim]`.
     observation: Vec<f32>,
     /// `[num_envs, n]`.
     reward: Vec<f64>,
@@ -108,11 +110,12 @@ pub struct BatchOutputs {
 }
 
 impl BatchOutputs {
-    fn new(num_envs: usize, n: usize, dof: usize) -> Self {
+    fn new(num_envs: usize, n: usize, dof: usize, obs_dim: usize) -> Self {
         Self {
             n_cables: n,
             dof,
-            observation: vec![0.0; num_envs * n * OBS_DIM],
+            obs_dim,
+            observation: vec![0.0; num_envs * n * obs_dim],
             reward: vec![0.0; num_envs * n],
             cable: vec![0.0; num_envs * CABLE_FIELDS.len() * n],
             cable_flags: vec![false; num_envs * CABLE_FLAG_FIELDS.len() * n],
@@ -133,6 +136,10 @@ impl BatchOutputs {
 
     pub fn observation(&self) -> &[f32] {
         &self.observation
+    }
+    /// Entries of one agent's observation (the robot's observation layout).
+    pub fn obs_dim(&self) -> usize {
+        self.obs_dim
     }
     pub fn reward(&self) -> &[f64] {
         &self.reward
@@ -188,7 +195,7 @@ impl BatchOutputs {
         let check_value = |j: usize| self.check_values[i * CHECK_VALUE_FIELDS.len() + j];
         let (c, s) = (self.central_dim(), self.state_dim());
         Outputs {
-            observation: self.observation[i * n * OBS_DIM..(i + 1) * n * OBS_DIM].to_vec(),
+            observation: self.observation[i * n * self.obs_dim..(i + 1) * n * self.obs_dim].to_vec(),
             reward: rows(&self.reward, n),
             cable_length: cable(0),
             target_length: cable(1),
@@ -226,7 +233,7 @@ impl BatchOutputs {
         outputs_from_rows(
             n,
             (
-                &mut self.observation[i * n * OBS_DIM..(i + 1) * n * OBS_DIM],
+                &mut self.observation[i * n * self.obs_dim..(i + 1) * n * self.obs_dim],
                 &mut self.reward[i * n..(i + 1) * n],
                 &mut self.cable[i * cable..(i + 1) * cable],
                 &mut self.cable_flags[i * cable_flags..(i + 1) * cable_flags],
@@ -247,7 +254,7 @@ impl BatchOutputs {
         let n = self.n_cables;
         let (c, s) = (self.central_dim(), self.state_dim());
         (
-            self.observation.par_chunks_mut(n * OBS_DIM),
+            self.observation.par_chunks_mut(n * self.obs_dim),
             self.reward.par_chunks_mut(n),
             self.cable.par_chunks_mut(CABLE_FIELDS.len() * n),
             self.cable_flags.par_chunks_mut(CABLE_FLAG_FIELDS.len() * n),
@@ -387,10 +394,10 @@ impl Batch {
                 env
             })
             .collect();
-        let (n, dof) = (robot.n_cables(), robot.dof);
+        let (n, dof, obs) = (robot.n_cables(), robot.dof, robot.config.observation.layout.dim());
         Ok(Self {
-            outputs: BatchOutputs::new(batch.num_envs, n, dof),
-            final_outputs: batch.auto_reset.then(|| BatchOutputs::new(batch.num_envs, n, dof)),
+            outputs: BatchOutputs::new(batch.num_envs, n, dof, obs),
+            final_outputs: batch.auto_reset.then(|| BatchOutputs::new(batch.num_envs, n, dof, obs)),
             envs,
             pool,
             pool_pid: std::process::id(),

@@ -169,11 +169,51 @@ impl Default for ChecksConfig {
     }
 }
 
+/// Which entries each agent observes (docs/model.md §5). Both are per-cable only, so a
+/// policy of either layout runs on any number of cables.
+#[derive(Debug, Clone, Copy, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum ObservationLayout {
+    /// Thesis eq. 5.2: L_t-3, L_t-2, L_t-1, L_t, L_target,t, I_t.
+    #[default]
+    Thesis,
+    /// Eq. 5.2 followed by L_target,t-1: the target length's rate, the reference
+    /// information a tracking controller's feed-forward uses.
+    Anticipation,
+}
+
+impl ObservationLayout {
+    /// The entries of one agent's observation, in order.
+    pub fn entries(self) -> &'static [&'static str] {
+        const THESIS: [&str; 6] = ["L_t-3", "L_t-2", "L_t-1", "L_t", "L_target_t", "I_t"];
+        const ANTICIPATION: [&str; 7] = ["L_t-3", "L_t-2", "L_t-1", "L_t", "L_target_t", "I_t", "L_target_t-1"];
+        match self {
+            Self::Thesis => &THESIS,
+            Self::Anticipation => &ANTICIPATION,
+        }
+    }
+
+    /// Length of one agent's observation.
+    pub fn dim(self) -> usize {
+        self.entries().len()
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Thesis => "thesis",
+            Self::Anticipation => "anticipation",
+        }
+    }
+}
+
 /// How observations are normalised. These constants belong to the *policy*: a policy
 /// trained with one length scale must be run with the same one on every robot.
 #[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct ObservationConfig {
+    /// The entries of each agent's observation (default: the thesis's).
+    #[serde(default)]
+    pub layout: ObservationLayout,
     /// Cable lengths are normalised over [0, length_scale] m.
     pub length_scale: f64,
     /// Currents are normalised over this range, A (eq. 3.14).

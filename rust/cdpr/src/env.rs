@@ -29,13 +29,11 @@ use crate::robot::{project, Robot, Vec3};
 use crate::statics::tension_distribution;
 use crate::trajectory::{Trajectory, TrajectoryKind};
 
-/// Entries of one agent's observation: L_{t-3}, L_{t-2}, L_{t-1}, L_t, L_target,t, I_t.
-pub const OBS_DIM: usize = 6;
-
 /// Everything one step reports. Per-cable vectors have one entry per cable.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Outputs {
-    /// n x OBS_DIM, row-major, normalised to [-1, 1] (eq. 5.2), noise included.
+    /// n x obs_dim (the robot's [`crate::config::ObservationLayout`]), row-major,
+    /// normalised to [-1, 1] (eq. 5.2), noise included.
     pub observation: Vec<f32>,
     pub reward: Vec<f64>,
     /// Cable lengths L_k, m.
@@ -81,9 +79,9 @@ pub struct Outputs {
 }
 
 impl Outputs {
-    fn new(n: usize, dof: usize) -> Self {
+    fn new(n: usize, dof: usize, obs_dim: usize) -> Self {
         Self {
-            observation: vec![0.0; n * OBS_DIM],
+            observation: vec![0.0; n * obs_dim],
             reward: vec![0.0; n],
             cable_length: vec![0.0; n],
             target_length: vec![0.0; n],
@@ -297,6 +295,8 @@ pub struct EnvState {
     cable_error: Vec<f64>,
     /// Per cable: L_{t-3}, L_{t-2}, L_{t-1}, L_t.
     length_history: Vec<[f64; 4]>,
+    /// Per cable: L_target,t-1 and L_target,t.
+    target_length_history: Vec<[f64; 2]>,
     winding: Vec<f64>,
     applied_normalised: Vec<f64>,
     /// Drum speeds and rest lengths of the elastic model; `None` for the ideal one.
@@ -363,6 +363,7 @@ impl EnvState {
             previous_cable_error: vec![0.0; n],
             cable_error: vec![0.0; n],
             length_history: vec![[0.0; 4]; n],
+            target_length_history: vec![[0.0; 2]; n],
             winding: vec![0.0; n],
             applied_normalised: vec![0.0; n],
             winch,
@@ -461,6 +462,10 @@ impl EnvState {
         for (history, &length) in self.length_history.iter_mut().zip(out.cable_length.iter()) {
             *history = [length; 4];
         }
+        // A target at rest before the first step (as the PID's feed-forward assumes).
+        for (history, &length) in self.target_length_history.iter_mut().zip(out.target_length.iter()) {
+            *history = [length; 2];
+        }
         self.previous_error = self.target - start;
         self.previous_position_error = self.position_error;
         self.previous_cable_error.copy_from_slice(&self.cable_error);
@@ -508,6 +513,9 @@ impl EnvState {
         self.measure(robot, out);
         for (history, &length) in self.length_history.iter_mut().zip(out.cable_length.iter()) {
             *history = [history[1], history[2], history[3], length];
+        }
+        for (history, &length) in self.target_length_history.iter_mut().zip(out.target_length.iter()) {
+            *history = [history[1], length];
         }
         self.observe(robot, out);
         let inputs = RewardInputs {
@@ -578,8 +586,10 @@ impl EnvState {
         let amps = |i: f64| (((i - i_lo) / (i_hi - i_lo) - 0.5) * 2.0).clamp(-1.0, 1.0);
         let (std, trunc) = (obs_cfg.noise_std, obs_cfg.noise_truncation);
         let noisy = std > 0.0 && trunc > 0.0;
+        let dim = obs_cfg.layout.dim();
         for k in 0..robot.n_cables() {
             let h = self.length_history[k];
+            // Every layout's entries in ObservationLayout::entries order; a layout takes a prefix.
             let row = [
                 length(h[0]),
                 length(h[1]),
@@ -587,14 +597,15 @@ impl EnvState {
                 length(h[3]),
                 length(out.target_length[k]),
                 amps(out.current[k]),
+                length(self.target_length_history[k][0]),
             ];
-            for (j, value) in row.into_iter().enumerate() {
+            for (j, value) in row.into_iter().take(dim).enumerate() {
                 let value = if noisy {
                     (value + truncated_normal(&mut self.noise_rng, std, trunc)).clamp(-1.0, 1.0)
                 } else {
                     value
                 };
-                out.observation[k * OBS_DIM + j] = value as f32;
+                out.observation[k * dim + j] = value as f32;
             }
         }
 
@@ -648,7 +659,7 @@ impl Env {
     /// Build an env; fails where [`EnvState::new`] fails.
     pub fn new(robot: Arc<Robot>, options: EnvOptions, config_dir: Option<&Path>) -> Result<Self, EnvError> {
         let state = EnvState::new(&robot, &options, config_dir)?;
-        let out = Outputs::new(robot.n_cables(), robot.dof);
+        let out = Outputs::new(robot.n_cables(), robot.dof, robot.config.observation.layout.dim());
         Ok(Self { robot, options, state, out })
     }
 

@@ -35,9 +35,9 @@ pub mod trajectory;
 pub mod workspace;
 
 pub use batch::{Batch, BatchOptions, BatchOutputs};
-pub use config::RobotConfig;
+pub use config::{ObservationLayout, RobotConfig};
 pub use control::{PidConfig, PidController};
-pub use env::{Env, EnvOptions, EnvState, Outputs, OutputsMut, OBS_DIM};
+pub use env::{Env, EnvOptions, EnvState, Outputs, OutputsMut};
 pub use error::{BatchError, ConfigError, EnvError};
 pub use reward::RewardMode;
 pub use robot::{Robot, Vec3};

@@ -7,7 +7,8 @@ use std::sync::Arc;
 
 use cdpr::batch::env_seed;
 use cdpr::{
-    Batch, BatchError, BatchOptions, Env, EnvError, EnvOptions, Outputs, RewardMode, Robot, TrajectoryKind, OBS_DIM,
+    Batch, BatchError, BatchOptions, Env, EnvError, EnvOptions, ObservationLayout, Outputs, RewardMode, Robot,
+    TrajectoryKind,
 };
 use common::{arc_robot, rng};
 use rand::Rng;
@@ -189,5 +190,5 @@ fn without_auto_reset_ended_envs_wait_for_a_partial_reset() {
     let mut single =
         Env::new(robot.clone(), options(RewardMode::Collaborative, TrajectoryKind::Random, 5, 0), None).unwrap();
     assert_eq!(b.outputs().env_outputs(2), *single.reset(Some(env_seed(42, 2))).unwrap());
-    assert_eq!(b.outputs().observation().len(), num_envs * 4 * OBS_DIM);
+    assert_eq!(b.outputs().observation().len(), num_envs * 4 * ObservationLayout::Thesis.dim());
 }

@@ -4,7 +4,7 @@ mod common;
 
 use std::sync::Arc;
 
-use cdpr::{Env, EnvError, EnvOptions, Outputs, RewardMode, Robot, TrajectoryKind, OBS_DIM};
+use cdpr::{Env, EnvError, EnvOptions, ObservationLayout, Outputs, RewardMode, Robot, TrajectoryKind};
 use common::{arc_robot, rng, ROBOTS};
 use rand::Rng;
 
@@ -137,6 +137,35 @@ fn observation_noise_is_bounded_and_separate() {
     assert!(differs, "observation noise is configured but never applied");
 }
 
+/// The anticipation layout is the thesis's observation followed by the previous target
+/// length: without noise its first six entries equal the thesis layout's bit for bit, and
+/// its seventh is the fifth entry of the step before (the target at rest at reset).
+#[test]
+fn anticipation_layout_appends_the_previous_target_length() {
+    for name in ROBOTS {
+        let thesis = arc_robot(name, Some("observation: {noise_std: 0.0}"));
+        let anticipation = arc_robot(name, Some("observation: {noise_std: 0.0, layout: anticipation}"));
+        assert_eq!(anticipation.config.observation.layout.dim(), 7);
+        let n = thesis.n_cables();
+        let (mut a, mut b) = (env(&thesis, TrajectoryKind::Spiral, 1000, 3), env(&anticipation, TrajectoryKind::Spiral, 1000, 3));
+        let (mut out_a, mut out_b) = (a.reset(None).unwrap().clone(), b.reset(None).unwrap().clone());
+        let mut previous_target: Vec<f32> = (0..n).map(|k| out_b.observation[k * 7 + 4]).collect();
+        let mut controller = Controller::new(&out_a);
+        for step in 0..200 {
+            assert_eq!(out_b.observation.len(), n * 7);
+            for k in 0..n {
+                let (row_a, row_b) = (&out_a.observation[k * 6..(k + 1) * 6], &out_b.observation[k * 7..(k + 1) * 7]);
+                assert_eq!(row_a, &row_b[..6], "{name} step {step} cable {k}");
+                assert_eq!(row_b[6], previous_target[k], "{name} step {step} cable {k}");
+            }
+            previous_target = (0..n).map(|k| out_b.observation[k * 7 + 4]).collect();
+            let actions = controller.actions(&thesis, &out_a);
+            out_a = a.step(&actions).unwrap().clone();
+            out_b = b.step(&actions).unwrap().clone();
+        }
+    }
+}
+
 /// Shapes and ranges of one step's outputs.
 #[test]
 fn outputs_have_the_documented_shapes_and_ranges() {
@@ -146,12 +175,14 @@ fn outputs_have_the_documented_shapes_and_ranges() {
         let dof = robot.dof;
         let mut e = env(&robot, TrajectoryKind::Spiral, 1000, 0);
         let out = e.reset(None).unwrap().clone();
-        assert_eq!(out.observation.len(), n * OBS_DIM);
+        let obs_dim = ObservationLayout::Thesis.dim();
+        assert_eq!(robot.config.observation.layout, ObservationLayout::Thesis, "{name}: the default layout");
+        assert_eq!(out.observation.len(), n * obs_dim);
         assert_eq!(out.central_observation.len(), cdpr::env::central_observation_dim(n, dof));
         assert_eq!(out.state.len(), cdpr::env::state_dim(n, dof));
         // At reset the length history is the current length, repeated.
         for k in 0..n {
-            let row = &out.observation[k * OBS_DIM..(k + 1) * OBS_DIM];
+            let row = &out.observation[k * obs_dim..(k + 1) * obs_dim];
             assert!(row[..4].iter().all(|x| (x - row[0]).abs() <= 2e-3), "{name}: history {row:?}");
         }
         // The env starts at rest in the static hold, currents within the limits.

@@ -19,7 +19,7 @@ use cdpr::workspace::{self, FeasibilityMethod, Grid, AXIS_NAMES};
 use cdpr::{
     kinematics, shipped, statics, trajectory, Batch, BatchError, BatchOptions, BatchOutputs,
     ConfigError as CoreConfigError, Env, EnvError, EnvOptions, PidConfig, PidController, RewardMode, Robot,
-    RobotConfig, TrajectoryKind, Vec3, OBS_DIM,
+    RobotConfig, TrajectoryKind, Vec3,
 };
 use numpy::ndarray::{Array2, ArrayD, ArrayView, IxDyn, ShapeBuilder};
 use numpy::{
@@ -215,6 +215,11 @@ impl PyRobot {
     fn description(&self) -> &str {
         &self.inner.config.description
     }
+    /// The entries of each agent's observation (`observation.layout`), in order.
+    #[getter]
+    fn observation_entries(&self) -> Vec<&'static str> {
+        self.inner.config.observation.layout.entries().to_vec()
+    }
     #[getter]
     fn dof(&self) -> usize {
         self.inner.dof
@@ -406,7 +411,8 @@ impl PyEnv {
         let out = self.inner.outputs();
         let dof = self.inner.robot().dof;
         let n = out.reward.len();
-        let obs = Array2::from_shape_vec((n, OBS_DIM), out.observation.clone()).expect("shape matches data");
+        let obs_dim = out.observation.len() / n;
+        let obs = Array2::from_shape_vec((n, obs_dim), out.observation.clone()).expect("shape matches data");
         let mut cable = Vec::with_capacity(7 * n);
         for v in [&out.cable_length, &out.target_length, &out.current, &out.tension, &out.set_speed, &out.action] {
             cable.extend_from_slice(v);
@@ -628,11 +634,12 @@ fn output_views<'py>(
     let envs = outputs.num_envs();
     let dict = PyDict::new(py);
     let per_env = |len: usize| [envs, len];
+    let obs_dim = outputs.obs_dim();
     // SAFETY: every slice below is a buffer of the batch `owner` holds (see `view`).
     unsafe {
         dict.set_item(
             "observation",
-            view(owner, outputs.observation(), &[envs, n, OBS_DIM], &[n * OBS_DIM, OBS_DIM, 1])?,
+            view(owner, outputs.observation(), &[envs, n, obs_dim], &[n * obs_dim, obs_dim, 1])?,
         )?;
         dict.set_item("reward", view(owner, outputs.reward(), &per_env(n), &[n, 1])?)?;
         let cable_row = CABLE_FIELDS.len() * n;
@@ -908,7 +915,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(py_env_seed, m)?)?;
     m.add("ConfigError", m.py().get_type::<ConfigError>())?;
     m.add("EnvStateError", m.py().get_type::<EnvStateError>())?;
-    m.add("OBS_DIM", OBS_DIM)?;
     m.add_function(wrap_pyfunction!(shipped_robots, m)?)?;
     m.add_function(wrap_pyfunction!(shipped_robot_yaml, m)?)?;
     m.add_function(wrap_pyfunction!(trajectory_names, m)?)?;

@@ -1,0 +1,66 @@
+# TD3 for the shared actuator-level policy (marl train --algo td3): DDPG with twin critics,
+# smoothed target actions and a delayed actor.
+# common: applies to every preset; a preset overrides it; `--set key=value` overrides both.
+# thesis: table 4.2, with the buffer 4x larger for the 4 samples per step (thesis 5.6.3).
+# fast: tuned for a 2-core machine (docs/results.md shows the runs behind it).
+# smoke: a few thousand frames, for tests and CI.
+algo: td3
+common:
+  hidden_layers: 2
+  hidden_units: 128
+  activation: relu
+  difference_gain: 100.0
+  gamma: 0.99
+  max_grad_norm: 1.0
+  validation_trajectory: spiral
+presets:
+  thesis:
+    num_envs: 1                   # one robot, one 1000-step episode per iteration
+    frames_per_batch: 1000
+    total_frames: 10_000_000      # 10,000 episodes (table 4.2: 10,000-30,000)
+    actor_lr: 2.0e-5
+    critic_lr: 4.0e-5
+    tau: 5.0e-4                   # update rate for target networks
+    buffer_size: 50_000           # robot-steps, each with one sample per cable (4 x 50,000)
+    batch_size: 128
+    exploration_std: 0.033
+    updates_per_batch: 1000       # one gradient step per environment step
+    warmup_frames: 1000
+    difference_gain: 0.0          # the thesis's raw observation vector
+    validation_every: 50          # table 3.2: validation frequency
+    checkpoint_every: 50
+  fast:
+    num_envs: 256
+    frames_per_batch: 8192
+    total_frames: 2_400_000
+    actor_lr: 1.0e-4
+    critic_lr: 1.0e-3
+    tau: 5.0e-3
+    buffer_size: 1_000_000
+    batch_size: 1024
+    exploration_std: 0.05
+    updates_per_batch: 32
+    warmup_frames: 16384
+    gamma: 0.95
+    env_overrides:                # the training env of the fast presets (docs/training.md)
+      reward: {termination_penalty: 200.0, alpha: [1.0, 0.0, 0.001, 0.05]}
+      trajectories: {random: {max_acceleration: 10.0, acceleration_std: 5.0, max_speed: 3.0}}
+    validation_j_max: 12
+    validation_every: 5
+    checkpoint_every: 5
+  smoke:
+    num_envs: 16
+    frames_per_batch: 256
+    total_frames: 2048
+    actor_lr: 1.0e-4
+    critic_lr: 1.0e-3
+    tau: 5.0e-3
+    buffer_size: 10_000
+    batch_size: 64
+    exploration_std: 0.05
+    updates_per_batch: 4
+    warmup_frames: 512
+    hidden_units: 32
+    validation_every: 4
+    validation_j_max: 2
+    checkpoint_every: 2
