@@ -63,6 +63,9 @@ def _zero(env):
         ({"elastic": {"cable_damping": -1.0}}, "elastic.cable_damping"),
         ({"elastic": {"motor_inertia": float("inf")}}, "elastic.motor_inertia"),
         ({"elastic": {"stiffness": 1e4}}, "elastic"),
+        ({"observation": {"layout": "preview"}}, "observation.layout"),
+        ({"reward": {"error_smoothing": -0.01}}, "reward.error_smoothing"),
+        ({"reward": {"error_smoothing": float("nan")}}, "reward.error_smoothing"),
     ],
 )
 def test_invalid_override_names_the_field(overrides, field):

@@ -39,7 +39,7 @@ def module_outputs(module, observation):
         return module(torch.as_tensor(observation)).numpy()
 
 
-@pytest.mark.parametrize("algo", ["ddpg", "sac", "ppo"])
+@pytest.mark.parametrize("algo", ["ddpg", "td3", "sac", "ppo"])
 def test_smoke_training_has_finite_losses_and_a_checkpoint_that_round_trips(tmp_path, algo):
     result = train(smoke(algo), tmp_path / algo, progress=False)
     assert result.frames >= 2048
@@ -67,6 +67,41 @@ def test_smoke_training_has_finite_losses_and_a_checkpoint_that_round_trips(tmp_
     again = load_policy(save_policy(tmp_path / "again.pt", policy.module, meta))
     observation = np.random.default_rng(0).uniform(-1, 1, size=(5, 4, 6)).astype(np.float32)
     np.testing.assert_array_equal(module_outputs(again.module, observation), module_outputs(policy.module, observation))
+
+
+ANTICIPATION = ["L_t-3", "L_t-2", "L_t-1", "L_t", "L_target_t", "I_t", "L_target_t-1"]
+
+
+@pytest.mark.parametrize("algo", ["ddpg", "td3", "sac", "ppo"])
+def test_anticipation_layout_trains_and_is_recorded(tmp_path, algo):
+    config = smoke(algo, total_frames=1024, env_overrides={"observation": {"layout": "anticipation"}})
+    result = train(config, tmp_path / algo, progress=False)
+    policy = load_policy(result.final_checkpoint)
+    assert policy.metadata["observation"]["layout"] == ANTICIPATION
+    assert policy.metadata["observation"]["dim"] == 7
+    assert env_overrides(policy)["observation"]["layout"] == "anticipation"
+    observation = np.random.default_rng(1).uniform(-1, 1, size=(2, 8, 7)).astype(np.float32)
+    assert module_outputs(policy.module, observation).shape == (2, 8, 1)
+
+
+def test_policy_refuses_the_other_observation_layout(tmp_path):
+    from marl.eval import IncompatibleRobotError, evaluate
+
+    config = smoke("ppo", total_frames=512, validation_every=100, env_overrides={"observation": {"layout": "anticipation"}})
+    policy = load_policy(train(config, tmp_path / "run", progress=False).final_checkpoint)
+    with pytest.raises(PolicyMismatchError, match="observation layout 'thesis'.*the policy reads 'anticipation'"):
+        check_compatible(policy, marl.Robot("cdpr8"))
+    check_compatible(policy, marl.Robot("cdpr8", **env_overrides(policy)))
+    controller = policy.controller(name="anticipating")
+    with pytest.raises(IncompatibleRobotError, match="reads the 'anticipation' observation layout"):
+        controller.reset(marl.Robot("cdpr4"))
+    # The harness builds the robots in the layout each controller reads, the PID's beside it.
+    summary = evaluate([controller, marl.eval.PIDController()], "cdpr8", "cardioid", max_cycles=20, progress=False)
+    assert list(summary["status"]) == ["completed", "completed"]
+    # A thesis-layout policy is refused by an anticipation robot the same way.
+    thesis = load_policy(train(smoke("ppo", total_frames=512, validation_every=100), tmp_path / "thesis", progress=False).final_checkpoint)
+    with pytest.raises(PolicyMismatchError, match="observation layout 'anticipation'.*the policy reads 'thesis'"):
+        check_compatible(thesis, marl.Robot("cdpr4", observation={"layout": "anticipation"}))
 
 
 def test_same_seed_same_run(tmp_path):
@@ -148,6 +183,10 @@ def test_configuration_errors_name_the_setting():
     }
     with pytest.raises(ValueError, match="key=value"):
         parse_overrides(["actor_lr"])
+    with pytest.raises(ValueError, match="policy_delay: must be a positive integer"):
+        load_config("td3", "fast", {"policy_delay": 0})
+    with pytest.raises(ValueError, match="target_noise: must be >= 0"):
+        load_config("td3", "fast", {"target_noise": -0.1})
 
 
 @pytest.mark.parametrize("algo", ["ddpg", "sac", "ppo"])

@@ -238,6 +238,13 @@ pub struct RewardConfig {
     /// least `scale / (1 - gamma)` removes that incentive.
     #[serde(default)]
     pub termination_penalty: f64,
+    /// Width delta of a quadratic well at the bottom of the error terms, m (default 0:
+    /// the thesis's linear |e|; not in the thesis). With delta > 0 an error e counts
+    /// e^2 / (2 delta) below delta and e - delta / 2 above (Huber), so the best action no
+    /// longer sits on a kink of the value function, where a deterministic policy
+    /// gradient keeps its full size and flips sign (docs/training.md).
+    #[serde(default)]
+    pub error_smoothing: f64,
 }
 
 /// `random` training targets (thesis 3.3, table 3.1).
@@ -552,6 +559,7 @@ impl RobotConfig {
         }
         check_positive("reward.scale", r.scale)?;
         check_non_negative("reward.termination_penalty", r.termination_penalty)?;
+        check_non_negative("reward.error_smoothing", r.error_smoothing)?;
 
         let t = &self.trajectories;
         check_positive("trajectories.random.max_acceleration", t.random.max_acceleration)?;

@@ -70,9 +70,12 @@ pub struct RewardScales {
     pub current_limits: [f64; 2],
 }
 
+/// An error (>= 0, m) as a reward term: e / scale, or its Huber form with a quadratic
+/// well of width `smoothing` (m), capped at 1.
 #[inline]
-fn error_term(error: f64, scale: f64) -> f64 {
-    (error / scale).min(1.0)
+fn error_term(error: f64, scale: f64, smoothing: f64) -> f64 {
+    let shaped = if error < smoothing { error * error / (2.0 * smoothing) } else { error - 0.5 * smoothing };
+    (shaped / scale).min(1.0)
 }
 
 #[inline]
@@ -93,7 +96,7 @@ pub fn compute(mode: RewardMode, cfg: &RewardConfig, scales: RewardScales, input
     match mode {
         RewardMode::Collaborative => {
             let n = inputs.current.len() as f64;
-            let e = error_term(inputs.position_error, ls);
+            let e = error_term(inputs.position_error, ls, cfg.error_smoothing);
             let de = ((inputs.position_error - inputs.previous_position_error) / ls).clamp(-1.0, 1.0);
             let i = inputs.current.iter().map(|&c| current_term(c, scales.current_limits)).sum::<f64>() / n;
             let gap = inputs.action.iter().zip(inputs.applied).map(|(&a, &u)| gap_term(a, u)).sum::<f64>() / n;
@@ -102,7 +105,7 @@ pub fn compute(mode: RewardMode, cfg: &RewardConfig, scales: RewardScales, input
         }
         RewardMode::Individual => {
             for (k, o) in out.iter_mut().enumerate() {
-                let e = error_term(inputs.cable_error[k], ls);
+                let e = error_term(inputs.cable_error[k], ls, cfg.error_smoothing);
                 let de = ((inputs.cable_error[k] - inputs.previous_cable_error[k]) / ls).clamp(-1.0, 1.0);
                 let i = current_term(inputs.current[k], scales.current_limits).powi(2);
                 let gap = gap_term(inputs.action[k], inputs.applied[k]);

@@ -216,12 +216,51 @@ fn individual_rewards_are_per_cable() {
     assert!(out.iter().all(|r| *r == out[0]));
 }
 
+/// `reward.error_smoothing` (Huber, width delta): the error term is e^2 / (2 delta) below
+/// delta and e - delta / 2 above, continuous with a continuous slope at delta, and the
+/// thesis's linear term when delta = 0.
+#[test]
+fn error_smoothing_is_a_huber_well() {
+    let robot = robot("cdpr4");
+    let delta = 0.02;
+    let linear = RewardConfig { alpha: [1.0, 0.0, 0.0, 0.0], scale: 1.0, termination_penalty: 0.0, error_smoothing: 0.0 };
+    let huber = RewardConfig { error_smoothing: delta, ..linear.clone() };
+    let ls = robot.config.observation.length_scale;
+    let reward = |cfg: &RewardConfig, e: f64| {
+        let s = Sample {
+            position_error: e,
+            previous_position_error: e,
+            cable_error: vec![e; 4],
+            previous_cable_error: vec![e; 4],
+            current: vec![1.0; 4],
+            action: vec![0.0; 4],
+            applied: vec![0.0; 4],
+        };
+        let mut out = vec![0.0; 4];
+        compute(RewardMode::Individual, cfg, scales(&robot), &s.inputs(), &mut out);
+        let individual = out[0];
+        compute(RewardMode::Collaborative, cfg, scales(&robot), &s.inputs(), &mut out);
+        assert_eq!(individual, out[0], "both modes shape the error alike");
+        individual
+    };
+    for e in [0.0, 0.005, 0.01, 0.019, 0.05, 0.3] {
+        assert!((reward(&linear, e) + e / ls).abs() < 1e-12, "linear at {e}");
+        let expected = if e < delta { e * e / (2.0 * delta) } else { e - delta / 2.0 };
+        assert!((reward(&huber, e) + expected / ls).abs() < 1e-12, "huber at {e}");
+    }
+    let (below, above) = (reward(&huber, delta - 1e-9), reward(&huber, delta + 1e-9));
+    assert!((below - above).abs() < 1e-9, "continuous at delta");
+    let slope = |e: f64| (reward(&huber, e + 1e-7) - reward(&huber, e - 1e-7)) / 2e-7;
+    assert!((slope(delta - 1e-6) - slope(delta + 1e-6)).abs() < 1e-3, "slope continuous at delta");
+    assert!(slope(1e-4).abs() < 0.01 * slope(0.1).abs(), "flat at the bottom of the well");
+}
+
 /// With alpha_2 > 0 the error-change term can reward progress: the range becomes
 /// [-scale, scale * alpha_2 / sum(alpha)].
 #[test]
 fn error_change_term_bounds() {
     let robot = robot("cdpr4");
-    let cfg = RewardConfig { alpha: [1.0, 0.5, 0.001, 0.5], scale: 20.0, termination_penalty: 0.0 };
+    let cfg = RewardConfig { alpha: [1.0, 0.5, 0.001, 0.5], scale: 20.0, termination_penalty: 0.0, error_smoothing: 0.0 };
     let sum: f64 = cfg.alpha.iter().sum();
     let mut rng = rng(22);
     let mut out = vec![0.0; 4];
