@@ -34,6 +34,7 @@ from marl.train.networks import (
     ACTIVATIONS,
     ActuatorPolicyNet,
     CableFeatures,
+    CentralFeatures,
     CentralPolicyNet,
     StateIndependentScale,
     make_mlp,
@@ -45,6 +46,7 @@ OBS = (GROUP, "observation")
 FEATURES = (GROUP, "features")
 ACTION = (GROUP, "action")
 CENTRAL_OBS = "central_observation"
+CENTRAL_FEATURES = "central_features"
 
 
 def _shared_mlp(
@@ -111,6 +113,9 @@ class Algorithm:
         #: ``policy: central``: one network on the centralised observation (eq. 5.1).
         self.central = config.policy == "central"
         self.central_dim = env.observation_spec[CENTRAL_OBS].shape[-1] if self.central else 0
+        if self.central:
+            central = CentralFeatures(env.robot.dof, self.n_agents, config.difference_gain)
+            self.central_features = TensorDictModule(central, in_keys=[CENTRAL_OBS], out_keys=[CENTRAL_FEATURES])
         #: The robot's observation layout (``observation.layout``), which the policy records.
         self.layout = env.robot.observation_layout
         features = CableFeatures(config.difference_gain, self.layout)
@@ -150,7 +155,7 @@ class Algorithm:
         c = self.config
         shape = (c.hidden_units, c.hidden_layers, c.activation)
         if self.central:
-            net = CentralPolicyNet(self.central_dim, self.n_agents, *shape, self.actor_outputs)
+            net = CentralPolicyNet(self.central_dim, self.n_agents, *shape, self.actor_outputs, c.difference_gain)
             state = {k: v.detach().clone() for k, v in self.actor_mlp.state_dict().items()}
         else:
             net = ActuatorPolicyNet(*shape, c.difference_gain, self.actor_outputs, self.layout)
@@ -227,12 +232,12 @@ class Algorithm:
         if self.central:
             self.actor_mlp = self._mlp(self.central_dim, self.n_agents * outputs)
             net: nn.Module = _PerCable(self.actor_mlp, self.n_agents, outputs)
-            in_keys = [CENTRAL_OBS]
+            in_keys = [CENTRAL_FEATURES]
         else:
             self.actor_mlp = _shared_mlp(self.config, self.n_agents, self.obs_dim, outputs)
             net, in_keys = self.actor_mlp, [FEATURES]
         module = TensorDictModule(net if head is None else nn.Sequential(net, head), in_keys=in_keys, out_keys=out_keys)
-        return module if self.central else TensorDictSequential(self.features, module)
+        return TensorDictSequential(self.central_features if self.central else self.features, module)
 
     def _tanh_normal_actor(self, head: nn.Module) -> ProbabilisticActor:
         """A stochastic actor: ``head`` turns the network's output into loc and scale of a
@@ -271,7 +276,7 @@ class Algorithm:
         out_keys = [(GROUP, "state_action_value")]
         if self.central:
             critic = _CentralCritic(self._mlp(self.central_dim + self.n_agents, 1), self.n_agents)
-            return ValueOperator(critic, in_keys=[CENTRAL_OBS, ACTION], out_keys=out_keys)
+            return TensorDictSequential(self.central_features, ValueOperator(critic, in_keys=[CENTRAL_FEATURES, ACTION], out_keys=out_keys))
         # centralised_critic: Q_k of every cable's features and action, one network per
         # cable (MADDPG). It sees the other winches' commands, so dQ_k/da_k is the effect
         # of cable k's own command with the others held: what a decentralised critic
@@ -287,7 +292,7 @@ class Algorithm:
         out_keys = [(GROUP, "state_value")]
         if self.central:
             critic = _CentralCritic(self._mlp(self.central_dim, 1), self.n_agents)
-            return ValueOperator(critic, in_keys=[CENTRAL_OBS], out_keys=out_keys)
+            return TensorDictSequential(self.central_features, ValueOperator(critic, in_keys=[CENTRAL_FEATURES], out_keys=out_keys))
         mlp = _shared_mlp(self.config, self.n_agents, self.obs_dim, 1, centralised=self.config.centralised_critic)
         return TensorDictSequential(self.features, ValueOperator(mlp, in_keys=[FEATURES], out_keys=out_keys))
 

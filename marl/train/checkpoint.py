@@ -102,7 +102,11 @@ def policy_metadata(
         },
     }
     if kind == "central":
-        metadata["central"] = {"n_cables": robot.n_cables, "dof": robot.dof, "in_features": 4 * robot.dof + robot.n_cables}
+        metadata["central"] = {
+            "n_cables": robot.n_cables, "dof": robot.dof, "in_features": 4 * robot.dof + robot.n_cables,
+            # The fixed CentralFeatures map with the network's difference_gain (absent: none).
+            "features": True,
+        }
     return metadata
 
 
@@ -125,7 +129,8 @@ def build_module(metadata: dict[str, Any]) -> torch.nn.Module:
         layout = layout_name(metadata["observation"]["layout"])
         return ActuatorPolicyNet(difference_gain=net["difference_gain"], outputs=net["outputs"], layout=layout, **shape)
     central = metadata["central"]
-    return CentralPolicyNet(central["in_features"], central["n_cables"], outputs_per_cable=net["outputs"], **shape)
+    gain = net["difference_gain"] if central.get("features", False) else 0.0
+    return CentralPolicyNet(central["in_features"], central["n_cables"], outputs_per_cable=net["outputs"], feature_gain=gain, **shape)
 
 
 def load_policy(path: str | os.PathLike[str]) -> LoadedPolicy:

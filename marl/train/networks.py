@@ -32,6 +32,7 @@ __all__ = [
     "OBSERVATION_LAYOUTS",
     "ActuatorPolicyNet",
     "CableFeatures",
+    "CentralFeatures",
     "CentralPolicyNet",
     "StateIndependentScale",
     "layout_name",
@@ -86,6 +87,34 @@ class CableFeatures(nn.Module):
         return observation @ self.weight
 
 
+class CentralFeatures(nn.Module):
+    """The centralised observation of eq. 5.1 (X_t, X_t-1, e_t, e_t-1, I_t, normalised
+    by the workspace extent R) as [X_t, (X_t - X_t-1) x gain, e_t x gain,
+    (e_t - e_t-1) x gain, I_t]: a centimetre of error is 0.0015 in the observation, too
+    little for a fresh network, and O(0.1) here (the role of :class:`CableFeatures`).
+    ``gain == 0`` passes the observation through unchanged."""
+
+    def __init__(self, dof: int, n_cables: int, gain: float = 100.0) -> None:
+        super().__init__()
+        dim = 4 * dof + n_cables
+        if gain == 0.0:
+            weight = torch.eye(dim)
+        else:
+            weight = torch.zeros(dim, dim)
+            x, x_prev, e, e_prev = (range(k * dof, (k + 1) * dof) for k in range(4))
+            for i, j, ie, je in zip(x, x_prev, e, e_prev):
+                weight[i, i] = 1.0
+                weight[i, j], weight[j, j] = gain, -gain
+                weight[ie, ie] = gain
+                weight[ie, je], weight[je, je] = gain, -gain
+            for k in range(4 * dof, dim):
+                weight[k, k] = 1.0
+        self.register_buffer("weight", weight)
+
+    def forward(self, observation: torch.Tensor) -> torch.Tensor:
+        return observation @ self.weight
+
+
 def make_mlp(in_features: int, out_features: int, hidden_units: int, hidden_layers: int, activation: str) -> MLP:
     """A plain MLP with the same structure (and parameter names) as the per-agent network
     a ``MultiAgentMLP`` builds with ``depth=hidden_layers, num_cells=hidden_units``."""
@@ -131,12 +160,17 @@ class CentralPolicyNet(nn.Module):
     """The deployable conventional policy: the centralised observation of eq. 5.1
     (length 4 dof + n) -> n actions in [-1, 1]. Its sizes fix the number of cables."""
 
-    def __init__(self, in_features: int, n_cables: int, hidden_units: int, hidden_layers: int, activation: str, outputs_per_cable: int) -> None:
+    def __init__(
+        self, in_features: int, n_cables: int, hidden_units: int, hidden_layers: int, activation: str,
+        outputs_per_cable: int, feature_gain: float = 0.0,
+    ) -> None:
         super().__init__()
         self.n_cables = n_cables
         self.outputs_per_cable = outputs_per_cable
+        dof = (in_features - n_cables) // 4
+        self.features = CentralFeatures(dof, n_cables, feature_gain)
         self.mlp = make_mlp(in_features, n_cables * outputs_per_cable, hidden_units, hidden_layers, activation)
 
     def forward(self, observation: torch.Tensor) -> torch.Tensor:
-        out = self.mlp(observation).unflatten(-1, (self.n_cables, self.outputs_per_cable))
+        out = self.mlp(self.features(observation)).unflatten(-1, (self.n_cables, self.outputs_per_cable))
         return torch.tanh(out[..., 0])
