@@ -5,6 +5,8 @@ PID's error (and 1.5x it) on the same validation path (the PID is evaluated here
 on each group's validation settings).
 
     python scripts/learning_curves.py runs/* --out docs/results/learning_curves.png --table docs/results/learning_curves.md
+
+With ``--per-run`` every run folder is its own curve (for ablations of one algorithm).
 """
 
 from __future__ import annotations
@@ -63,6 +65,7 @@ def main() -> None:
     parser.add_argument("runs", nargs="+", type=Path)
     parser.add_argument("--out", type=Path, default=Path("learning_curves.png"))
     parser.add_argument("--table", type=Path, default=None)
+    parser.add_argument("--per-run", action="store_true", help="one curve per run folder instead of per algorithm")
     args = parser.parse_args()
 
     groups: dict[tuple, list[tuple[dict, pd.DataFrame, Path]]] = defaultdict(list)
@@ -70,15 +73,16 @@ def main() -> None:
         run = load_run(folder)
         if run is not None:
             config, metrics = run
-            groups[(config["algo"], config["reward_mode"], config["policy"])].append((config, metrics, folder))
+            key = (config["algo"], config["reward_mode"], config["policy"])
+            groups[(*key, folder.name) if args.per_run else key].append((config, metrics, folder))
     if not groups:
         raise SystemExit("no run folders with metrics.csv and config.yaml")
 
     fig = Figure(figsize=(11, 4.2), layout="constrained")
     ax_err, ax_ret = fig.subplots(1, 2)
     rows = []
-    for (algo, reward, policy), runs in sorted(groups.items()):
-        label = f"{algo} {reward}" + (" central" if policy == "central" else "")
+    for (algo, reward, policy, *name), runs in sorted(groups.items()):
+        label = name[0] if name else f"{algo} {reward}" + (" central" if policy == "central" else "")
         pid = pid_validation_error(runs[0][0])
         horizon = min(m["frames"].max() for _, m, _ in runs)
         grid = np.linspace(0, horizon, 60)

@@ -1,7 +1,7 @@
 # TD3 for the shared actuator-level policy (marl train --algo td3): DDPG with twin critics,
 # smoothed target actions and a delayed actor.
 # common: applies to every preset; a preset overrides it; `--set key=value` overrides both.
-# thesis: table 4.2, with the buffer 4x larger for the 4 samples per step (thesis 5.6.3).
+# thesis: DDPG's table 4.2 settings (the thesis has no TD3 agent), buffer 4x larger for the 4 samples per step.
 # fast: tuned for a 2-core machine (docs/results.md shows the runs behind it).
 # smoke: a few thousand frames, for tests and CI.
 algo: td3
@@ -30,24 +30,29 @@ presets:
     validation_every: 50          # table 3.2: validation frequency
     checkpoint_every: 50
   fast:
-    num_envs: 256
-    frames_per_batch: 8192
-    total_frames: 2_400_000
+    # The off-policy recipe of docs/training.md ("Why DDPG and SAC did not learn"): Q
+    # critics that see every cable (centralised_critic), a smooth error term and no
+    # saturation-gap term in the training reward, a small termination penalty, and
+    # eight sampled robot-steps per collected one.
+    num_envs: 64
+    frames_per_batch: 2048
+    total_frames: 600_000
     actor_lr: 1.0e-4
     critic_lr: 1.0e-3
     tau: 5.0e-3
     buffer_size: 1_000_000
-    batch_size: 1024
+    batch_size: 256
     exploration_std: 0.05
-    updates_per_batch: 32
-    warmup_frames: 16384
+    updates_per_batch: 64
+    warmup_frames: 4096
     gamma: 0.95
-    env_overrides:                # the training env of the fast presets (docs/training.md)
-      reward: {termination_penalty: 200.0, alpha: [1.0, 0.0, 0.001, 0.05]}
+    centralised_critic: true
+    env_overrides:                # the training env of the off-policy fast presets (docs/training.md)
+      reward: {termination_penalty: 10.0, alpha: [1.0, 0.0, 0.001, 0.0], error_smoothing: 0.02}
       trajectories: {random: {max_acceleration: 10.0, acceleration_std: 5.0, max_speed: 3.0}}
     validation_j_max: 12
-    validation_every: 5
-    checkpoint_every: 5
+    validation_every: 20
+    checkpoint_every: 20
   smoke:
     num_envs: 16
     frames_per_batch: 256
