@@ -80,6 +80,8 @@ def main() -> None:
 
     fig = Figure(figsize=(11, 4.2), layout="constrained")
     ax_err, ax_ret = fig.subplots(1, 2)
+    for ax in (ax_err, ax_ret):  # 20 distinct colours: per-run ablations have more than 10 curves
+        ax.set_prop_cycle(color=matplotlib.colormaps["tab20"].colors)
     rows = []
     for (algo, reward, policy, *name), runs in sorted(groups.items()):
         label = name[0] if name else f"{algo} {reward}" + (" central" if policy == "central" else "")

@@ -169,6 +169,13 @@ def test_robustness_report_marks_come_from_runs(small_results, tmp_path):
     assert "Pass rule" in text and "not run" in text and "worst mean error" in text
 
 
+def test_pid_ff_spec_feeds_the_target_velocity_forward():
+    summary = evaluate(["pid", controller_from_spec("pid_ff")], "cdpr4", "cardioid", max_cycles=300, progress=False)
+    errors = dict(zip(summary["controller"], summary["error_mean_m"]))
+    # The feed-forward removes most of the PID's lag on the moving target.
+    assert errors["pid_ff"] < 0.5 * errors["pid"]
+
+
 def test_bad_input_gives_clear_errors():
     with pytest.raises(ValueError, match="unknown controller 'pdi'"):
         controller_from_spec("pdi")

@@ -337,13 +337,14 @@ def as_controller(obj: Any, name: str | None = None) -> Controller:
     raise TypeError(f"cannot use a {type(obj).__name__} as a controller: pass a marl.eval.Controller, 'pid' or a callable")
 
 
-CONTROLLER_KINDS = ("pid", "actuator:PATH", "central:PATH", "callable:MODULE:ATTR")
+CONTROLLER_KINDS = ("pid", "pid_ff", "actuator:PATH", "central:PATH", "callable:MODULE:ATTR")
 
 
 def controller_from_spec(spec: str) -> Controller:
     """A controller from a command-line spec ``[NAME=]KIND``:
 
     - ``pid``: the PID baseline with the shipped gains;
+    - ``pid_ff``: the same PID with the target's velocity fed forward (``feedforward: 1``);
     - ``actuator:PATH``: a policy checkpoint of ``marl train`` (``best.pt``), or a torch
       module (``.pt2`` from ``torch.export``, or pickled), shared by every cable;
     - ``central:PATH``: the same for a centralised policy;
@@ -355,6 +356,8 @@ def controller_from_spec(spec: str) -> Controller:
     label = name or None
     if kind == "pid":
         return PIDController(name=label or "pid")
+    if kind == "pid_ff":
+        return PIDController(name=label or "pid_ff", feedforward=1.0)
     if head in ("actuator", "central") and rest:
         default = Path(rest).stem
         if _is_policy_checkpoint(rest):

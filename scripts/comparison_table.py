@@ -1,0 +1,40 @@
+"""Controllers side by side from `marl evaluate` result folders: per robot and path,
+median, mean and p95 tracking error (cm), mean current (A), smoothness (rps) and early
+terminations, one row per controller; the statistics docs/results.md compares on.
+
+    python scripts/comparison_table.py results/issue10
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import pandas as pd
+
+from marl.eval.artifacts import markdown_table
+
+COLUMNS = {
+    "robot": "robot", "trajectory": "path", "controller": "controller", "status": "status",
+    "error_median_cm": "median cm", "error_mean_cm": "mean cm", "error_p95_cm": "p95 cm",
+    "current_mean_a": "current A", "smoothness_rps": "smoothness rps",
+}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("results", nargs="+", type=Path, help="folders holding summary.csv")
+    args = parser.parse_args()
+    summary = pd.concat([pd.read_csv(folder / "summary.csv") for folder in args.results], ignore_index=True)
+    summary = summary[summary["status"] != "incompatible"].copy()
+    for stat in ("median", "mean", "p95"):
+        summary[f"error_{stat}_cm"] = (100 * summary[f"error_{stat}_m"]).round(2)
+    summary["current_mean_a"] = summary["current_mean_a"].round(2)
+    summary["smoothness_rps"] = summary["smoothness_rps"].round(2)
+    order = {name: i for i, name in enumerate(dict.fromkeys(summary["robot"]))}
+    summary = summary.sort_values(["robot", "trajectory"], key=lambda c: c.map(order) if c.name == "robot" else c, kind="stable")
+    print(markdown_table(summary[list(COLUMNS)].rename(columns=COLUMNS)))
+
+
+if __name__ == "__main__":
+    main()
