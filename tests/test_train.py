@@ -222,3 +222,27 @@ def test_evaluate_cli_runs_a_training_checkpoint(tmp_path, capsys):
                  "--trajectory", "cardioid", "--max-cycles", "20", "--out", str(tmp_path / "eval2"), "--quiet"])
     assert code == 2
     assert "holds a policy of kind 'actuator'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("algo", ["ppo", "td3"])
+@pytest.mark.parametrize("residual_gain", [0.0, 0.8])
+def test_deployed_policy_is_the_trained_actor(algo, residual_gain):
+    """The checkpoint's plain module computes tanh of the training actor's first output,
+    residual base law included."""
+    from marl.torchrl import CDPREnv
+    from marl.train.algorithms import GROUP, make_algorithm
+
+    config = smoke(algo, residual_gain=residual_gain)
+    env = CDPREnv("cdpr4", num_envs=3, seed=0)
+    algorithm = make_algorithm(config, env)
+    td = env.reset()
+    td[GROUP, "observation"] = torch.rand(3, 4, 6) * 0.2 - 0.1  # errors large enough for the base law to matter
+    with torch.no_grad():
+        first = algorithm.actor_body(td.clone())[GROUP, "loc" if algo == "ppo" else "param"][..., :1]
+        deployed = algorithm.deploy_module()(td[GROUP, "observation"])
+    torch.testing.assert_close(deployed, torch.tanh(first))
+    if residual_gain:
+        features = algorithm.features.module(td[GROUP, "observation"])
+        base = torch.tanh(residual_gain * features[..., :1])
+        assert not torch.allclose(deployed, torch.tanh(first - residual_gain * features[..., :1]))
+        assert torch.corrcoef(torch.stack([deployed.flatten(), base.flatten()]))[0, 1] > 0.5

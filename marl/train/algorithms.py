@@ -36,6 +36,7 @@ from marl.train.networks import (
     CableFeatures,
     CentralFeatures,
     CentralPolicyNet,
+    ResidualLaw,
     StateIndependentScale,
     make_mlp,
 )
@@ -122,6 +123,7 @@ class Algorithm:
         self.obs_dim = features.dim
         self.features = TensorDictModule(features, in_keys=[OBS], out_keys=[FEATURES])
         self.actor_mlp: nn.Module
+        self.actor_body: TensorDictModule
         self.policy: TensorDictModule
         self.loss: Any
         self.optimizer: torch.optim.Optimizer
@@ -158,7 +160,7 @@ class Algorithm:
             net = CentralPolicyNet(self.central_dim, self.n_agents, *shape, self.actor_outputs, c.difference_gain)
             state = {k: v.detach().clone() for k, v in self.actor_mlp.state_dict().items()}
         else:
-            net = ActuatorPolicyNet(*shape, c.difference_gain, self.actor_outputs, self.layout)
+            net = ActuatorPolicyNet(*shape, c.difference_gain, self.actor_outputs, self.layout, c.residual_gain)
             state = {k: v.detach().clone() for k, v in self.actor_mlp.params.flatten_keys(".").items()}
         net.mlp.load_state_dict(state)
         net.eval()
@@ -175,6 +177,7 @@ class Algorithm:
             "hidden_layers": c.hidden_layers,
             "activation": c.activation,
             "difference_gain": c.difference_gain,
+            "residual_gain": c.residual_gain,
             "outputs": self.actor_outputs,
             "head": "tanh of the first output (the mean for stochastic policies)",
         }
@@ -236,8 +239,12 @@ class Algorithm:
         else:
             self.actor_mlp = _shared_mlp(self.config, self.n_agents, self.obs_dim, outputs)
             net, in_keys = self.actor_mlp, [FEATURES]
+            if self.config.residual_gain:
+                net = ResidualLaw(net, self.config.residual_gain)
         module = TensorDictModule(net if head is None else nn.Sequential(net, head), in_keys=in_keys, out_keys=out_keys)
-        return TensorDictSequential(self.central_features if self.central else self.features, module)
+        #: Observation -> distribution parameters (what deploy_module reproduces).
+        self.actor_body = TensorDictSequential(self.central_features if self.central else self.features, module)
+        return self.actor_body
 
     def _tanh_normal_actor(self, head: nn.Module) -> ProbabilisticActor:
         """A stochastic actor: ``head`` turns the network's output into loc and scale of a

@@ -127,7 +127,10 @@ def build_module(metadata: dict[str, Any]) -> torch.nn.Module:
     shape = dict(hidden_units=net["hidden_units"], hidden_layers=net["hidden_layers"], activation=net["activation"])
     if metadata["kind"] == "actuator":
         layout = layout_name(metadata["observation"]["layout"])
-        return ActuatorPolicyNet(difference_gain=net["difference_gain"], outputs=net["outputs"], layout=layout, **shape)
+        return ActuatorPolicyNet(
+            difference_gain=net["difference_gain"], outputs=net["outputs"], layout=layout,
+            residual_gain=net.get("residual_gain", 0.0), **shape,
+        )
     central = metadata["central"]
     gain = net["difference_gain"] if central.get("features", False) else 0.0
     return CentralPolicyNet(central["in_features"], central["n_cables"], outputs_per_cable=net["outputs"], feature_gain=gain, **shape)

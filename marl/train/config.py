@@ -65,6 +65,9 @@ class TrainConfig:
     activation: str = "relu"
     #: Gain of the fixed length-difference features (0: the thesis's raw observation).
     difference_gain: float = 100.0
+    #: > 0: a residual policy, the proportional law a = tanh(residual_gain x the length-error
+    #: feature) plus the learned correction (networks.ResidualLaw); 0: a pure policy.
+    residual_gain: float = 0.0
     # -- optimisation --
     gamma: float = 0.99
     actor_lr: float = 1e-4
@@ -130,6 +133,13 @@ class TrainConfig:
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or isinstance(value, bool) or value < 0:
                 raise ValueError(f"{name}: must be >= 0, got {value!r}")
+        if not isinstance(self.residual_gain, (int, float)) or isinstance(self.residual_gain, bool) or not self.residual_gain >= 0:
+            raise ValueError(f"residual_gain: must be >= 0, got {self.residual_gain!r}")
+        if self.residual_gain and (self.difference_gain == 0 or self.policy == "central"):
+            raise ValueError(
+                "residual_gain: a residual policy needs the actuator policy's length-error feature "
+                "(policy: actuator, difference_gain > 0)"
+            )
         if self.frames_per_batch % self.num_envs:
             raise ValueError(
                 f"frames_per_batch ({self.frames_per_batch}) must be a multiple of num_envs ({self.num_envs}): "

@@ -34,6 +34,7 @@ __all__ = [
     "CableFeatures",
     "CentralFeatures",
     "CentralPolicyNet",
+    "ResidualLaw",
     "StateIndependentScale",
     "layout_name",
     "make_mlp",
@@ -139,6 +140,24 @@ class StateIndependentScale(nn.Module):
         return loc, self.log_std.exp().expand_as(loc)
 
 
+class ResidualLaw(nn.Module):
+    """A residual policy's network: ``gain`` x the length-error feature (the first of
+    :class:`CableFeatures`, ``difference_gain`` x (L_t - L_target)) added to the first
+    output of ``net``, so that before the tanh the policy is a per-cable proportional law
+    on the length error plus a learned correction (``gain`` 0.8 with ``difference_gain``
+    100 is a = 80 (L_t - L_target) in normalised units, the README's example law)."""
+
+    def __init__(self, net: nn.Module, gain: float) -> None:
+        super().__init__()
+        self.net, self.gain = net, float(gain)
+
+    def forward(self, features: torch.Tensor) -> torch.Tensor:
+        out = self.net(features)
+        base = torch.zeros_like(out)
+        base[..., :1] = self.gain * features[..., :1]
+        return out + base
+
+
 class ActuatorPolicyNet(nn.Module):
     """The deployable shared policy: features -> MLP -> tanh of the first output (the
     deterministic action; stochastic policies keep their mean). Works on ``[..., d]``
@@ -146,14 +165,17 @@ class ActuatorPolicyNet(nn.Module):
 
     def __init__(
         self, hidden_units: int, hidden_layers: int, activation: str, difference_gain: float, outputs: int,
-        layout: str = "thesis",
+        layout: str = "thesis", residual_gain: float = 0.0,
     ) -> None:
         super().__init__()
         self.features = CableFeatures(difference_gain, layout)
         self.mlp = make_mlp(self.features.dim, outputs, hidden_units, hidden_layers, activation)
+        #: Gain of the proportional base law of a residual policy (0: a pure policy).
+        self.residual_gain = float(residual_gain)
 
     def forward(self, observation: torch.Tensor) -> torch.Tensor:
-        return torch.tanh(self.mlp(self.features(observation))[..., :1])
+        features = self.features(observation)
+        return torch.tanh(self.mlp(features)[..., :1] + self.residual_gain * features[..., :1])
 
 
 class CentralPolicyNet(nn.Module):
