@@ -66,6 +66,7 @@ def _zero(env):
         ({"observation": {"layout": "preview"}}, "observation.layout"),
         ({"reward": {"error_smoothing": -0.01}}, "reward.error_smoothing"),
         ({"reward": {"error_smoothing": float("nan")}}, "reward.error_smoothing"),
+        ({"reward": {"gap_smoothing": -1.0}}, "reward.gap_smoothing"),
     ],
 )
 def test_invalid_override_names_the_field(overrides, field):

@@ -245,6 +245,11 @@ pub struct RewardConfig {
     /// gradient keeps its full size and flips sign (docs/training.md).
     #[serde(default)]
     pub error_smoothing: f64,
+    /// The same Huber well for the saturation-gap term, in its own units (|a - u_sat| / 2;
+    /// default 0: the thesis's linear gap). The gap is zero inside the current limits and
+    /// grows linearly outside: a kink at the limit, which this rounds.
+    #[serde(default)]
+    pub gap_smoothing: f64,
 }
 
 /// `random` training targets (thesis 3.3, table 3.1).
@@ -560,6 +565,7 @@ impl RobotConfig {
         check_positive("reward.scale", r.scale)?;
         check_non_negative("reward.termination_penalty", r.termination_penalty)?;
         check_non_negative("reward.error_smoothing", r.error_smoothing)?;
+        check_non_negative("reward.gap_smoothing", r.gap_smoothing)?;
 
         let t = &self.trajectories;
         check_positive("trajectories.random.max_acceleration", t.random.max_acceleration)?;

@@ -70,12 +70,20 @@ pub struct RewardScales {
     pub current_limits: [f64; 2],
 }
 
-/// An error (>= 0, m) as a reward term: e / scale, or its Huber form with a quadratic
-/// well of width `smoothing` (m), capped at 1.
+/// x >= 0 itself (`delta` = 0), or its Huber form with a quadratic well of width `delta`.
+#[inline]
+fn huber(x: f64, delta: f64) -> f64 {
+    if x < delta {
+        x * x / (2.0 * delta)
+    } else {
+        x - 0.5 * delta
+    }
+}
+
+/// An error (>= 0, m) as a reward term: e / scale (Huber-shaped with `smoothing`, m), capped at 1.
 #[inline]
 fn error_term(error: f64, scale: f64, smoothing: f64) -> f64 {
-    let shaped = if error < smoothing { error * error / (2.0 * smoothing) } else { error - 0.5 * smoothing };
-    (shaped / scale).min(1.0)
+    (huber(error, smoothing) / scale).min(1.0)
 }
 
 #[inline]
@@ -83,9 +91,10 @@ fn current_term(current: f64, limits: [f64; 2]) -> f64 {
     ((current - limits[0]) / (limits[1] - limits[0])).clamp(0.0, 1.0)
 }
 
+/// The saturation gap |a - u_sat| / 2 (Huber-shaped with `smoothing`, normalised units), capped at 1.
 #[inline]
-fn gap_term(action: f64, applied: f64) -> f64 {
-    ((action - applied).abs() * 0.5).min(1.0)
+fn gap_term(action: f64, applied: f64, smoothing: f64) -> f64 {
+    huber((action - applied).abs() * 0.5, smoothing).min(1.0)
 }
 
 /// Write one reward per cable into `out`.
@@ -99,7 +108,8 @@ pub fn compute(mode: RewardMode, cfg: &RewardConfig, scales: RewardScales, input
             let e = error_term(inputs.position_error, ls, cfg.error_smoothing);
             let de = ((inputs.position_error - inputs.previous_position_error) / ls).clamp(-1.0, 1.0);
             let i = inputs.current.iter().map(|&c| current_term(c, scales.current_limits)).sum::<f64>() / n;
-            let gap = inputs.action.iter().zip(inputs.applied).map(|(&a, &u)| gap_term(a, u)).sum::<f64>() / n;
+            let gap =
+                inputs.action.iter().zip(inputs.applied).map(|(&a, &u)| gap_term(a, u, cfg.gap_smoothing)).sum::<f64>() / n;
             let r = norm * (a1 * e + a2 * de + a3 * i + a4 * gap);
             out.fill(r);
         }
@@ -108,7 +118,7 @@ pub fn compute(mode: RewardMode, cfg: &RewardConfig, scales: RewardScales, input
                 let e = error_term(inputs.cable_error[k], ls, cfg.error_smoothing);
                 let de = ((inputs.cable_error[k] - inputs.previous_cable_error[k]) / ls).clamp(-1.0, 1.0);
                 let i = current_term(inputs.current[k], scales.current_limits).powi(2);
-                let gap = gap_term(inputs.action[k], inputs.applied[k]);
+                let gap = gap_term(inputs.action[k], inputs.applied[k], cfg.gap_smoothing);
                 *o = norm * (a1 * e + a2 * de + a3 * i + a4 * gap);
             }
         }

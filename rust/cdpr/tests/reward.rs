@@ -223,7 +223,13 @@ fn individual_rewards_are_per_cable() {
 fn error_smoothing_is_a_huber_well() {
     let robot = robot("cdpr4");
     let delta = 0.02;
-    let linear = RewardConfig { alpha: [1.0, 0.0, 0.0, 0.0], scale: 1.0, termination_penalty: 0.0, error_smoothing: 0.0 };
+    let linear = RewardConfig {
+        alpha: [1.0, 0.0, 0.0, 0.0],
+        scale: 1.0,
+        termination_penalty: 0.0,
+        error_smoothing: 0.0,
+        gap_smoothing: 0.0,
+    };
     let huber = RewardConfig { error_smoothing: delta, ..linear.clone() };
     let ls = robot.config.observation.length_scale;
     let reward = |cfg: &RewardConfig, e: f64| {
@@ -255,12 +261,53 @@ fn error_smoothing_is_a_huber_well() {
     assert!(slope(1e-4).abs() < 0.01 * slope(0.1).abs(), "flat at the bottom of the well");
 }
 
+/// `reward.gap_smoothing` shapes the saturation gap g = |a - u_sat| / 2 the same way.
+#[test]
+fn gap_smoothing_is_a_huber_well() {
+    let robot = robot("cdpr4");
+    let delta = 0.05;
+    let linear = RewardConfig {
+        alpha: [0.0, 0.0, 0.0, 1.0],
+        scale: 1.0,
+        termination_penalty: 0.0,
+        error_smoothing: 0.0,
+        gap_smoothing: 0.0,
+    };
+    let huber = RewardConfig { gap_smoothing: delta, ..linear.clone() };
+    let reward = |cfg: &RewardConfig, action: f64| {
+        let s = Sample {
+            position_error: 0.0,
+            previous_position_error: 0.0,
+            cable_error: vec![0.0; 4],
+            previous_cable_error: vec![0.0; 4],
+            current: vec![1.0; 4],
+            action: vec![action; 4],
+            applied: vec![0.0; 4],
+        };
+        let mut out = vec![0.0; 4];
+        compute(RewardMode::Individual, cfg, scales(&robot), &s.inputs(), &mut out);
+        out[0]
+    };
+    for a in [0.0, 0.02, 0.09, 0.2, 1.0] {
+        let g: f64 = a / 2.0;
+        assert!((reward(&linear, a) + g).abs() < 1e-12, "linear at {a}");
+        let expected = if g < delta { g * g / (2.0 * delta) } else { g - delta / 2.0 };
+        assert!((reward(&huber, a) + expected).abs() < 1e-12, "huber at {a}");
+    }
+}
+
 /// With alpha_2 > 0 the error-change term can reward progress: the range becomes
 /// [-scale, scale * alpha_2 / sum(alpha)].
 #[test]
 fn error_change_term_bounds() {
     let robot = robot("cdpr4");
-    let cfg = RewardConfig { alpha: [1.0, 0.5, 0.001, 0.5], scale: 20.0, termination_penalty: 0.0, error_smoothing: 0.0 };
+    let cfg = RewardConfig {
+        alpha: [1.0, 0.5, 0.001, 0.5],
+        scale: 20.0,
+        termination_penalty: 0.0,
+        error_smoothing: 0.0,
+        gap_smoothing: 0.0,
+    };
     let sum: f64 = cfg.alpha.iter().sum();
     let mut rng = rng(22);
     let mut out = vec![0.0; 4];
