@@ -31,9 +31,7 @@ use std::sync::{Arc, OnceLock};
 
 use rayon::prelude::*;
 
-use crate::env::{
-    central_observation_dim, check_actions, state_dim, EnvOptions, EnvState, Outputs, OutputsMut,
-};
+use crate::env::{central_observation_dim, check_actions, state_dim, EnvOptions, EnvState, Outputs, OutputsMut};
 use crate::error::{BatchError, ConfigError, EnvError};
 use crate::robot::{Robot, Vec3};
 

@@ -109,7 +109,8 @@ pub fn compute(mode: RewardMode, cfg: &RewardConfig, scales: RewardScales, input
             let de = ((inputs.position_error - inputs.previous_position_error) / ls).clamp(-1.0, 1.0);
             let i = inputs.current.iter().map(|&c| current_term(c, scales.current_limits)).sum::<f64>() / n;
             let gap =
-                inputs.action.iter().zip(inputs.applied).map(|(&a, &u)| gap_term(a, u, cfg.gap_smoothing)).sum::<f64>() / n;
+                inputs.action.iter().zip(inputs.applied).map(|(&a, &u)| gap_term(a, u, cfg.gap_smoothing)).sum::<f64>()
+                    / n;
             let r = norm * (a1 * e + a2 * de + a3 * i + a4 * gap);
             out.fill(r);
         }

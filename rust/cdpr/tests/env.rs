@@ -147,7 +147,8 @@ fn anticipation_layout_appends_the_previous_target_length() {
         let anticipation = arc_robot(name, Some("observation: {noise_std: 0.0, layout: anticipation}"));
         assert_eq!(anticipation.config.observation.layout.dim(), 7);
         let n = thesis.n_cables();
-        let (mut a, mut b) = (env(&thesis, TrajectoryKind::Spiral, 1000, 3), env(&anticipation, TrajectoryKind::Spiral, 1000, 3));
+        let (mut a, mut b) =
+            (env(&thesis, TrajectoryKind::Spiral, 1000, 3), env(&anticipation, TrajectoryKind::Spiral, 1000, 3));
         let (mut out_a, mut out_b) = (a.reset(None).unwrap().clone(), b.reset(None).unwrap().clone());
         let mut previous_target: Vec<f32> = (0..n).map(|k| out_b.observation[k * 7 + 4]).collect();
         let mut controller = Controller::new(&out_a);
