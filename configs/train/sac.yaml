@@ -51,7 +51,7 @@ presets:
     gamma: 0.95
     centralised_critic: true
     env_overrides:                # the training env of the off-policy fast presets (docs/training.md)
-      reward: {termination_penalty: 10.0, alpha: [1.0, 0.0, 0.001, 0.0], error_smoothing: 0.02}
+      reward: {termination_penalty: 10.0, alpha: [1.0, 0.0, 0.001, 0.0], error_smoothing: 0.005}
       trajectories: {random: {max_acceleration: 10.0, acceleration_std: 5.0, max_speed: 3.0}}
     validation_j_max: 12
     validation_every: 20
