@@ -25,7 +25,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("results", nargs="+", type=Path, help="folders holding summary.csv")
     args = parser.parse_args()
-    summary = pd.concat([pd.read_csv(folder / "summary.csv") for folder in args.results], ignore_index=True)
+    frames = []
+    for folder in args.results:
+        frame = pd.read_csv(folder / "summary.csv")
+        # A `recorded` track is named by its folder (scripts/evaluate_unseen_tracks.py).
+        frame.loc[frame["trajectory"] == "recorded", "trajectory"] = folder.name
+        frames.append(frame)
+    summary = pd.concat(frames, ignore_index=True)
     summary = summary[summary["status"] != "incompatible"].copy()
     for stat in ("median", "mean", "p95"):
         summary[f"error_{stat}_cm"] = (100 * summary[f"error_{stat}_m"]).round(2)
