@@ -81,3 +81,19 @@ def test_train_refuses_bad_settings_clearly(tmp_path, capsys):
     code = main(["train", "--preset", "smoke", "--set", "gamma=2", "--out", str(tmp_path / "run"), "--quiet"])
     assert code == 2
     assert "gamma: must lie in [0, 1]" in capsys.readouterr().err
+
+
+def test_train_observation_flag_then_transfer_in_that_layout(tmp_path, capsys):
+    """--observation anticipation trains a 7-entry policy; transfer builds its robots in that layout."""
+    import yaml
+
+    run = tmp_path / "run"
+    code = main(["train", "--algo", "td3", "--preset", "smoke", "--observation", "anticipation", "--out", str(run), "--quiet"])
+    assert code == 0
+    assert yaml.safe_load((run / "config.yaml").read_text())["env_overrides"]["observation"]["layout"] == "anticipation"
+    out = tmp_path / "transfer"
+    code = main(["transfer", "--policy", str(run / "best.pt"), "--robots", "cdpr4", "cdpr8", "--trajectory", "cardioid",
+                 "--mass", "1.45", "--out", str(out), "--no-plots", "--quiet"])
+    assert code == 0
+    summary = (out / "transfer.md").read_text()
+    assert "cdpr8" in summary and "incompatible" not in summary
