@@ -1,6 +1,7 @@
 """Controllers side by side from `marl evaluate` result folders: per robot and path,
-median, mean and p95 tracking error (cm), mean current (A), smoothness (rps) and early
-terminations, one row per controller; the statistics docs/results.md compares on.
+median, mean and p95 tracking error (cm), mean current (A), the share of commands the
+current limits changed (%), smoothness (rps) and the status (``terminated``: ended
+early), one row per controller; the statistics docs/results.md compares on.
 
     python scripts/comparison_table.py results/issue10
 """
@@ -17,7 +18,7 @@ from marl.eval.artifacts import markdown_table
 COLUMNS = {
     "robot": "robot", "trajectory": "path", "controller": "controller", "status": "status",
     "error_median_cm": "median cm", "error_mean_cm": "mean cm", "error_p95_cm": "p95 cm",
-    "current_mean_a": "current A", "smoothness_rps": "smoothness rps",
+    "current_mean_a": "current A", "saturation_pct": "saturated %", "smoothness_rps": "smoothness rps",
 }
 
 
@@ -36,6 +37,7 @@ def main() -> None:
     for stat in ("median", "mean", "p95"):
         summary[f"error_{stat}_cm"] = (100 * summary[f"error_{stat}_m"]).round(2)
     summary["current_mean_a"] = summary["current_mean_a"].round(2)
+    summary["saturation_pct"] = (100 * summary["saturation_share"]).round(1)
     summary["smoothness_rps"] = summary["smoothness_rps"].round(2)
     order = {name: i for i, name in enumerate(dict.fromkeys(summary["robot"]))}
     summary = summary.sort_values(["robot", "trajectory"], key=lambda c: c.map(order) if c.name == "robot" else c, kind="stable")

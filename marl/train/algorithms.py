@@ -1,7 +1,7 @@
 """DDPG, TD3, SAC and PPO for the shared actuator-level policy, from torchrl's building blocks.
 
 Every algorithm works on the ``"cable"`` group of :class:`marl.torchrl.CDPREnv`:
-observations ``[B, n, 6]``, actions, rewards and dones ``[B, n, 1]``. Actor and critics are
+observations ``[B, n, d]`` (d: the robot's observation layout), actions, rewards and dones ``[B, n, 1]``. Actor and critics are
 ``MultiAgentMLP``\\ s with ``share_params=True`` (one network for every cable) behind the
 fixed :class:`~marl.train.networks.CableFeatures`; the losses are torchrl's
 (``DDPGLoss``, ``TD3Loss``, ``SACLoss``, ``ClipPPOLoss``), target networks follow ``SoftUpdate``,
@@ -316,7 +316,8 @@ class Algorithm:
 
 
 class DDPG(Algorithm):
-    """Deterministic policy gradient with a shared per-cable Q critic (thesis 1.4, 4.2.1)."""
+    """Deterministic policy gradient with a Q critic, shared per cable or (``centralised_critic``)
+    one per cable on every cable (thesis 1.4, 4.2.1)."""
 
     def __init__(self, config: TrainConfig, env: Any) -> None:
         super().__init__(config, env)
@@ -330,14 +331,14 @@ class DDPG(Algorithm):
         self.buffer = self._make_buffer()
 
 
-class TD3(DDPG):
+class TD3(Algorithm):
     """DDPG with the three fixes of Fujimoto et al. (2018) that keep its critic honest:
     two Q critics and the smaller of their targets, smoothed target actions (clipped
     Gaussian noise on the target policy's action) and a delayed actor (one actor step per
     ``policy_delay`` critic steps)."""
 
     def __init__(self, config: TrainConfig, env: Any) -> None:
-        Algorithm.__init__(self, config, env)
+        super().__init__(config, env)
         self.actor = self._deterministic_actor()
         self.policy = TensorDictSequential(self.actor, self._exploration())
         self.loss = TD3Loss(
@@ -357,7 +358,7 @@ class TD3(DDPG):
         self._critic_steps = 0
 
     def _loss_terms(self, losses: TensorDictBase) -> list[str]:
-        # The actor (and, through the shared step, the targets) every policy_delay steps.
+        # The actor every policy_delay critic steps (the target networks follow every step).
         self._critic_steps += 1
         if self._critic_steps % self.config.policy_delay:
             return ["loss_qvalue"]
@@ -365,7 +366,8 @@ class TD3(DDPG):
 
 
 class SAC(Algorithm):
-    """Soft actor-critic with two shared per-cable Q critics (thesis 1.4, 4.2.3)."""
+    """Soft actor-critic with two Q critics, shared per cable or (``centralised_critic``)
+    one per cable on every cable (thesis 1.4, 4.2.3)."""
 
     def __init__(self, config: TrainConfig, env: Any) -> None:
         super().__init__(config, env)
