@@ -246,3 +246,15 @@ def test_deployed_policy_is_the_trained_actor(algo, residual_gain):
         base = torch.tanh(residual_gain * features[..., :1])
         assert not torch.allclose(deployed, torch.tanh(first - residual_gain * features[..., :1]))
         assert torch.corrcoef(torch.stack([deployed.flatten(), base.flatten()]))[0, 1] > 0.5
+
+
+def test_td3_resume_keeps_the_actor_delay_phase(tmp_path):
+    from marl.torchrl import CDPREnv
+    from marl.train.algorithms import make_algorithm
+
+    env = CDPREnv("cdpr4", num_envs=2, seed=0)
+    algorithm = make_algorithm(smoke("td3"), env)
+    algorithm._critic_steps = 7
+    again = make_algorithm(smoke("td3"), env)
+    again.load_state_dict(algorithm.state_dict())
+    assert again._critic_steps == 7

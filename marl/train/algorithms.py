@@ -357,6 +357,13 @@ class TD3(Algorithm):
         self.buffer = self._make_buffer()
         self._critic_steps = 0
 
+    def state_dict(self) -> dict[str, Any]:
+        return {**super().state_dict(), "critic_steps": self._critic_steps}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        super().load_state_dict(state)
+        self._critic_steps = int(state["critic_steps"])
+
     def _loss_terms(self, losses: TensorDictBase) -> list[str]:
         # The actor every policy_delay critic steps (the target networks follow every step).
         self._critic_steps += 1
