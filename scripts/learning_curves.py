@@ -114,7 +114,10 @@ def main() -> None:
     ax_err.set(xlabel="frames (robot steps)", ylabel="validation mean error (m)", yscale="log",
                title="validation on the spiral (dotted: PID)")
     ax_ret.set(xlabel="frames (robot steps)", ylabel="episode return per cable", title="training episodes")
-    ax_err.legend(fontsize=8)
+    # Outside the axes, below them: with many runs an inside legend hides curves.
+    handles, labels = ax_err.get_legend_handles_labels()
+    fig.set_figheight(4.2 + 0.22 * -(-len(labels) // 4))
+    fig.legend(handles, labels, loc="outside lower center", ncols=4, fontsize=8)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(args.out, dpi=110)
     table = markdown_table(pd.DataFrame(rows))
