@@ -216,83 +216,74 @@ fn individual_rewards_are_per_cable() {
     assert!(out.iter().all(|r| *r == out[0]));
 }
 
-/// `reward.error_smoothing` (Huber, width delta): the error term is e^2 / (2 delta) below
-/// delta and e - delta / 2 above, continuous with a continuous slope at delta, and the
-/// thesis's linear term when delta = 0.
+/// The Huber shape both smoothing settings give a term x: x^2 / (2 delta) below delta,
+/// x - delta / 2 above.
+fn huber(x: f64, delta: f64) -> f64 {
+    if x < delta {
+        x * x / (2.0 * delta)
+    } else {
+        x - delta / 2.0
+    }
+}
+
+/// A reward config with one term (weight 1 at `term`), scale 1, no smoothing.
+fn one_term(term: usize) -> RewardConfig {
+    let mut alpha = [0.0; 4];
+    alpha[term] = 1.0;
+    RewardConfig { alpha, scale: 1.0, termination_penalty: 0.0, error_smoothing: 0.0, gap_smoothing: 0.0 }
+}
+
+/// Cable 0's reward (`mode`) when every cable and the end effector have error `error`
+/// (m) and every cable's command `action` was cut to 0 by the saturation.
+fn reward_at(cfg: &RewardConfig, mode: RewardMode, error: f64, action: f64) -> f64 {
+    let robot = robot("cdpr4");
+    let s = Sample {
+        position_error: error,
+        previous_position_error: error,
+        cable_error: vec![error; 4],
+        previous_cable_error: vec![error; 4],
+        current: vec![1.0; 4],
+        action: vec![action; 4],
+        applied: vec![0.0; 4],
+    };
+    let mut out = vec![0.0; 4];
+    compute(mode, cfg, scales(&robot), &s.inputs(), &mut out);
+    out[0]
+}
+
+/// `reward.error_smoothing` (Huber, width delta) in both modes: continuous with a
+/// continuous slope at delta, flat at the bottom, and the thesis's linear term when
+/// delta = 0.
 #[test]
 fn error_smoothing_is_a_huber_well() {
-    let robot = robot("cdpr4");
     let delta = 0.02;
-    let linear = RewardConfig {
-        alpha: [1.0, 0.0, 0.0, 0.0],
-        scale: 1.0,
-        termination_penalty: 0.0,
-        error_smoothing: 0.0,
-        gap_smoothing: 0.0,
-    };
-    let huber = RewardConfig { error_smoothing: delta, ..linear.clone() };
-    let ls = robot.config.observation.length_scale;
-    let reward = |cfg: &RewardConfig, e: f64| {
-        let s = Sample {
-            position_error: e,
-            previous_position_error: e,
-            cable_error: vec![e; 4],
-            previous_cable_error: vec![e; 4],
-            current: vec![1.0; 4],
-            action: vec![0.0; 4],
-            applied: vec![0.0; 4],
-        };
-        let mut out = vec![0.0; 4];
-        compute(RewardMode::Individual, cfg, scales(&robot), &s.inputs(), &mut out);
-        let individual = out[0];
-        compute(RewardMode::Collaborative, cfg, scales(&robot), &s.inputs(), &mut out);
-        assert_eq!(individual, out[0], "both modes shape the error alike");
-        individual
-    };
-    for e in [0.0, 0.005, 0.01, 0.019, 0.05, 0.3] {
-        assert!((reward(&linear, e) + e / ls).abs() < 1e-12, "linear at {e}");
-        let expected = if e < delta { e * e / (2.0 * delta) } else { e - delta / 2.0 };
-        assert!((reward(&huber, e) + expected / ls).abs() < 1e-12, "huber at {e}");
+    let linear = one_term(0);
+    let smooth = RewardConfig { error_smoothing: delta, ..linear.clone() };
+    let ls = robot("cdpr4").config.observation.length_scale;
+    for mode in MODES {
+        let reward = |cfg: &RewardConfig, e: f64| reward_at(cfg, mode, e, 0.0);
+        for e in [0.0, 0.005, 0.01, 0.019, 0.05, 0.3] {
+            assert!((reward(&linear, e) + e / ls).abs() < 1e-12, "{mode:?}: linear at {e}");
+            assert!((reward(&smooth, e) + huber(e, delta) / ls).abs() < 1e-12, "{mode:?}: huber at {e}");
+        }
+        let (below, above) = (reward(&smooth, delta - 1e-9), reward(&smooth, delta + 1e-9));
+        assert!((below - above).abs() < 1e-9, "continuous at delta");
+        let slope = |e: f64| (reward(&smooth, e + 1e-7) - reward(&smooth, e - 1e-7)) / 2e-7;
+        assert!((slope(delta - 1e-6) - slope(delta + 1e-6)).abs() < 1e-3, "slope continuous at delta");
+        assert!(slope(1e-4).abs() < 0.01 * slope(0.1).abs(), "flat at the bottom of the well");
     }
-    let (below, above) = (reward(&huber, delta - 1e-9), reward(&huber, delta + 1e-9));
-    assert!((below - above).abs() < 1e-9, "continuous at delta");
-    let slope = |e: f64| (reward(&huber, e + 1e-7) - reward(&huber, e - 1e-7)) / 2e-7;
-    assert!((slope(delta - 1e-6) - slope(delta + 1e-6)).abs() < 1e-3, "slope continuous at delta");
-    assert!(slope(1e-4).abs() < 0.01 * slope(0.1).abs(), "flat at the bottom of the well");
 }
 
 /// `reward.gap_smoothing` shapes the saturation gap g = |a - u_sat| / 2 the same way.
 #[test]
 fn gap_smoothing_is_a_huber_well() {
-    let robot = robot("cdpr4");
     let delta = 0.05;
-    let linear = RewardConfig {
-        alpha: [0.0, 0.0, 0.0, 1.0],
-        scale: 1.0,
-        termination_penalty: 0.0,
-        error_smoothing: 0.0,
-        gap_smoothing: 0.0,
-    };
-    let huber = RewardConfig { gap_smoothing: delta, ..linear.clone() };
-    let reward = |cfg: &RewardConfig, action: f64| {
-        let s = Sample {
-            position_error: 0.0,
-            previous_position_error: 0.0,
-            cable_error: vec![0.0; 4],
-            previous_cable_error: vec![0.0; 4],
-            current: vec![1.0; 4],
-            action: vec![action; 4],
-            applied: vec![0.0; 4],
-        };
-        let mut out = vec![0.0; 4];
-        compute(RewardMode::Individual, cfg, scales(&robot), &s.inputs(), &mut out);
-        out[0]
-    };
+    let linear = one_term(3);
+    let smooth = RewardConfig { gap_smoothing: delta, ..linear.clone() };
     for a in [0.0, 0.02, 0.09, 0.2, 1.0] {
         let g: f64 = a / 2.0;
-        assert!((reward(&linear, a) + g).abs() < 1e-12, "linear at {a}");
-        let expected = if g < delta { g * g / (2.0 * delta) } else { g - delta / 2.0 };
-        assert!((reward(&huber, a) + expected).abs() < 1e-12, "huber at {a}");
+        assert!((reward_at(&linear, RewardMode::Individual, 0.0, a) + g).abs() < 1e-12, "linear at {a}");
+        assert!((reward_at(&smooth, RewardMode::Individual, 0.0, a) + huber(g, delta)).abs() < 1e-12, "huber at {a}");
     }
 }
 
