@@ -154,10 +154,10 @@ fn anticipation_layout_appends_the_previous_target_length() {
         let mut controller = Controller::new(&out_a);
         for step in 0..200 {
             assert_eq!(out_b.observation.len(), n * 7);
-            for k in 0..n {
+            for (k, previous) in previous_target.iter().enumerate() {
                 let (row_a, row_b) = (&out_a.observation[k * 6..(k + 1) * 6], &out_b.observation[k * 7..(k + 1) * 7]);
                 assert_eq!(row_a, &row_b[..6], "{name} step {step} cable {k}");
-                assert_eq!(row_b[6], previous_target[k], "{name} step {step} cable {k}");
+                assert_eq!(row_b[6], *previous, "{name} step {step} cable {k}");
             }
             previous_target = (0..n).map(|k| out_b.observation[k * 7 + 4]).collect();
             let actions = controller.actions(&thesis, &out_a);
