@@ -83,7 +83,6 @@ def policy_metadata(
         "kind": kind,
         "observation": {
             "layout": list(robot.observation_entries) if kind == "actuator" else "central eq. 5.1 (X_t, X_t-1, e_t, e_t-1, I_t)",
-            "layout_name": robot.observation_layout,
             "dim": len(robot.observation_entries) if kind == "actuator" else 4 * robot.dof + robot.n_cables,
             "length_scale": float(observation["length_scale"]),
             "current_range": [float(x) for x in observation["current_range"]],

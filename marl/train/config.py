@@ -17,6 +17,7 @@ from typing import Any
 
 import yaml
 
+from marl import _core
 from marl._util import deep_merge
 
 __all__ = ["ALGORITHMS", "CONFIG_DIR", "PRESETS", "TrainConfig", "load_config", "parse_overrides"]
@@ -29,11 +30,10 @@ TRANSFER_ROBOTS = ("cdpr4", "cdpr8", "cdpr8_crossed", "cdpr12")
 TRANSFER_MASSES = (0.5, 1.45, 2.0)
 TRACKING_TRAJECTORIES = ("spiral", "cardioid", "insect")
 #: The per-cable observation of each ``observation.layout`` (docs/model.md §5), in order:
-#: thesis eq. 5.2, and eq. 5.2 followed by the previous target length (the core's
-#: ``ObservationLayout::entries``, which ``marl.Robot(...).observation_entries`` returns).
+#: thesis eq. 5.2, and eq. 5.2 followed by the previous target length (from the core,
+#: which writes them; ``marl.Robot(...).observation_entries`` gives one robot's).
 OBSERVATION_LAYOUTS: dict[str, tuple[str, ...]] = {
-    "thesis": ("L_t-3", "L_t-2", "L_t-1", "L_t", "L_target_t", "I_t"),
-    "anticipation": ("L_t-3", "L_t-2", "L_t-1", "L_t", "L_target_t", "I_t", "L_target_t-1"),
+    name: tuple(entries) for name, entries in _core.observation_layouts()
 }
 CONFIG_DIR = Path(__file__).resolve().parents[2] / "configs" / "train"
 

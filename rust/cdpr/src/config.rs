@@ -183,6 +183,8 @@ pub enum ObservationLayout {
 }
 
 impl ObservationLayout {
+    pub const ALL: [Self; 2] = [Self::Thesis, Self::Anticipation];
+
     /// The entries of one agent's observation, in order.
     pub fn entries(self) -> &'static [&'static str] {
         const THESIS: [&str; 6] = ["L_t-3", "L_t-2", "L_t-1", "L_t", "L_target_t", "I_t"];

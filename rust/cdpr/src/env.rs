@@ -295,8 +295,8 @@ pub struct EnvState {
     cable_error: Vec<f64>,
     /// Per cable: L_{t-3}, L_{t-2}, L_{t-1}, L_t.
     length_history: Vec<[f64; 4]>,
-    /// Per cable: L_target,t-1 and L_target,t.
-    target_length_history: Vec<[f64; 2]>,
+    /// Per cable: L_target,t-1 (the anticipation layout's last entry).
+    previous_target_length: Vec<f64>,
     winding: Vec<f64>,
     applied_normalised: Vec<f64>,
     /// Drum speeds and rest lengths of the elastic model; `None` for the ideal one.
@@ -363,7 +363,7 @@ impl EnvState {
             previous_cable_error: vec![0.0; n],
             cable_error: vec![0.0; n],
             length_history: vec![[0.0; 4]; n],
-            target_length_history: vec![[0.0; 2]; n],
+            previous_target_length: vec![0.0; n],
             winding: vec![0.0; n],
             applied_normalised: vec![0.0; n],
             winch,
@@ -463,9 +463,7 @@ impl EnvState {
             *history = [length; 4];
         }
         // A target at rest before the first step (as the PID's feed-forward assumes).
-        for (history, &length) in self.target_length_history.iter_mut().zip(out.target_length.iter()) {
-            *history = [length; 2];
-        }
+        self.previous_target_length.copy_from_slice(out.target_length);
         self.previous_error = self.target - start;
         self.previous_position_error = self.position_error;
         self.previous_cable_error.copy_from_slice(&self.cable_error);
@@ -514,10 +512,8 @@ impl EnvState {
         for (history, &length) in self.length_history.iter_mut().zip(out.cable_length.iter()) {
             *history = [history[1], history[2], history[3], length];
         }
-        for (history, &length) in self.target_length_history.iter_mut().zip(out.target_length.iter()) {
-            *history = [history[1], length];
-        }
         self.observe(robot, out);
+        self.previous_target_length.copy_from_slice(out.target_length);
         let inputs = RewardInputs {
             position_error: self.position_error,
             previous_position_error: self.previous_position_error,
@@ -597,7 +593,7 @@ impl EnvState {
                 length(h[3]),
                 length(out.target_length[k]),
                 amps(out.current[k]),
-                length(self.target_length_history[k][0]),
+                length(self.previous_target_length[k]),
             ];
             for (j, value) in row.into_iter().take(dim).enumerate() {
                 let value = if noisy {

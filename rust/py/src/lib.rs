@@ -18,8 +18,8 @@ use cdpr::robot::{to_coords, Aabb};
 use cdpr::workspace::{self, FeasibilityMethod, Grid, AXIS_NAMES};
 use cdpr::{
     kinematics, shipped, statics, trajectory, Batch, BatchError, BatchOptions, BatchOutputs,
-    ConfigError as CoreConfigError, Env, EnvError, EnvOptions, PidConfig, PidController, RewardMode, Robot,
-    RobotConfig, TrajectoryKind, Vec3,
+    ConfigError as CoreConfigError, Env, EnvError, EnvOptions, ObservationLayout, PidConfig, PidController, RewardMode,
+    Robot, RobotConfig, TrajectoryKind, Vec3,
 };
 use numpy::ndarray::{Array2, ArrayD, ArrayView, IxDyn, ShapeBuilder};
 use numpy::{
@@ -808,6 +808,12 @@ fn reward_modes() -> Vec<&'static str> {
     RewardMode::NAMES.to_vec()
 }
 
+/// Every `observation.layout` with its per-cable entries, in order.
+#[pyfunction]
+fn observation_layouts() -> Vec<(&'static str, Vec<&'static str>)> {
+    ObservationLayout::ALL.iter().map(|layout| (layout.name(), layout.entries().to_vec())).collect()
+}
+
 /// Every check on a grid over `robot`'s workspace (cdpr::workspace): a dict of the grid
 /// axes, their coordinates and one array (grid shape) per quantity. `plane` = (axis name,
 /// value) maps one plane of a spatial robot. `progress(done, total)` is called from time
@@ -919,6 +925,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(shipped_robot_yaml, m)?)?;
     m.add_function(wrap_pyfunction!(trajectory_names, m)?)?;
     m.add_function(wrap_pyfunction!(reward_modes, m)?)?;
+    m.add_function(wrap_pyfunction!(observation_layouts, m)?)?;
     m.add_function(wrap_pyfunction!(synthesize_insect_csv, m)?)?;
     m.add_function(wrap_pyfunction!(central_dims, m)?)?;
     m.add_function(wrap_pyfunction!(workspace_map, m)?)?;
