@@ -51,7 +51,23 @@ def layout_name(entries: tuple[str, ...] | list[str]) -> str:
     raise ValueError(f"unknown observation layout {list(entries)}; this version of marl has {list(OBSERVATION_LAYOUTS)}")
 
 
-class CableFeatures(nn.Module):
+class _FixedMap(nn.Module):
+    """A fixed (not learned) square linear map on the last axis, stored as the buffer
+    ``weight`` so that it travels with the weights."""
+
+    def __init__(self, weight: torch.Tensor) -> None:
+        super().__init__()
+        self.register_buffer("weight", weight)
+
+    @property
+    def dim(self) -> int:
+        return self.weight.shape[0]
+
+    def forward(self, observation: torch.Tensor) -> torch.Tensor:
+        return observation @ self.weight
+
+
+class CableFeatures(_FixedMap):
     """[L_t - L_target, L_t - L_t-1, L_t-1 - L_t-2, L_t-2 - L_t-3] x gain, then L_t, I_t;
     for the anticipation layout also (L_target,t - L_target,t-1) x gain, the target's rate.
 
@@ -59,13 +75,11 @@ class CableFeatures(nn.Module):
     """
 
     def __init__(self, difference_gain: float = 100.0, layout: str = "thesis") -> None:
-        super().__init__()
-        self.difference_gain = float(difference_gain)
+        g = float(difference_gain)
         dim = len(OBSERVATION_LAYOUTS[layout])
-        if self.difference_gain == 0.0:
+        if g == 0.0:
             weight = torch.eye(dim)
         else:
-            g = self.difference_gain
             weight = torch.zeros(dim, dim)
             l3, l2, l1, l0, target, current = range(6)
             differences = [(l0, target), (l0, l1), (l1, l2), (l2, l3)]
@@ -77,18 +91,11 @@ class CableFeatures(nn.Module):
             if layout == "anticipation":
                 weight[target, 6] = g
                 weight[6, 6] = -g
-        # A buffer, not a parameter: the map is fixed, and it travels with the weights.
-        self.register_buffer("weight", weight)
-
-    @property
-    def dim(self) -> int:
-        return self.weight.shape[0]
-
-    def forward(self, observation: torch.Tensor) -> torch.Tensor:
-        return observation @ self.weight
+        super().__init__(weight)
+        self.difference_gain = g
 
 
-class CentralFeatures(nn.Module):
+class CentralFeatures(_FixedMap):
     """The centralised observation of eq. 5.1 (X_t, X_t-1, e_t, e_t-1, I_t, normalised
     by the workspace extent R) as [X_t, (X_t - X_t-1) x gain, e_t x gain,
     (e_t - e_t-1) x gain, I_t]: a centimetre of error is 0.0015 in the observation, too
@@ -96,7 +103,6 @@ class CentralFeatures(nn.Module):
     ``gain == 0`` passes the observation through unchanged."""
 
     def __init__(self, dof: int, n_cables: int, gain: float = 100.0) -> None:
-        super().__init__()
         dim = 4 * dof + n_cables
         if gain == 0.0:
             weight = torch.eye(dim)
@@ -110,10 +116,7 @@ class CentralFeatures(nn.Module):
                 weight[ie, je], weight[je, je] = gain, -gain
             for k in range(4 * dof, dim):
                 weight[k, k] = 1.0
-        self.register_buffer("weight", weight)
-
-    def forward(self, observation: torch.Tensor) -> torch.Tensor:
-        return observation @ self.weight
+        super().__init__(weight)
 
 
 def make_mlp(in_features: int, out_features: int, hidden_units: int, hidden_layers: int, activation: str) -> MLP:
