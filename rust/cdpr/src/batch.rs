@@ -33,6 +33,7 @@ use rayon::prelude::*;
 
 use crate::env::{central_observation_dim, check_actions, state_dim, EnvOptions, EnvState, Outputs, OutputsMut};
 use crate::error::{BatchError, ConfigError, EnvError};
+use crate::randomize::parameter_dim;
 use crate::robot::{Robot, Vec3};
 
 /// Per-cable quantities in the `cable` buffer, in this order (each `[num_envs, n]`).
@@ -105,6 +106,8 @@ pub struct BatchOutputs {
     central_observation: Vec<f32>,
     /// `[num_envs, 5 dof + n]`.
     state: Vec<f32>,
+    /// `[num_envs, parameter_dim(n, dof)]`.
+    episode_parameters: Vec<f64>,
 }
 
 impl BatchOutputs {
@@ -125,6 +128,7 @@ impl BatchOutputs {
             truncated: vec![false; num_envs],
             central_observation: vec![0.0; num_envs * central_observation_dim(n, dof)],
             state: vec![0.0; num_envs * state_dim(n, dof)],
+            episode_parameters: vec![0.0; num_envs * parameter_dim(n, dof)],
         }
     }
 
@@ -172,6 +176,13 @@ impl BatchOutputs {
     pub fn state(&self) -> &[f32] {
         &self.state
     }
+    pub fn episode_parameters(&self) -> &[f64] {
+        &self.episode_parameters
+    }
+    /// Entries of one env's episode parameters.
+    pub fn parameter_dim(&self) -> usize {
+        parameter_dim(self.n_cables, self.dof)
+    }
 
     fn central_dim(&self) -> usize {
         central_observation_dim(self.n_cables, self.dof)
@@ -217,6 +228,7 @@ impl BatchOutputs {
             truncated: self.truncated[i],
             central_observation: self.central_observation[i * c..(i + 1) * c].to_vec(),
             state: self.state[i * s..(i + 1) * s].to_vec(),
+            episode_parameters: rows(&self.episode_parameters, self.parameter_dim()),
         }
     }
 
@@ -228,6 +240,7 @@ impl BatchOutputs {
         let cable_flags = CABLE_FLAG_FIELDS.len() * n;
         let ee = EE_FIELDS.len() * 3;
         let (flags, values) = (CHECK_FLAG_FIELDS.len(), CHECK_VALUE_FIELDS.len());
+        let p = self.parameter_dim();
         outputs_from_rows(
             n,
             (
@@ -238,7 +251,10 @@ impl BatchOutputs {
                 &mut self.ee[i * ee..(i + 1) * ee],
                 &mut self.tracking_error[i],
                 &mut self.check_flags[i * flags..(i + 1) * flags],
-                &mut self.check_values[i * values..(i + 1) * values],
+                (
+                    &mut self.check_values[i * values..(i + 1) * values],
+                    &mut self.episode_parameters[i * p..(i + 1) * p],
+                ),
                 &mut self.terminated[i],
                 &mut self.truncated[i],
                 &mut self.central_observation[i * c..(i + 1) * c],
@@ -250,7 +266,7 @@ impl BatchOutputs {
     /// Every env's rows as [`OutputsMut`], as a parallel iterator in env order.
     pub fn par_envs_mut(&mut self) -> impl IndexedParallelIterator<Item = OutputsMut<'_>> {
         let n = self.n_cables;
-        let (c, s) = (self.central_dim(), self.state_dim());
+        let (c, s, p) = (self.central_dim(), self.state_dim(), self.parameter_dim());
         (
             self.observation.par_chunks_mut(n * self.obs_dim),
             self.reward.par_chunks_mut(n),
@@ -259,7 +275,7 @@ impl BatchOutputs {
             self.ee.par_chunks_mut(EE_FIELDS.len() * 3),
             self.tracking_error.par_iter_mut(),
             self.check_flags.par_chunks_mut(CHECK_FLAG_FIELDS.len()),
-            self.check_values.par_chunks_mut(CHECK_VALUE_FIELDS.len()),
+            (self.check_values.par_chunks_mut(CHECK_VALUE_FIELDS.len()), self.episode_parameters.par_chunks_mut(p)),
             self.terminated.par_iter_mut(),
             self.truncated.par_iter_mut(),
             self.central_observation.par_chunks_mut(c),
@@ -281,7 +297,7 @@ type Rows<'a> = (
     &'a mut [f64],
     &'a mut f64,
     &'a mut [bool],
-    &'a mut [f64],
+    (&'a mut [f64], &'a mut [f64]),
     &'a mut bool,
     &'a mut bool,
     &'a mut [f32],
@@ -298,7 +314,7 @@ fn outputs_from_rows(n: usize, rows: Rows<'_>) -> OutputsMut<'_> {
         ee,
         tracking_error,
         check_flags,
-        check_values,
+        (check_values, episode_parameters),
         terminated,
         truncated,
         central_observation,
@@ -343,6 +359,7 @@ fn outputs_from_rows(n: usize, rows: Rows<'_>) -> OutputsMut<'_> {
         truncated,
         central_observation,
         state,
+        episode_parameters,
     }
 }
 

@@ -169,6 +169,76 @@ impl Default for ChecksConfig {
     }
 }
 
+/// Domain randomisation (docs/model.md §9): physical parameters each episode draws
+/// uniformly within the given ranges, from its own RNG stream. Every range is
+/// `[low, high]` (equal ends fix the value); an absent entry keeps the config's value.
+/// What is drawn changes the simulated robot only: targets, observation scaling and what a
+/// controller knows (the nominal model) stay as configured, so anchor errors act like a
+/// calibration error.
+#[derive(Debug, Clone, Default, Deserialize, Serialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct RandomizeConfig {
+    /// End-effector mass, kg.
+    pub mass: Option<[f64; 2]>,
+    /// Standard deviation of the observation noise, normalised units (truncated at the
+    /// config's truncation-to-std ratio, or 10 standard deviations when that is 0).
+    pub observation_noise: Option<[f64; 2]>,
+    /// Standard deviation of the per-step error of the position estimate in the
+    /// centralised observation (X_t, e_t), m.
+    pub pose_error: Option<[f64; 2]>,
+    /// Each anchor coordinate is moved by a uniform draw in +-this, m.
+    pub anchor_error: Option<f64>,
+    /// Each attachment coordinate is moved by a uniform draw in +-this, m.
+    pub attachment_error: Option<f64>,
+    /// Factors on the motor's torque constant K_c and speed gain K_motor.
+    pub torque_constant_scale: Option<[f64; 2]>,
+    pub speed_gain_scale: Option<[f64; 2]>,
+    /// Factors on the elastic model's cable stiffness, cable damping and motor inertia.
+    pub cable_stiffness_scale: Option<[f64; 2]>,
+    pub cable_damping_scale: Option<[f64; 2]>,
+    pub motor_inertia_scale: Option<[f64; 2]>,
+}
+
+impl RandomizeConfig {
+    /// Whether anything is drawn.
+    pub fn enabled(&self) -> bool {
+        *self != Self::default()
+    }
+
+    fn validate(&self) -> Result<(), ConfigError> {
+        let ranges = [
+            ("randomize.mass", self.mass, false),
+            ("randomize.observation_noise", self.observation_noise, true),
+            ("randomize.pose_error", self.pose_error, true),
+            ("randomize.torque_constant_scale", self.torque_constant_scale, false),
+            ("randomize.speed_gain_scale", self.speed_gain_scale, false),
+            ("randomize.cable_stiffness_scale", self.cable_stiffness_scale, false),
+            ("randomize.cable_damping_scale", self.cable_damping_scale, true),
+            ("randomize.motor_inertia_scale", self.motor_inertia_scale, false),
+        ];
+        for (field, range, zero_allowed) in ranges {
+            let Some([lo, hi]) = range else { continue };
+            check_finite(field, lo)?;
+            check_finite(field, hi)?;
+            if lo > hi {
+                return Err(ConfigError::new(field, format!("low {lo} must not exceed high {hi}")));
+            }
+            if lo < 0.0 || (!zero_allowed && lo == 0.0) {
+                let bound = if zero_allowed { ">= 0" } else { "> 0" };
+                return Err(ConfigError::new(field, format!("values must be {bound}, got [{lo}, {hi}]")));
+            }
+        }
+        for (field, error) in
+            [("randomize.anchor_error", self.anchor_error), ("randomize.attachment_error", self.attachment_error)]
+        {
+            if let Some(e) = error {
+                check_non_negative(field, e)?;
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Which entries each agent observes (docs/model.md §5). Both are per-cable only, so a
 /// policy of either layout runs on any number of cables.
 #[derive(Debug, Clone, Copy, Default, Deserialize, Serialize, PartialEq, Eq)]
@@ -339,6 +409,48 @@ pub struct NoisyFixedConfig {
     pub hold_steps: u32,
 }
 
+/// `hold` target: a stationary point, the start pose moved by a random offset (each axis
+/// uniform in +-`offset`, kept inside the target box) and held for the whole episode.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct HoldConfig {
+    /// Largest offset of the held point from the start pose per axis, m.
+    pub offset: f64,
+}
+
+impl Default for HoldConfig {
+    fn default() -> Self {
+        Self { offset: 0.05 }
+    }
+}
+
+/// One kind a `mixture` episode may draw.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct MixtureComponent {
+    /// A trajectory name other than `mixture` (`random`, `noisy_fixed`, `hold`,
+    /// `recorded`, ...).
+    pub kind: String,
+    /// Relative probability of drawing this component (>= 0; the weights need not sum to 1).
+    pub weight: f64,
+    /// Settings of this component, merged over `trajectories.<kind>` (for example
+    /// `{amplitude: 0.05}` for a `noisy_fixed` component).
+    #[serde(default)]
+    pub settings: Option<Value>,
+}
+
+/// `mixture` training target: each episode draws one component by weight.
+#[derive(Debug, Clone, Default, Deserialize, Serialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct MixtureConfig {
+    pub components: Vec<MixtureComponent>,
+}
+
+/// Names of the trajectory kinds, as configs and envs write them
+/// ([`crate::trajectory::TrajectoryKind`]).
+pub const TRAJECTORY_NAMES: [&str; 8] =
+    ["random", "spiral", "cardioid", "insect", "recorded", "noisy_fixed", "hold", "mixture"];
+
 /// Parameters of every trajectory kind; the env picks one by name.
 #[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -349,6 +461,12 @@ pub struct TrajectoriesConfig {
     pub insect: RecordedConfig,
     pub recorded: RecordedConfig,
     pub noisy_fixed: NoisyFixedConfig,
+    /// Stationary holds (defaults when absent).
+    #[serde(default)]
+    pub hold: HoldConfig,
+    /// Per-episode draws from weighted kinds (empty when absent; required to use `mixture`).
+    #[serde(default)]
+    pub mixture: MixtureConfig,
 }
 
 /// The whole robot + environment configuration, as written in `configs/robots/*.yaml`.
@@ -394,6 +512,9 @@ pub struct RobotConfig {
     /// Per-step checks and which of them end an episode (defaults when absent).
     #[serde(default)]
     pub checks: ChecksConfig,
+    /// Per-episode draws of physical parameters (nothing drawn when absent).
+    #[serde(default)]
+    pub randomize: RandomizeConfig,
     pub observation: ObservationConfig,
     pub reward: RewardConfig,
     pub trajectories: TrajectoriesConfig,
@@ -412,7 +533,7 @@ const ALIASES: &[(&str, &[&str])] = &[
 
 /// Top-level keys the schema fills with defaults, so a robot file may omit them and an
 /// override may still set them.
-const OPTIONAL_KEYS: &[&str] = &["description", "parallelogram_pairs", "elastic", "obstacles", "checks"];
+const OPTIONAL_KEYS: &[&str] = &["description", "parallelogram_pairs", "elastic", "obstacles", "checks", "randomize"];
 
 impl RobotConfig {
     /// Parse YAML text, merge `overrides` (a mapping of top-level keys or aliases, nested
@@ -550,6 +671,7 @@ impl RobotConfig {
             crate::collision::obstacle_shape(obstacle, dof, &format!("obstacles[{i}]"))?;
         }
         self.validate_checks()?;
+        self.randomize.validate()?;
 
         let o = &self.observation;
         check_positive("observation.length_scale", o.length_scale)?;
@@ -569,36 +691,7 @@ impl RobotConfig {
         check_non_negative("reward.error_smoothing", r.error_smoothing)?;
         check_non_negative("reward.gap_smoothing", r.gap_smoothing)?;
 
-        let t = &self.trajectories;
-        check_positive("trajectories.random.max_acceleration", t.random.max_acceleration)?;
-        check_non_negative("trajectories.random.acceleration_std", t.random.acceleration_std)?;
-        check_positive("trajectories.random.max_speed", t.random.max_speed)?;
-        if t.spiral.j_max == 0 {
-            return Err(ConfigError::new("trajectories.spiral.j_max", "must be at least 1"));
-        }
-        check_positive("trajectories.spiral.radius", t.spiral.radius)?;
-        check_positive("trajectories.spiral.period", t.spiral.period)?;
-        check_non_negative("trajectories.spiral.y_amplitude", t.spiral.y_amplitude)?;
-        check_positive("trajectories.spiral.y_period", t.spiral.y_period)?;
-        if let Some(c) = &t.spiral.centre {
-            check_vec("trajectories.spiral.centre", c, dof)?;
-        }
-        check_positive("trajectories.cardioid.size", t.cardioid.size)?;
-        check_range("trajectories.cardioid.period_range", t.cardioid.period_range, false)?;
-        if t.cardioid.period_range[0] <= 0.0 {
-            return Err(ConfigError::new("trajectories.cardioid.period_range", "periods must be positive"));
-        }
-        check_positive("trajectories.cardioid.duration", t.cardioid.duration)?;
-        if let Some(c) = &t.cardioid.centre {
-            check_vec("trajectories.cardioid.centre", c, dof)?;
-        }
-        if let Some(b) = &t.noisy_fixed.base {
-            check_vec("trajectories.noisy_fixed.base", b, dof)?;
-        }
-        check_non_negative("trajectories.noisy_fixed.amplitude", t.noisy_fixed.amplitude)?;
-        if t.noisy_fixed.hold_steps == 0 {
-            return Err(ConfigError::new("trajectories.noisy_fixed.hold_steps", "must be at least 1"));
-        }
+        self.trajectories.validate(dof)?;
         Ok(())
     }
 
@@ -633,6 +726,107 @@ impl RobotConfig {
         }
         Ok(())
     }
+}
+
+impl TrajectoriesConfig {
+    /// Check every trajectory's parameters, and each mixture component with its settings.
+    fn validate(&self, dof: usize) -> Result<(), ConfigError> {
+        self.validate_kinds(dof)?;
+        let components = &self.mixture.components;
+        for (i, component) in components.iter().enumerate() {
+            let field = format!("trajectories.mixture.components[{i}]");
+            if component.kind == "mixture" {
+                return Err(ConfigError::new(format!("{field}.kind"), "a mixture cannot contain a mixture"));
+            }
+            if !TRAJECTORY_NAMES.contains(&component.kind.as_str()) {
+                return Err(ConfigError::new(
+                    format!("{field}.kind"),
+                    format!("unknown trajectory {:?}; choose one of {}", component.kind, TRAJECTORY_NAMES.join(", ")),
+                ));
+            }
+            check_non_negative(&format!("{field}.weight"), component.weight)?;
+            self.for_component(i)?.validate_kinds(dof).map_err(|e| component_error(i, &component.kind, e))?;
+        }
+        if !components.is_empty() && components.iter().map(|c| c.weight).sum::<f64>() <= 0.0 {
+            return Err(ConfigError::new("trajectories.mixture.components", "at least one weight must be positive"));
+        }
+        Ok(())
+    }
+
+    /// The trajectories config mixture component `index` uses: its settings merged over
+    /// `trajectories.<kind>`.
+    pub fn for_component(&self, index: usize) -> Result<TrajectoriesConfig, ConfigError> {
+        let component = &self.mixture.components[index];
+        let Some(settings) = &component.settings else {
+            return Ok(self.clone());
+        };
+        let mut value = serde_norway::to_value(self)
+            .map_err(|e| ConfigError::new("trajectories", format!("cannot serialise: {e}")))?;
+        let Value::Mapping(root) = &mut value else { unreachable!("a struct serialises to a mapping") };
+        match root.get_mut(component.kind.as_str()) {
+            Some(slot) => merge(slot, settings.clone()),
+            None => {
+                return Err(ConfigError::new(
+                    format!("trajectories.mixture.components[{index}].settings"),
+                    format!("`{}` takes no settings", component.kind),
+                ))
+            }
+        }
+        let mut wrapped = Mapping::new();
+        wrapped.insert(Value::from("trajectories"), value);
+        #[derive(Deserialize)]
+        struct Wrapped {
+            trajectories: TrajectoriesConfig,
+        }
+        deserialize_named::<Wrapped>(Value::Mapping(wrapped))
+            .map(|w| w.trajectories)
+            .map_err(|e| component_error(index, &component.kind, e))
+    }
+
+    fn validate_kinds(&self, dof: usize) -> Result<(), ConfigError> {
+        let t = self;
+        check_positive("trajectories.random.max_acceleration", t.random.max_acceleration)?;
+        check_non_negative("trajectories.random.acceleration_std", t.random.acceleration_std)?;
+        check_positive("trajectories.random.max_speed", t.random.max_speed)?;
+        if t.spiral.j_max == 0 {
+            return Err(ConfigError::new("trajectories.spiral.j_max", "must be at least 1"));
+        }
+        check_positive("trajectories.spiral.radius", t.spiral.radius)?;
+        check_positive("trajectories.spiral.period", t.spiral.period)?;
+        check_non_negative("trajectories.spiral.y_amplitude", t.spiral.y_amplitude)?;
+        check_positive("trajectories.spiral.y_period", t.spiral.y_period)?;
+        if let Some(c) = &t.spiral.centre {
+            check_vec("trajectories.spiral.centre", c, dof)?;
+        }
+        check_positive("trajectories.cardioid.size", t.cardioid.size)?;
+        check_range("trajectories.cardioid.period_range", t.cardioid.period_range, false)?;
+        if t.cardioid.period_range[0] <= 0.0 {
+            return Err(ConfigError::new("trajectories.cardioid.period_range", "periods must be positive"));
+        }
+        check_positive("trajectories.cardioid.duration", t.cardioid.duration)?;
+        if let Some(c) = &t.cardioid.centre {
+            check_vec("trajectories.cardioid.centre", c, dof)?;
+        }
+        if let Some(b) = &t.noisy_fixed.base {
+            check_vec("trajectories.noisy_fixed.base", b, dof)?;
+        }
+        check_non_negative("trajectories.noisy_fixed.amplitude", t.noisy_fixed.amplitude)?;
+        if t.noisy_fixed.hold_steps == 0 {
+            return Err(ConfigError::new("trajectories.noisy_fixed.hold_steps", "must be at least 1"));
+        }
+        check_non_negative("trajectories.hold.offset", t.hold.offset)?;
+        Ok(())
+    }
+}
+
+/// Name a mixture component's settings in an error about `trajectories.<kind>...`.
+pub(crate) fn component_error(index: usize, kind: &str, e: ConfigError) -> ConfigError {
+    let prefix = format!("trajectories.{kind}");
+    let field = match e.field.strip_prefix(&prefix) {
+        Some(rest) => format!("trajectories.mixture.components[{index}].settings{rest}"),
+        None => e.field,
+    };
+    ConfigError::new(field, e.message)
 }
 
 /// Deserialise a config value; an error names the field at fault (also used by the

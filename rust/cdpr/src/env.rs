@@ -24,6 +24,7 @@ use crate::dynamics::{integrate_ideal, winding_speeds, EeState};
 use crate::elastic::{self, integrate_elastic, WinchState};
 use crate::error::EnvError;
 use crate::kinematics::cable_lengths;
+use crate::randomize::{parameter_dim, EpisodeDraw, TRAJECTORY_COMPONENT};
 use crate::reward::{self, RewardInputs, RewardMode, RewardScales};
 use crate::robot::{project, Robot, Vec3};
 use crate::statics::tension_distribution;
@@ -76,6 +77,10 @@ pub struct Outputs {
     pub central_observation: Vec<f32>,
     /// Centralised state: eq. 5.1 plus the target position, noise-free.
     pub state: Vec<f32>,
+    /// What this episode drew (domain randomisation, the mixture's component), in the
+    /// order of [`crate::randomize::parameter_names`]; the nominal values when nothing is
+    /// drawn. Written at reset.
+    pub episode_parameters: Vec<f64>,
 }
 
 impl Outputs {
@@ -105,6 +110,7 @@ impl Outputs {
             truncated: false,
             central_observation: vec![0.0; central_observation_dim(n, dof)],
             state: vec![0.0; state_dim(n, dof)],
+            episode_parameters: vec![0.0; parameter_dim(n, dof)],
         }
     }
 }
@@ -150,6 +156,7 @@ pub struct OutputsMut<'a> {
     pub truncated: &'a mut bool,
     pub central_observation: &'a mut [f32],
     pub state: &'a mut [f32],
+    pub episode_parameters: &'a mut [f64],
 }
 
 impl OutputsMut<'_> {
@@ -179,6 +186,7 @@ impl OutputsMut<'_> {
         *self.truncated = *other.truncated;
         self.central_observation.copy_from_slice(other.central_observation);
         self.state.copy_from_slice(other.state);
+        self.episode_parameters.copy_from_slice(other.episode_parameters);
     }
 
     /// Whether the episode ended at this step.
@@ -228,6 +236,7 @@ impl Outputs {
             truncated: &mut self.truncated,
             central_observation: &mut self.central_observation,
             state: &mut self.state,
+            episode_parameters: &mut self.episode_parameters,
         }
     }
 }
@@ -285,6 +294,13 @@ pub struct EnvState {
     trajectory: Trajectory,
     target_rng: ChaCha8Rng,
     noise_rng: ChaCha8Rng,
+    /// Draws the episode's physical parameters (`randomize`).
+    randomize_rng: ChaCha8Rng,
+    /// This episode's physical robot and sensor noise ([`crate::randomize`]).
+    draw: EpisodeDraw,
+    /// Errors of the centralised position estimate at t and t-1, m (`randomize.pose_error`).
+    pose_noise: Vec3,
+    previous_pose_noise: Vec3,
     ee: EeState,
     target: Vec3,
     position_error: f64,
@@ -354,6 +370,10 @@ impl EnvState {
             trajectory,
             target_rng: ChaCha8Rng::seed_from_u64(0),
             noise_rng: ChaCha8Rng::seed_from_u64(0),
+            randomize_rng: ChaCha8Rng::seed_from_u64(0),
+            draw: EpisodeDraw::nominal(robot),
+            pose_noise: Vec3::zeros(),
+            previous_pose_noise: Vec3::zeros(),
             ee: EeState::at_rest(start),
             target: start,
             position_error: 0.0,
@@ -385,6 +405,13 @@ impl EnvState {
         self.target_rng.set_stream(1);
         self.noise_rng = ChaCha8Rng::seed_from_u64(seed);
         self.noise_rng.set_stream(2);
+        self.randomize_rng = ChaCha8Rng::seed_from_u64(seed);
+        self.randomize_rng.set_stream(3);
+    }
+
+    /// What this episode drew (the nominal robot when `randomize` is off).
+    pub fn episode_draw(&self) -> &EpisodeDraw {
+        &self.draw
     }
 
     pub fn trajectory(&self) -> &Trajectory {
@@ -431,10 +458,21 @@ impl EnvState {
             self.seed(seed);
             self.continue_from = None;
         }
+        self.trajectory.draw_episode(&mut self.target_rng);
+        if robot.config.randomize.enabled() {
+            self.draw = EpisodeDraw::draw(robot, &mut self.randomize_rng);
+            let body = self.draw.physical.as_deref().unwrap_or(robot);
+            self.checks = StepChecks::new(body)?;
+            if self.winch.is_some() {
+                self.substeps = elastic::substeps(body);
+            }
+        }
+        let physical = self.draw.physical.clone();
+        let body = physical.as_deref().unwrap_or(robot);
         let candidates = [self.trajectory.fixed_start(), self.continue_from.take(), Some(robot.start)];
         let mut start_and_tension = None;
         for start in candidates.into_iter().flatten() {
-            if let Ok(tension) = tension_distribution(robot, &start, &Vec3::zeros()) {
+            if let Ok(tension) = tension_distribution(body, &start, &Vec3::zeros()) {
                 start_and_tension = Some((start, tension));
                 break;
             }
@@ -442,23 +480,25 @@ impl EnvState {
         let Some((start, tension)) = start_and_tension else {
             return Err(EnvError::Infeasible("no start pose can be held within the current limits".into()));
         };
-        let motor = &robot.config.motor;
+        let motor = &body.config.motor;
         self.ee = EeState::at_rest(start);
         if let Some(winch) = &mut self.winch {
-            *winch = WinchState::holding(robot, &start, &tension);
+            *winch = WinchState::holding(body, &start, &tension);
         }
         self.previous_position = start;
         self.steps = 0;
         for (k, t) in tension.iter().enumerate() {
             // At rest (v = 0) the hold current i = T / (K_c / r) needs the set speed i / K_motor.
-            let hold_current = t / robot.tension_per_amp;
+            let hold_current = t / body.tension_per_amp;
             out.set_speed[k] = hold_current / motor.speed_gain;
             out.action[k] = 0.0;
             out.saturated[k] = false;
             self.applied_normalised[k] = out.set_speed[k] / motor.speed_limit;
         }
         self.target = self.trajectory.reset(&start, &mut self.target_rng);
-        self.measure(robot, out);
+        self.pose_noise = Vec3::zeros();
+        self.previous_pose_noise = Vec3::zeros();
+        self.measure(robot, body, out);
         for (history, &length) in self.length_history.iter_mut().zip(out.cable_length.iter()) {
             *history = [length; 4];
         }
@@ -468,6 +508,8 @@ impl EnvState {
         self.previous_position_error = self.position_error;
         self.previous_cable_error.copy_from_slice(&self.cable_error);
         out.set_checks(&self.checks.run(&start));
+        out.episode_parameters.copy_from_slice(&self.draw.parameters);
+        out.episode_parameters[TRAJECTORY_COMPONENT] = self.trajectory.component().map_or(-1.0, |c| c as f64);
         out.reward.fill(0.0);
         *out.terminated = false;
         *out.truncated = false;
@@ -487,7 +529,9 @@ impl EnvState {
         out: &mut OutputsMut<'_>,
     ) {
         debug_assert_eq!(self.phase, Phase::Running);
-        let motor = &robot.config.motor;
+        let physical = self.draw.physical.clone();
+        let body = physical.as_deref().unwrap_or(robot);
+        let motor = &body.config.motor;
         // self.winding holds the measured winding speeds of time t (from measure()).
         for (k, &action) in actions.iter().enumerate() {
             let a = action.into().clamp(-1.0, 1.0);
@@ -503,12 +547,12 @@ impl EnvState {
         self.previous_cable_error.copy_from_slice(&self.cable_error);
         let h = robot.config.dt / self.substeps as f64;
         match &mut self.winch {
-            None => integrate_ideal(robot, &mut self.ee, out.set_speed, h, self.substeps),
-            Some(winch) => integrate_elastic(robot, &mut self.ee, winch, out.set_speed, h, self.substeps),
+            None => integrate_ideal(body, &mut self.ee, out.set_speed, h, self.substeps),
+            Some(winch) => integrate_elastic(body, &mut self.ee, winch, out.set_speed, h, self.substeps),
         }
         self.steps += 1;
         self.target = self.trajectory.advance(&mut self.target_rng);
-        self.measure(robot, out);
+        self.measure(robot, body, out);
         for (history, &length) in self.length_history.iter_mut().zip(out.cable_length.iter()) {
             *history = [history[1], history[2], history[3], length];
         }
@@ -523,8 +567,10 @@ impl EnvState {
             action: out.action,
             applied: &self.applied_normalised,
         };
-        let scales =
-            RewardScales { length_scale: robot.config.observation.length_scale, current_limits: motor.current_limits };
+        let scales = RewardScales {
+            length_scale: robot.config.observation.length_scale,
+            current_limits: robot.config.motor.current_limits,
+        };
         reward::compute(options.reward_mode, &robot.config.reward, scales, &inputs, out.reward);
 
         let position = self.ee.position;
@@ -545,24 +591,26 @@ impl EnvState {
         }
     }
 
-    /// Measurements at the current state: lengths, winding speeds, currents, tensions,
-    /// target lengths and errors. Reads the set speeds of this step from `out`.
-    fn measure(&mut self, robot: &Robot, out: &mut OutputsMut<'_>) {
-        let motor = &robot.config.motor;
-        cable_lengths(robot, &self.ee.position, out.cable_length);
+    /// Measurements at the current state of the simulated robot `body` (the nominal
+    /// `robot`, or this episode's draw): lengths, winding speeds, currents, tensions,
+    /// and errors; target lengths are the nominal robot's inverse kinematics (what a
+    /// planner computes). Reads the set speeds of this step from `out`.
+    fn measure(&mut self, robot: &Robot, body: &Robot, out: &mut OutputsMut<'_>) {
+        let motor = &body.config.motor;
+        cable_lengths(body, &self.ee.position, out.cable_length);
         cable_lengths(robot, &self.target, out.target_length);
         match &self.winch {
-            None => winding_speeds(robot, &self.ee, &mut self.winding),
+            None => winding_speeds(body, &self.ee, &mut self.winding),
             Some(winch) => {
                 winch.winding_speeds(&mut self.winding);
-                winch.raw_tensions(robot, &self.ee, &mut self.raw_tension);
+                winch.raw_tensions(body, &self.ee, &mut self.raw_tension);
             }
         }
-        for k in 0..robot.n_cables() {
+        for k in 0..body.n_cables() {
             let i = current(motor, out.set_speed[k], self.winding[k]);
             out.current[k] = i;
             // Ideal model: tension follows the current; elastic: the cable model (eq. 2.18).
-            let raw = if self.winch.is_some() { self.raw_tension[k] } else { robot.tension_per_amp * i };
+            let raw = if self.winch.is_some() { self.raw_tension[k] } else { body.tension_per_amp * i };
             out.tension[k] = raw.max(0.0);
             out.slack[k] = raw <= 0.0;
             self.cable_error[k] = (out.target_length[k] - out.cable_length[k]).abs();
@@ -580,7 +628,7 @@ impl EnvState {
         let length = |l: f64| ((l / obs_cfg.length_scale - 0.5) * 2.0).clamp(-1.0, 1.0);
         let [i_lo, i_hi] = obs_cfg.current_range;
         let amps = |i: f64| (((i - i_lo) / (i_hi - i_lo) - 0.5) * 2.0).clamp(-1.0, 1.0);
-        let (std, trunc) = (obs_cfg.noise_std, obs_cfg.noise_truncation);
+        let (std, trunc) = (self.draw.noise_std, self.draw.noise_truncation);
         let noisy = std > 0.0 && trunc > 0.0;
         let dim = obs_cfg.layout.dim();
         for k in 0..robot.n_cables() {
@@ -631,12 +679,27 @@ impl EnvState {
         }
         write(state, &mut offset, &self.target, true);
         let central_len = out.central_observation.len();
-        for (dst, &src) in out.central_observation.iter_mut().zip(&out.state[..central_len]) {
-            *dst = if noisy {
-                (src as f64 + truncated_normal(&mut self.noise_rng, std, trunc)).clamp(-1.0, 1.0) as f32
-            } else {
-                src
-            };
+        out.central_observation.copy_from_slice(&out.state[..central_len]);
+        if self.draw.pose_error > 0.0 {
+            // The position estimate X_t + n_t replaces X_t, and e_t = target - estimate.
+            self.previous_pose_noise = self.pose_noise;
+            for &axis in crate::robot::axes(dof) {
+                let z: f64 = StandardNormal.sample(&mut self.noise_rng);
+                self.pose_noise[axis] = self.draw.pose_error * z;
+            }
+            let estimate = self.ee.position + self.pose_noise;
+            let previous_estimate = self.previous_position + self.previous_pose_noise;
+            let (e, e_prev) = (self.target - estimate, self.previous_error - self.previous_pose_noise);
+            let mut offset = 0;
+            let central = &mut *out.central_observation;
+            for (v, is_position) in [(&estimate, true), (&previous_estimate, true), (&e, false), (&e_prev, false)] {
+                write(central, &mut offset, v, is_position);
+            }
+        }
+        if noisy {
+            for dst in out.central_observation.iter_mut() {
+                *dst = (*dst as f64 + truncated_normal(&mut self.noise_rng, std, trunc)).clamp(-1.0, 1.0) as f32;
+            }
         }
     }
 }

@@ -9,7 +9,7 @@
 //!
 //! Module map: [`config`] (schema, validation) -> [`robot`] (validated geometry) ->
 //! [`kinematics`], [`actuator`], [`dynamics`] (ideal) and [`elastic`], [`statics`] ->
-//! [`trajectory`], [`reward`] -> [`env`] (one robot) -> [`batch`] (many robots stepped
+//! [`trajectory`], [`reward`], [`randomize`] (per-episode physical parameters) -> [`env`] (one robot) -> [`batch`] (many robots stepped
 //! in parallel); [`control`] is the PID baseline that drives an env from its
 //! measurements. The pose checks: [`collision`] (parry3d), [`feasibility`] (wrench
 //! feasibility, capacity margin), both run per step by [`checks`], and mapped over a grid
@@ -27,6 +27,7 @@ pub mod env;
 pub mod error;
 pub mod feasibility;
 pub mod kinematics;
+pub mod randomize;
 pub mod reward;
 pub mod robot;
 pub mod shipped;

@@ -109,12 +109,23 @@ pub struct Robot {
 impl Robot {
     pub fn new(config: RobotConfig) -> Result<Self, ConfigError> {
         config.validate()?;
+        Ok(Self::derive(config))
+    }
+
+    /// A robot from a validated config with drawn physical parameters
+    /// ([`crate::randomize`]), not validated again: drawn geometry may break rules meant
+    /// for written configs (a parallelogram pair's exact offsets).
+    pub(crate) fn from_drawn(config: RobotConfig) -> Self {
+        Self::derive(config)
+    }
+
+    fn derive(config: RobotConfig) -> Self {
         let dof = config.dof;
         let anchors: Vec<Vec3> = config.cables.iter().map(|c| embed(&c.anchor, dof)).collect();
         let attachments: Vec<Vec3> = config.cables.iter().map(|c| embed(&c.attachment, dof)).collect();
         let pivots = anchors.iter().zip(&attachments).map(|(a, b)| a - b).collect();
         let motor = &config.motor;
-        Ok(Self {
+        Self {
             dof,
             frame: Aabb::from_config(&config.frame, dof),
             workspace: Aabb::from_config(&config.workspace, dof),
@@ -127,7 +138,7 @@ impl Robot {
             attachments,
             pivots,
             config,
-        })
+        }
     }
 
     /// Number of cables (= agents).

@@ -12,7 +12,7 @@ use rand_chacha::rand_core::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-use crate::config::{Placement, RandomTrajectoryConfig, RecordedConfig};
+use crate::config::{Placement, RandomTrajectoryConfig, RecordedConfig, TrajectoriesConfig, TRAJECTORY_NAMES};
 use crate::error::ConfigError;
 use crate::robot::{axes, embed, Aabb, Robot, Vec3};
 
@@ -34,10 +34,14 @@ pub enum TrajectoryKind {
     Recorded,
     /// Robustness: a fixed target whose x is redrawn uniformly every few steps.
     NoisyFixed,
+    /// Training: a stationary point near the start pose, held for the whole episode.
+    Hold,
+    /// Training: each episode draws one of weighted kinds (`trajectories.mixture`).
+    Mixture,
 }
 
 impl TrajectoryKind {
-    pub const NAMES: [&'static str; 6] = ["random", "spiral", "cardioid", "insect", "recorded", "noisy_fixed"];
+    pub const NAMES: [&'static str; 8] = TRAJECTORY_NAMES;
 
     pub fn parse(name: &str) -> Result<Self, ConfigError> {
         Ok(match name {
@@ -47,6 +51,8 @@ impl TrajectoryKind {
             "insect" => Self::Insect,
             "recorded" => Self::Recorded,
             "noisy_fixed" => Self::NoisyFixed,
+            "hold" => Self::Hold,
+            "mixture" => Self::Mixture,
             other => {
                 return Err(ConfigError::new(
                     "trajectory",
@@ -64,6 +70,8 @@ impl TrajectoryKind {
             Self::Insect => "insect",
             Self::Recorded => "recorded",
             Self::NoisyFixed => "noisy_fixed",
+            Self::Hold => "hold",
+            Self::Mixture => "mixture",
         }
     }
 }
@@ -71,9 +79,32 @@ impl TrajectoryKind {
 /// Path points are shared (`Arc`), so that the envs of a batch hold one copy between them.
 #[derive(Debug, Clone)]
 enum Mode {
-    Random { cfg: RandomTrajectoryConfig, position: Vec3, velocity: Vec3 },
-    Path { points: Arc<[Vec3]>, index: usize },
-    NoisyFixed { base: Vec3, amplitude: f64, hold_steps: usize, step: usize, target: Vec3 },
+    Random {
+        cfg: RandomTrajectoryConfig,
+        position: Vec3,
+        velocity: Vec3,
+    },
+    Path {
+        points: Arc<[Vec3]>,
+        index: usize,
+    },
+    NoisyFixed {
+        base: Vec3,
+        amplitude: f64,
+        hold_steps: usize,
+        step: usize,
+        target: Vec3,
+    },
+    Hold {
+        offset: f64,
+        target: Vec3,
+    },
+    /// Components with their weights; `active` is the one this episode drew.
+    Mixture {
+        components: Vec<Trajectory>,
+        weights: Arc<[f64]>,
+        active: usize,
+    },
 }
 
 /// A target generator bound to one robot's target box and control period.
@@ -90,7 +121,15 @@ impl Trajectory {
     /// Build the trajectory `kind` from the robot's config. `config_dir` resolves relative
     /// CSV paths (the folder of the robot YAML; `None` for shipped robots: the current dir).
     pub fn new(robot: &Robot, kind: TrajectoryKind, config_dir: Option<&Path>) -> Result<Self, ConfigError> {
-        let cfg = &robot.config.trajectories;
+        Self::build(robot, &robot.config.trajectories, kind, config_dir)
+    }
+
+    fn build(
+        robot: &Robot,
+        cfg: &TrajectoriesConfig,
+        kind: TrajectoryKind,
+        config_dir: Option<&Path>,
+    ) -> Result<Self, ConfigError> {
         let dof = robot.dof;
         let bounds = robot.target_box;
         let dt = robot.config.dt;
@@ -180,6 +219,26 @@ impl Trajectory {
                     target: base,
                 }
             }
+            TrajectoryKind::Hold => Mode::Hold { offset: cfg.hold.offset, target: robot.start },
+            TrajectoryKind::Mixture => {
+                let mixture = &cfg.mixture.components;
+                if mixture.is_empty() {
+                    return Err(ConfigError::new(
+                        "trajectories.mixture.components",
+                        "list the kinds to draw from, e.g. [{kind: random, weight: 0.8}, {kind: hold, weight: 0.2}]",
+                    ));
+                }
+                let mut components = Vec::with_capacity(mixture.len());
+                for (i, component) in mixture.iter().enumerate() {
+                    let component_kind = Self::component_kind(i, &component.kind)?;
+                    let component_cfg = cfg.for_component(i)?;
+                    let built = Self::build(robot, &component_cfg, component_kind, config_dir)
+                        .map_err(|e| crate::config::component_error(i, &component.kind, e))?;
+                    components.push(built);
+                }
+                let weights: Vec<f64> = mixture.iter().map(|c| c.weight).collect();
+                Mode::Mixture { components, weights: Arc::from(weights), active: 0 }
+            }
         };
         if let Mode::Path { points, .. } = &mode {
             check_inside(kind, points, &bounds, dt, dof)?;
@@ -187,14 +246,62 @@ impl Trajectory {
         Ok(Self { kind, dof, bounds, dt, mode })
     }
 
+    fn component_kind(index: usize, name: &str) -> Result<TrajectoryKind, ConfigError> {
+        match TrajectoryKind::parse(name) {
+            Ok(TrajectoryKind::Mixture) | Err(_) => Err(ConfigError::new(
+                format!("trajectories.mixture.components[{index}].kind"),
+                format!("must name a trajectory other than mixture, got {name:?}"),
+            )),
+            Ok(kind) => Ok(kind),
+        }
+    }
+
+    /// The configured kind (`Mixture` for a mixture, whatever its episode drew).
     pub fn kind(&self) -> TrajectoryKind {
         self.kind
+    }
+
+    /// For a mixture, the index of the component this episode drew; `None` otherwise.
+    pub fn component(&self) -> Option<usize> {
+        match &self.mode {
+            Mode::Mixture { active, .. } => Some(*active),
+            _ => None,
+        }
+    }
+
+    /// The trajectory this episode follows: the drawn component of a mixture, else itself.
+    fn current(&self) -> &Trajectory {
+        match &self.mode {
+            Mode::Mixture { components, active, .. } => &components[*active],
+            _ => self,
+        }
+    }
+
+    /// Start of an episode, before [`Trajectory::fixed_start`] and [`Trajectory::reset`]:
+    /// a mixture draws its component by weight (other kinds draw nothing).
+    pub fn draw_episode<R: Rng>(&mut self, rng: &mut R) {
+        if let Mode::Mixture { weights, active, .. } = &mut self.mode {
+            let total: f64 = weights.iter().sum();
+            let mut u = rng.random_range(0.0..total);
+            *active = weights.len() - 1;
+            for (i, w) in weights.iter().enumerate() {
+                if u < *w {
+                    *active = i;
+                    break;
+                }
+                u -= w;
+            }
+            // A zero-weight last component is never drawn, even where round-off leaves u > 0.
+            while weights[*active] <= 0.0 {
+                *active -= 1;
+            }
+        }
     }
 
     /// Control steps the trajectory lasts; `None` for the unbounded `random` and
     /// `noisy_fixed` kinds.
     pub fn steps(&self) -> Option<usize> {
-        match &self.mode {
+        match &self.current().mode {
             Mode::Path { points, .. } => Some(points.len() - 1),
             _ => None,
         }
@@ -203,16 +310,16 @@ impl Trajectory {
     /// Where the end effector should start: the first point of a path, the base of
     /// `noisy_fixed`; `None` for `random` (which starts wherever the robot is).
     pub fn fixed_start(&self) -> Option<Vec3> {
-        match &self.mode {
+        match &self.current().mode {
             Mode::Path { points, .. } => Some(points[0]),
             Mode::NoisyFixed { base, .. } => Some(*base),
-            Mode::Random { .. } => None,
+            Mode::Random { .. } | Mode::Hold { .. } | Mode::Mixture { .. } => None,
         }
     }
 
-    /// The whole precomputed path, if this kind has one.
+    /// The whole precomputed path, if this kind (this episode's, for a mixture) has one.
     pub fn path(&self) -> Option<&[Vec3]> {
-        match &self.mode {
+        match &self.current().mode {
             Mode::Path { points, .. } => Some(points),
             _ => None,
         }
@@ -235,6 +342,17 @@ impl Trajectory {
                 *step = 0;
                 noisy_fixed_target(base, *amplitude, *hold_steps, *step, target, rng)
             }
+            Mode::Hold { offset, target } => {
+                let mut p = *start;
+                if *offset > 0.0 {
+                    for &axis in axes(self.dof) {
+                        p[axis] += rng.random_range(-*offset..=*offset);
+                    }
+                }
+                *target = clamp_to(&p, &self.bounds);
+                *target
+            }
+            Mode::Mixture { components, active, .. } => components[*active].reset(start, rng),
         }
     }
 
@@ -269,6 +387,8 @@ impl Trajectory {
                 *step += 1;
                 noisy_fixed_target(base, *amplitude, *hold_steps, *step, target, rng)
             }
+            Mode::Hold { target, .. } => *target,
+            Mode::Mixture { components, active, .. } => components[*active].advance(rng),
         }
     }
 }
