@@ -165,7 +165,7 @@ fn mixture_draws_follow_their_weights() {
             1 => {
                 let start = env.outputs().ee_position;
                 assert!((target - start).abs().max() <= 0.02 + 1e-12);
-                env.step(&vec![0.0; 4]).unwrap();
+                env.step(&[0.0; 4]).unwrap();
                 assert_eq!(env.outputs().target_position, target);
             }
             // The component's own amplitude, not the robot config's 0.1 m.
