@@ -27,6 +27,8 @@ class Robot:
     dof: int
     n_cables: int
     observation_entries: list[str]
+    episode_parameter_names: list[str]
+    randomized: bool
     anchors: npt.NDArray[np.float64]
     attachments: npt.NDArray[np.float64]
     frame: npt.NDArray[np.float64]
@@ -58,6 +60,8 @@ class Env:
     def winding_speed(self) -> npt.NDArray[np.float64]: ...
     def state(self) -> npt.NDArray[np.float32]: ...
     def central_observation(self) -> npt.NDArray[np.float32]: ...
+    def episode_parameters(self) -> npt.NDArray[np.float64]:
+        """What this episode drew (Robot.episode_parameter_names), set at reset."""
     def checks(
         self,
     ) -> tuple[bool, float, bool, bool, bool, float, list[bool]]:
@@ -111,7 +115,7 @@ class Batch:
         target_position (N, dof) f64; tracking_error, min_cable_distance, capacity_margin
         (N,) f64; interference, ee_collision, obstacle_collision, wrench_feasible,
         terminated, truncated (N,) bool; central_observation (N, 4 dof + n), state
-        (N, 5 dof + n) f32."""
+        (N, 5 dof + n) f32; episode_parameters (N, len(Robot.episode_parameter_names)) f64."""
     def final_buffers(self) -> dict[str, npt.NDArray[Any]] | None:
         """As buffers(), for the step that ended each env's last episode (auto_reset only)."""
     def steps(self) -> npt.NDArray[np.uint64]: ...
@@ -128,6 +132,7 @@ def shipped_robot_yaml(name: str) -> str: ...
 def trajectory_names() -> list[str]: ...
 def reward_modes() -> list[str]: ...
 def observation_layouts() -> list[tuple[str, list[str]]]: ...
+def episode_scalar_parameters() -> list[str]: ...
 def central_dims(n: int, dof: int) -> tuple[int, int]: ...
 def workspace_map(
     robot: Robot,

@@ -80,6 +80,10 @@ class Robot:
         self.observation_layout: str = observation["layout"]
         #: The entries of each agent's observation, in order (docs/model.md §5).
         self.observation_entries: tuple[str, ...] = tuple(self._core.observation_entries)
+        #: Whether the ``randomize`` section draws physical parameters per episode (docs/model.md §9).
+        self.randomized: bool = self._core.randomized
+        #: Entries of the per-episode parameters (infos ``episode``), in the core's order.
+        self.episode_parameter_names: tuple[str, ...] = tuple(self._core.episode_parameter_names)
 
     @property
     def cable_names(self) -> list[str]:

@@ -15,8 +15,14 @@ def _flatten(obs, rewards, infos):
         agents,
         [obs[a].tolist() for a in agents],
         rewards,
-        [[np.asarray(infos[a][key]).tolist() for key in INFO_KEYS] for a in agents],
+        [[_plain(infos[a][key]) for key in INFO_KEYS] for a in agents],
     )
+
+
+def _plain(value):
+    if isinstance(value, dict):  # the episode info
+        return {k: _plain(v) for k, v in value.items()}
+    return np.asarray(value).tolist()
 
 
 def _rollout(env, seed, steps, action_seed=1):

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from marl import _core
-from marl.envs.cdpr import INFO_KEYS, _check_seed, make_robot, trajectory_name
+from marl.envs.cdpr import INFO_KEYS, _check_seed, episode_infos, make_robot, trajectory_name
 from marl.robot import Robot
 
 __all__ = ["CDPRBatch", "env_seed", "make_batch"]
@@ -106,14 +106,14 @@ class CDPRBatch:
         )
         # Views of the core's buffers, made once: every step refills them in place.
         self._buffers = self._core.buffers()
-        self._infos = _infos(self._buffers)
+        self._infos = _infos(self._buffers, self.robot)
         shape = (self.num_envs, self.n_cables)
         self._terminated = np.broadcast_to(self._buffers["terminated"][:, None], shape)
         self._truncated = np.broadcast_to(self._buffers["truncated"][:, None], shape)
         final = self._core.final_buffers()
         if final is not None:
             self._infos["final_observation"] = final["observation"]
-            self._infos["final_info"] = _infos(final)
+            self._infos["final_info"] = _infos(final, self.robot)
         self._action_shape = shape
 
     # -- properties -----------------------------------------------------------------
@@ -209,10 +209,12 @@ class CDPRBatch:
         )
 
 
-def _infos(buffers: dict[str, np.ndarray]) -> dict[str, Any]:
+def _infos(buffers: dict[str, np.ndarray], robot: Robot) -> dict[str, Any]:
     """The parallel env's info keys, as arrays over the envs (per-cable keys (num_envs,
     n_cables), vectors (num_envs, dof), the other robot-wide values (num_envs,))."""
-    return {key: buffers[key] for key in INFO_KEYS}
+    infos = {key: buffers[key] for key in INFO_KEYS if key in buffers}
+    infos.update(episode_infos(robot, buffers["episode_parameters"]))
+    return infos
 
 
 def _copy(value: Any) -> Any:

@@ -27,7 +27,7 @@ from pettingzoo import ParallelEnv
 from marl import _core
 from marl.robot import Robot
 
-__all__ = ["CDPRParallelEnv", "INFO_KEYS", "ROBOT_INFO_KEYS"]
+__all__ = ["CDPRParallelEnv", "EPISODE_INFO_KEYS", "INFO_KEYS", "ROBOT_INFO_KEYS", "episode_infos"]
 
 _EE_INFO_KEYS = ("ee_position", "ee_velocity", "target_position", "tracking_error")
 # The robot-wide checks of docs/model.md §8.
@@ -40,9 +40,16 @@ _CHECK_INFO_KEYS = (
     "capacity_margin",
 )
 
+#: What an episode drew (docs/model.md §9), as infos set at reset: the robot-wide
+#: parameters (``episode_mass``, ``episode_observation_noise``, ...,
+#: ``episode_trajectory_component``: the mixture component, -1 for other kinds), then this
+#: cable's ``episode_anchor_offset`` and ``episode_attachment_offset`` (dof,), m.
+_EPISODE_ROBOT_KEYS = tuple(f"episode_{name}" for name in _core.episode_scalar_parameters())
+EPISODE_INFO_KEYS = (*_EPISODE_ROBOT_KEYS, "episode_anchor_offset", "episode_attachment_offset")
+
 #: The infos that are one value per robot (the same in every agent's dict); the other
 #: keys of INFO_KEYS are the agent's own cable's.
-ROBOT_INFO_KEYS = (*_EE_INFO_KEYS, *_CHECK_INFO_KEYS)
+ROBOT_INFO_KEYS = (*_EE_INFO_KEYS, *_CHECK_INFO_KEYS, *_EPISODE_ROBOT_KEYS)
 
 #: Keys of every agent's info dict (all present from reset on).
 INFO_KEYS = (
@@ -55,7 +62,21 @@ INFO_KEYS = (
     "saturated",
     "slack",  # per cable, from the checks too
     *_CHECK_INFO_KEYS,
+    *EPISODE_INFO_KEYS,
 )
+
+
+def episode_infos(robot: Robot, parameters: np.ndarray) -> dict[str, np.ndarray]:
+    """The episode parameters of ``Env.episode_parameters`` (one row) or the batch's
+    ``episode_parameters`` buffer (rows over the envs) as EPISODE_INFO_KEYS: robot-wide
+    entries ``(...)``, offsets ``(..., n_cables, dof)``; views, not copies."""
+    n, dof = robot.n_cables, robot.dof
+    scalars = len(_EPISODE_ROBOT_KEYS)
+    infos = {key: parameters[..., j] for j, key in enumerate(_EPISODE_ROBOT_KEYS)}
+    offsets = parameters[..., scalars:].reshape(*parameters.shape[:-1], 2, n, dof)
+    infos["episode_anchor_offset"] = offsets[..., 0, :, :]
+    infos["episode_attachment_offset"] = offsets[..., 1, :, :]
+    return infos
 
 
 def make_robot(robot: str | os.PathLike[str] | Robot, overrides: dict[str, Any]) -> Robot:
@@ -188,6 +209,12 @@ class CDPRParallelEnv(ParallelEnv):
         packed = self._core.reset(seed)
         self.agents = self.possible_agents[:]
         self._episode_over = False
+        episode = episode_infos(self.robot, self._core.episode_parameters())
+        # Each agent sees the robot-wide draws and its own cable's offsets.
+        self._episode = [
+            {key: (value[k] if key not in ROBOT_INFO_KEYS else float(value)) for key, value in episode.items()}
+            for k in range(self.robot.n_cables)
+        ]
         observations, _, infos = self._unpack(packed)
         if self._renderer is not None:
             self._renderer.reset()
@@ -259,6 +286,7 @@ class CDPRParallelEnv(ParallelEnv):
                 "saturated": saturated[k] > 0.5,
                 "slack": slack[k],
                 **checks,
+                **self._episode[k],
             }
             for k, agent in enumerate(agents)
         }

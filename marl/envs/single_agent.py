@@ -19,7 +19,7 @@ import numpy as np
 from gymnasium import spaces
 
 from marl import _core
-from marl.envs.cdpr import check_infos, make_renderer, make_robot, record_frame, trajectory_name
+from marl.envs.cdpr import check_infos, episode_infos, make_renderer, make_robot, record_frame, trajectory_name
 from marl.robot import Robot
 
 __all__ = ["CDPRSingleAgentEnv", "single_agent_env"]
@@ -33,7 +33,8 @@ class CDPRSingleAgentEnv(gymnasium.Env):
     (``cable_length``, ``target_length``, ``current``, ``tension``, ``set_speed``,
     ``saturated``, ``slack``), the end-effector quantities and the checks
     (``interference``, ``min_cable_distance``, ``ee_collision``, ``obstacle_collision``,
-    ``wrench_feasible``, ``capacity_margin``).
+    ``wrench_feasible``, ``capacity_margin``) and what the episode drew
+    (``episode_*``, :data:`marl.envs.cdpr.EPISODE_INFO_KEYS`).
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 25}
@@ -65,7 +66,11 @@ class CDPRSingleAgentEnv(gymnasium.Env):
         if self._renderer is not None:
             self._renderer.reset()
             record_frame(self._renderer, packed)
-        return self._core.central_observation(), _info(packed, self._core)
+        self._episode = {
+            key: value.copy() if value.ndim else float(value)
+            for key, value in episode_infos(self.robot, self._core.episode_parameters()).items()
+        }
+        return self._core.central_observation(), _info(packed, self._core, self._episode)
 
     def step(self, action):
         array = np.asarray(action)
@@ -79,7 +84,7 @@ class CDPRSingleAgentEnv(gymnasium.Env):
             if self.render_mode == "human":
                 self._renderer.render()
         reward = float(packed[1][0])  # collaborative: every cable carries the same reward
-        return self._core.central_observation(), reward, packed[5], packed[6], _info(packed, self._core)
+        return self._core.central_observation(), reward, packed[5], packed[6], _info(packed, self._core, self._episode)
 
     def render(self):
         if self.render_mode is None:
@@ -91,7 +96,7 @@ class CDPRSingleAgentEnv(gymnasium.Env):
             self._renderer.close()
 
 
-def _info(packed, core: _core.Env) -> dict[str, Any]:
+def _info(packed, core: _core.Env, episode: dict[str, Any]) -> dict[str, Any]:
     _, _, cable, ee, tracking_error, _, _ = packed
     checks, slack = check_infos(core)
     return {
@@ -107,6 +112,7 @@ def _info(packed, core: _core.Env) -> dict[str, Any]:
         "saturated": cable[6] > 0.5,
         "slack": np.array(slack, dtype=bool),
         **checks,
+        **episode,
     }
 
 

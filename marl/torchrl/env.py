@@ -24,6 +24,9 @@ key                               shape                dtype
 (``return_info``)                 ``[B, n, ...]``      float32
 ================================  ===================  ========================
 
+With ``return_info``, the ``episode_*`` infos carry what each env's episode drew (domain
+randomisation, the mixture's component; ``marl.envs.cdpr.EPISODE_INFO_KEYS``).
+
 d is the length of the robot's observation layout (6 for the thesis's eq. 5.2, 7 for
 ``observation.layout: anticipation``; ``robot.observation_entries`` names them).
 
@@ -39,6 +42,7 @@ import os
 from collections.abc import Mapping
 from typing import Any
 
+import numpy as np
 import torch
 from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
@@ -209,7 +213,7 @@ class CDPREnv(EnvBase):
     def _info(self, key: str) -> torch.Tensor:
         """One info as float32 [B, n, ...] (a copy: infos are float64 or bool in the core);
         per-env values are repeated for every cable, as PettingZoo gives them per agent."""
-        value = torch.from_numpy(self._buffers[key]).to(torch.float32)
+        value = torch.from_numpy(np.ascontiguousarray(self._batch._infos[key])).to(torch.float32)
         if key in ROBOT_INFO_KEYS:
             value = value.unsqueeze(1).expand(self.num_envs, self.n_cables, *value.shape[1:]).contiguous()
         return value

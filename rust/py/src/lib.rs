@@ -215,6 +215,17 @@ impl PyRobot {
     fn description(&self) -> &str {
         &self.inner.config.description
     }
+    /// The entries of the episode parameters (`Env.episode_parameters`, the batch's
+    /// `episode_parameters` buffer), in order (see `cdpr::randomize`).
+    #[getter]
+    fn episode_parameter_names(&self) -> Vec<String> {
+        cdpr::randomize::parameter_names(self.inner.n_cables(), self.inner.dof)
+    }
+    /// Whether the robot's `randomize` section draws anything.
+    #[getter]
+    fn randomized(&self) -> bool {
+        self.inner.config.randomize.enabled()
+    }
     /// The entries of each agent's observation (`observation.layout`), in order.
     #[getter]
     fn observation_entries(&self) -> Vec<&'static str> {
@@ -493,6 +504,10 @@ impl PyEnv {
     fn central_observation<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
         PyArray1::from_slice(py, &self.inner.outputs().central_observation)
     }
+    /// What this episode drew, in the order of `Robot.episode_parameter_names`.
+    fn episode_parameters<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, &self.inner.outputs().episode_parameters)
+    }
     #[getter]
     fn steps(&self) -> usize {
         self.inner.steps()
@@ -668,6 +683,8 @@ fn output_views<'py>(
         let (c, s) = (central_observation_dim(n, dof), state_dim(n, dof));
         dict.set_item("central_observation", view(owner, outputs.central_observation(), &per_env(c), &[c, 1])?)?;
         dict.set_item("state", view(owner, outputs.state(), &per_env(s), &[s, 1])?)?;
+        let p = outputs.parameter_dim();
+        dict.set_item("episode_parameters", view(owner, outputs.episode_parameters(), &per_env(p), &[p, 1])?)?;
     }
     Ok(dict)
 }
@@ -808,6 +825,12 @@ fn reward_modes() -> Vec<&'static str> {
     RewardMode::NAMES.to_vec()
 }
 
+/// The robot-wide episode parameters, in order (the per-cable offsets follow them).
+#[pyfunction]
+fn episode_scalar_parameters() -> Vec<&'static str> {
+    cdpr::randomize::SCALAR_PARAMETERS.to_vec()
+}
+
 /// Every `observation.layout` with its per-cable entries, in order.
 #[pyfunction]
 fn observation_layouts() -> Vec<(&'static str, Vec<&'static str>)> {
@@ -926,6 +949,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(trajectory_names, m)?)?;
     m.add_function(wrap_pyfunction!(reward_modes, m)?)?;
     m.add_function(wrap_pyfunction!(observation_layouts, m)?)?;
+    m.add_function(wrap_pyfunction!(episode_scalar_parameters, m)?)?;
     m.add_function(wrap_pyfunction!(synthesize_insect_csv, m)?)?;
     m.add_function(wrap_pyfunction!(central_dims, m)?)?;
     m.add_function(wrap_pyfunction!(workspace_map, m)?)?;
