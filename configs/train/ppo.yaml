@@ -1,6 +1,8 @@
 # PPO for the shared actuator-level policy (marl train --algo ppo).
 # thesis: table 4.3 (the thesis collected 10 episodes per epoch and trained 4 iterations).
 # fast: tuned for a 2-core machine (docs/results.md shows the runs behind it).
+# robust: fast, twice as long, on the anticipation layout, with domain randomisation and a
+#   training-trajectory mix (docs/robustness.md, thesis table 5.1).
 # smoke: a few thousand frames, for tests and CI.
 algo: ppo
 common:
@@ -39,6 +41,39 @@ presets:
     env_overrides:                # the training env of the fast presets (docs/training.md)
       reward: {termination_penalty: 200.0, alpha: [1.0, 0.0, 0.001, 0.05]}
       trajectories: {random: {max_acceleration: 10.0, acceleration_std: 5.0, max_speed: 3.0}}
+    validation_j_max: 12
+    validation_every: 10
+    checkpoint_every: 10
+  robust:
+    num_envs: 256
+    frames_per_batch: 8192
+    total_frames: 4_800_000
+    actor_lr: 3.0e-4
+    critic_lr: 1.0e-3
+    minibatch_size: 2048
+    epochs: 4
+    init_log_std: -2.0
+    gamma: 0.95
+    training_trajectory: mixture
+    env_overrides:
+      observation: {layout: anticipation}
+      reward: {termination_penalty: 200.0, alpha: [1.0, 0.0, 0.001, 0.05]}
+      # Each episode draws a robot (docs/model.md §9): table 5.1's masses and more, anchors
+      # off by up to 1 cm per coordinate, motor constants within 10 %, sensor noise.
+      randomize:
+        mass: [0.4, 2.2]
+        anchor_error: 0.01
+        observation_noise: [0.0, 1.0e-4]
+        torque_constant_scale: [0.95, 1.05]
+        speed_gain_scale: [0.9, 1.1]
+      # ... and a kind of target: moving (random), jumping (noisy fixed) or still (hold).
+      trajectories:
+        random: {max_acceleration: 10.0, acceleration_std: 5.0, max_speed: 3.0}
+        mixture:
+          components:
+            - {kind: random, weight: 0.6}
+            - {kind: noisy_fixed, weight: 0.2}
+            - {kind: hold, weight: 0.2}
     validation_j_max: 12
     validation_every: 10
     checkpoint_every: 10

@@ -23,7 +23,7 @@ from marl._util import deep_merge
 __all__ = ["ALGORITHMS", "CONFIG_DIR", "PRESETS", "TrainConfig", "load_config", "parse_overrides"]
 
 ALGORITHMS = ("ddpg", "td3", "sac", "ppo")
-PRESETS = ("thesis", "fast", "smoke")
+PRESETS = ("thesis", "fast", "robust", "smoke")
 POLICIES = ("actuator", "central")
 #: Defaults of `marl transfer` (kept here: importing them must not import torch).
 TRANSFER_ROBOTS = ("cdpr4", "cdpr8", "cdpr8_crossed", "cdpr12")
@@ -54,8 +54,12 @@ class TrainConfig:
     # -- environment --
     num_envs: int = 64
     max_cycles: int = 1000
-    #: Robot-config overrides for the training env (e.g. gentler random targets).
+    #: Robot-config overrides for the training env (e.g. gentler random targets, a
+    #: ``randomize`` section); validation uses them without ``randomize`` (the nominal robot).
     env_overrides: dict[str, Any] = field(default_factory=dict)
+    #: Target trajectory of the training env: ``random`` (thesis 3.3) or ``mixture``
+    #: (``env_overrides.trajectories.mixture``), or any other trajectory name.
+    training_trajectory: str = "random"
     # -- collection --
     frames_per_batch: int = 2048
     total_frames: int = 1_000_000
@@ -147,6 +151,16 @@ class TrainConfig:
             )
         if not isinstance(self.env_overrides, dict):
             raise ValueError(f"env_overrides: must be a mapping of robot-config keys, got {self.env_overrides!r}")
+        for name in ("training_trajectory", "validation_trajectory"):
+            if getattr(self, name) not in _core.trajectory_names():
+                raise ValueError(
+                    f"{name}: unknown trajectory {getattr(self, name)!r}; choose one of {', '.join(_core.trajectory_names())}"
+                )
+
+    def validation_overrides(self) -> dict[str, Any]:
+        """The training env's robot overrides for validation: the nominal robot (no
+        ``randomize``), so that runs are ranked on one fixed robot."""
+        return {key: value for key, value in self.env_overrides.items() if key != "randomize"}
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)

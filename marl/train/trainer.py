@@ -78,6 +78,7 @@ def make_training_env(config: TrainConfig) -> TransformedEnv:
         config.robot,
         num_envs=config.num_envs,
         reward_mode=config.reward_mode,
+        trajectory=config.training_trajectory,
         max_cycles=config.max_cycles,
         seed=config.seed,
         return_central_observation=config.policy == "central",
@@ -92,7 +93,7 @@ def validate_policy(module: torch.nn.Module, config: TrainConfig) -> dict[str, A
     from marl.eval import ActuatorPolicy, CentralPolicy
 
     if config.policy == "central":
-        robot = Robot(config.robot, **config.env_overrides)
+        robot = Robot(config.robot, **config.validation_overrides())
         controller = CentralPolicy(module, n_cables=robot.n_cables, dof=robot.dof, name="validation")
     else:
         controller = ActuatorPolicy(module, name="validation")
@@ -109,7 +110,7 @@ def validate_controller(controller: Any, config: TrainConfig) -> dict[str, Any]:
         robots=config.robot,
         trajectories=config.validation_trajectory,
         j_max=config.validation_j_max,
-        robot_overrides=config.env_overrides,
+        robot_overrides=config.validation_overrides(),
         progress=False,
     )
     row = evaluation.summary.iloc[0]
