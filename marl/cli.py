@@ -164,6 +164,7 @@ def _transfer_command(args: argparse.Namespace) -> int:
         trajectories=args.trajectory,
         masses=args.mass,
         pose_noise=args.pose_noise,
+        anchor_error=args.anchor_error,
         seeds=args.seed,
         j_max=args.j_max,
         plots=not args.no_plots,
@@ -205,12 +206,13 @@ def _add_train_parsers(commands) -> None:
     tr.set_defaults(run=_train_command)
 
     tf = commands.add_parser("transfer", help="run a trained policy unchanged on other robots, next to the PID, and write the report")
-    tf.add_argument("--policy", required=True, help="a checkpoint written by marl train (best.pt)")
+    tf.add_argument("--policy", "--policies", nargs="+", required=True, metavar="CHECKPOINT", help="one or more checkpoints written by marl train (best.pt), trained on the same robot")
     tf.add_argument("--robots", nargs="+", default=list(TRANSFER_ROBOTS), metavar="ROBOT")
     tf.add_argument("--central", default=None, help="a centralised policy checkpoint to show next to it (optional)")
     tf.add_argument("--trajectory", "--trajectories", nargs="+", default=list(TRACKING_TRAJECTORIES), metavar="NAME")
     tf.add_argument("--mass", nargs="+", type=float, default=list(TRANSFER_MASSES), metavar="KG", help="other masses for the mass row")
-    tf.add_argument("--pose-noise", type=float, default=0.01, help="pose-estimation noise of the PID's row, m")
+    tf.add_argument("--pose-noise", type=float, default=0.01, help="pose-estimation noise of the PID's row, m (default 0.01)")
+    tf.add_argument("--anchor-error", type=float, default=0.01, help="parameter-error row: anchors off by up to this per coordinate, m (default 0.01)")
     tf.add_argument("--seed", "--seeds", nargs="+", type=int, default=[0])
     tf.add_argument("--j-max", type=int, default=None, help="spiral turns (default 24)")
     tf.add_argument("--out", default="transfer", help="output folder (default transfer/)")

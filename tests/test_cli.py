@@ -69,12 +69,19 @@ def test_train_then_transfer_commands(tmp_path, capsys):
     assert "Run written to" in capsys.readouterr().out
     assert (run / "best.pt").is_file() and (run / "final.pt").is_file()
     out = tmp_path / "transfer"
-    code = main(["transfer", "--policy", str(run / "best.pt"), "--robots", "cdpr4", "cdpr12", "--trajectory", "cardioid",
-                 "--mass", "1.45", "--out", str(out), "--no-plots", "--quiet"])
+    code = main(["transfer", "--policy", str(run / "best.pt"), str(run / "final.pt"), "--robots", "cdpr4", "cdpr12",
+                 "--trajectory", "cardioid", "--mass", "1.45", "--out", str(out), "--no-plots", "--quiet"])
     assert code == 0
     table = (out / "transfer.md").read_text()
-    assert "cdpr12" in table and "vs_own" in table
-    assert (out / "report.md").is_file()
+    assert "cdpr12" in table and "vs_own" in table and "final.pt" in table
+    report = (out / "report.md").read_text()
+    # Table 5.1 with both policies, the PID and the PID with feed-forward, every row run.
+    header = next(line for line in report.splitlines() if line.startswith("| condition"))
+    assert header == "| condition | run | run_final | pid | pid_ff |"
+    table_rows = [line for line in report.split("## The numbers")[0].splitlines() if line.startswith("| ")]
+    assert len(table_rows) == 1 + 7 and not any("not run" in line for line in table_rows)
+    assert "| parameter errors |" in report and "distance to the nominal point" in report
+    assert "Spiral j_max" in report
 
 
 def test_train_refuses_bad_settings_clearly(tmp_path, capsys):

@@ -62,13 +62,13 @@ def _plot_groups(runs: Sequence[Run]) -> dict[tuple, list[Run]]:
     """Runs by what one picture shows: a condition but for its trajectory and seed."""
     groups: dict[tuple, list[Run]] = {}
     for run in runs:
-        groups.setdefault((run.robot, run.mass_kg, run.dynamics, run.pose_noise_m), []).append(run)
+        groups.setdefault((run.robot, run.mass_kg, run.dynamics, run.pose_noise_m, run.anchor_error_m), []).append(run)
     return groups
 
 
 def _group_name(key: tuple) -> str:
-    robot, mass, dynamics, noise = key
-    return f"{robot}_m{mass:g}_{dynamics}_pn{noise:g}"
+    robot, mass, dynamics, noise, anchors = key
+    return f"{robot}_m{mass:g}_{dynamics}_pn{noise:g}" + (f"_ae{anchors:g}" if anchors else "")
 
 
 def write_artifacts(evaluation: Evaluation, out: Path, *, plots: bool = True, step_records: bool = True) -> Path:
@@ -108,8 +108,10 @@ def write_artifacts(evaluation: Evaluation, out: Path, *, plots: bool = True, st
         for key, runs in _plot_groups(evaluation.runs).items():
             if not any(r.tracking_error.size for r in runs):
                 continue
-            robot, mass, dynamics, noise = key
+            robot, mass, dynamics, noise, anchors = key
             label = f"{robot}, m = {mass:g} kg, {dynamics}, pose noise {noise:g} m, seeds {seeds}"
+            if anchors:
+                label += f", anchors off by up to {anchors:g} m"
             selection = comparisons
             if len(comparisons):
                 selection = comparisons[
@@ -117,6 +119,7 @@ def write_artifacts(evaluation: Evaluation, out: Path, *, plots: bool = True, st
                     & (comparisons["mass_kg"] == mass)
                     & (comparisons["dynamics"] == dynamics)
                     & (comparisons["pose_noise_m"] == noise)
+                    & (comparisons["anchor_error_m"] == anchors)
                 ]
             name = _group_name(key)
             pictures.append(violin_figure(runs, selection, label, plots_dir / f"violin_{name}.png"))
@@ -130,7 +133,7 @@ def _summary_markdown(
     evaluation: Evaluation, summary: pd.DataFrame, comparisons: pd.DataFrame, pictures: list[Path], out: Path
 ) -> str:
     config = evaluation.config
-    condition = ["controller", "robot", "trajectory", "j_max", "mass_kg", "dynamics", "pose_noise_m", "seed", "status"]
+    condition = ["controller", "robot", "trajectory", "j_max", "mass_kg", "dynamics", "pose_noise_m", "anchor_error_m", "seed", "status"]
     metrics = [c for c in METRIC_COLUMNS if c in summary.columns]
     lines = [
         "# Evaluation summary",

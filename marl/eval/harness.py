@@ -1,7 +1,7 @@
 """The evaluation harness: every controller on every condition, through one code path.
 
-A *condition* is one robot variant (name, end-effector mass, dynamics model), one
-trajectory, one pose-estimation error and one seed. :func:`run_evaluation` runs every
+A *condition* is one robot variant (name, end-effector mass, dynamics model, anchor
+error), one trajectory, one pose-estimation error and one seed. :func:`run_evaluation` runs every
 controller on every combination (the full product of the lists it is given) and returns
 an :class:`Evaluation` holding the per-step records; :func:`evaluate` does the same and
 returns the summary table, writing every artefact when given a folder.
@@ -60,6 +60,11 @@ class Run:
     pose_noise_m: float
     seed: int
     dt: float
+    #: Largest anchor offset per coordinate of the simulated robot, m (drawn from the
+    #: seed; controllers know the nominal anchors): thesis table 5.1's parameter errors.
+    anchor_error_m: float = 0.0
+    #: noisy_fixed: the target's noise-free point (robot coordinates); None otherwise.
+    nominal_point: np.ndarray | None = None
     status: str = "completed"  # completed | terminated | incompatible
     message: str = ""
     tracking_error: np.ndarray = field(default_factory=lambda: np.zeros(0))
@@ -86,6 +91,7 @@ class Run:
             "mass_kg": self.mass_kg,
             "dynamics": self.dynamics,
             "pose_noise_m": self.pose_noise_m,
+            "anchor_error_m": self.anchor_error_m,
             "seed": self.seed,
             "status": self.status,
         }
@@ -94,9 +100,10 @@ class Run:
     def run_id(self) -> str:
         """A file-name-safe identifier of the run."""
         trajectory = self.trajectory if self.j_max is None else f"{self.trajectory}{self.j_max}"
+        anchors = f"__ae{self.anchor_error_m:g}" if self.anchor_error_m else ""
         return (
             f"{self.controller}__{self.robot}__{trajectory}__m{self.mass_kg:g}__{self.dynamics}"
-            f"__pn{self.pose_noise_m:g}__s{self.seed}"
+            f"__pn{self.pose_noise_m:g}{anchors}__s{self.seed}"
         )
 
     def steps_frame(self) -> pd.DataFrame:
@@ -164,8 +171,10 @@ def _controllers(controllers: Any) -> list[Controller]:
     return resolved
 
 
-def _robot_overrides(mass: float | None, dynamics: str | None, j_max: int | None) -> dict[str, Any]:
+def _robot_overrides(mass: float | None, dynamics: str | None, j_max: int | None, anchor_error: float) -> dict[str, Any]:
     overrides: dict[str, Any] = {}
+    if anchor_error:
+        overrides["randomize"] = {"anchor_error": anchor_error}
     if mass is not None:
         overrides["mass"] = mass
     if dynamics is not None:
@@ -183,6 +192,7 @@ def run_evaluation(
     masses: float | Sequence[float] | None = None,
     dynamics: str | Sequence[str] | None = None,
     pose_noise: float | Sequence[float] = 0.0,
+    anchor_error: float | Sequence[float] = 0.0,
     seeds: int | Sequence[int] = 0,
     j_max: int | None = None,
     max_cycles: int | None = None,
@@ -190,8 +200,8 @@ def run_evaluation(
     progress: bool = True,
     on_incompatible: str = "raise",
 ) -> Evaluation:
-    """Run every controller on every combination of robot, mass, dynamics, trajectory,
-    pose-estimation error and seed.
+    """Run every controller on every combination of robot, mass, dynamics, anchor error,
+    trajectory, pose-estimation error and seed.
 
     Args:
         controllers: ``"pid"``, a :class:`Controller`, a callable of the batch, a list of
@@ -202,6 +212,9 @@ def run_evaluation(
         dynamics: dynamics models passed to the robot config (default: each robot's own).
         pose_noise: standard deviations of the pose-estimation error, m (applies to
             controllers that estimate the pose: the PID).
+        anchor_error: calibration errors, m: the simulated robot's anchors move by up to
+            this per coordinate (``randomize.anchor_error``, drawn from the run's seed)
+            while controllers and targets use the nominal ones.
         seeds: env seeds (targets of ``noisy_fixed``, observation noise, pose noise).
         j_max: spiral turns (default: the robot config's, 24 for the shipped robots).
         max_cycles: episode length cap, steps. Default: a path trajectory (spiral,
@@ -234,15 +247,16 @@ def run_evaluation(
     noise_list = [float(p) for p in _as_list(pose_noise, "pose_noise")]
     if any(not np.isfinite(p) or p < 0 for p in noise_list):
         raise ValueError(f"pose_noise must be finite and >= 0, got {noise_list}")
+    anchor_list = [float(a) for a in _as_list(anchor_error, "anchor_error")]
 
     # Build (and so validate) every robot variant and env before running anything; a
     # controller that reads another observation layout gets the same robot with that layout.
     layouts = sorted({c.observation_layout for c in resolved if c.observation_layout is not None})
     variants = []
-    for robot_name, mass, model in itertools.product(
-        _as_list(robots, "robots"), _as_list(masses, "masses"), _as_list(dynamics, "dynamics")
+    for robot_name, mass, model, anchors in itertools.product(
+        _as_list(robots, "robots"), _as_list(masses, "masses"), _as_list(dynamics, "dynamics"), anchor_list
     ):
-        overrides = deep_merge(robot_overrides or {}, _robot_overrides(mass, model, j_max))
+        overrides = deep_merge(robot_overrides or {}, _robot_overrides(mass, model, j_max, anchors))
         robot = Robot(robot_name, **overrides)
         by_layout = {robot.observation_layout: robot}
         for layout in layouts:
@@ -252,11 +266,11 @@ def run_evaluation(
             layout: {t: _core.Env(r._core, _REWARD_MODE, t, _episode_cap(r, t, max_cycles), 0) for t in trajectory_list}
             for layout, r in by_layout.items()
         }
-        variants.append((robot, by_layout, envs))
+        variants.append((robot, by_layout, envs, anchors))
 
     jobs = [
-        (controller, by_layout[layout], envs[layout], trajectory, noise, seed)
-        for robot, by_layout, envs in variants
+        (controller, by_layout[layout], envs[layout], trajectory, noise, seed, anchors)
+        for robot, by_layout, envs, anchors in variants
         for trajectory in trajectory_list
         for noise in noise_list
         for seed in seed_list
@@ -266,7 +280,7 @@ def run_evaluation(
     runs: list[Run] = []
     started = time.perf_counter()
     with tqdm(total=len(jobs), desc="evaluate", unit="run", disable=not progress, file=sys.stderr) as bar:
-        for controller, robot, envs, trajectory, noise, seed in jobs:
+        for controller, robot, envs, trajectory, noise, seed, anchors in jobs:
             run = Run(
                 controller=controller.name,
                 robot=robot.name,
@@ -279,6 +293,8 @@ def run_evaluation(
                 pose_noise_m=noise,
                 seed=seed,
                 dt=robot.dt,
+                anchor_error_m=anchors,
+                nominal_point=_nominal_point(robot) if trajectory == "noisy_fixed" else None,
             )
             bar.set_postfix_str(run.run_id, refresh=False)
             try:
@@ -296,18 +312,22 @@ def run_evaluation(
     config = {
         "marl_version": marl.__version__,
         "controllers": {c.name: c.describe() for c in resolved},
-        "robots": [robot.name for robot, _, _ in variants],
+        "robots": list(dict.fromkeys(robot.name for robot, *_ in variants)),
         "trajectories": trajectory_list,
-        "masses_kg": sorted({robot.mass for robot, _, _ in variants}),
-        "dynamics": sorted({robot.dynamics for robot, _, _ in variants}),
+        "masses_kg": sorted({robot.mass for robot, *_ in variants}),
+        "dynamics": sorted({robot.dynamics for robot, *_ in variants}),
         "pose_noise_m": noise_list,
+        "anchor_error_m": anchor_list,
         "seeds": seed_list,
         "j_max": j_max,
         "max_cycles": max_cycles,
         "robot_overrides": dict(robot_overrides or {}),
         "reward_mode": _REWARD_MODE,
     }
-    robot_yaml = {f"{robot.name}__m{robot.mass:g}__{robot.dynamics}": robot.to_yaml() for robot, _, _ in variants}
+    robot_yaml = {
+        f"{robot.name}__m{robot.mass:g}__{robot.dynamics}" + (f"__ae{anchors:g}" if anchors else ""): robot.to_yaml()
+        for robot, _, _, anchors in variants
+    }
     return Evaluation(runs=runs, config=config, robot_yaml=robot_yaml, elapsed_s=elapsed)
 
 
@@ -336,6 +356,12 @@ def evaluate(
     if out is not None:
         evaluation.write(out, plots=plots, step_records=step_records)
     return evaluation.summary
+
+
+def _nominal_point(robot: Robot) -> np.ndarray:
+    """The noise-free point of ``noisy_fixed`` (its ``base``, else the workspace centre)."""
+    base = robot.config["trajectories"]["noisy_fixed"]["base"]
+    return np.asarray(base if base is not None else robot.workspace.mean(axis=0), dtype=float)
 
 
 def _episode_cap(robot: Robot, trajectory: str, max_cycles: int | None) -> int:

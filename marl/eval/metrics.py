@@ -23,6 +23,7 @@ METRIC_COLUMNS = {
     "error_median_m": "median tracking error, m",
     "error_p95_m": "95th percentile of the tracking error, m",
     "error_max_m": "largest tracking error, m",
+    "error_nominal_mean_m": "noisy_fixed only: mean distance to the target's noise-free point, m",
     "current_mean_a": "mean |i| over steps and cables, A",
     "energy_a2s": "energy proxy: sum over steps and cables of i^2 dt, A^2 s",
     "saturation_share": "share of (step, cable) commands the current limits changed",
@@ -47,6 +48,11 @@ def summarize_run(run: Run) -> dict[str, Any]:
         "error_median_m": float(np.median(e)),
         "error_p95_m": float(np.percentile(e, 95)),
         "error_max_m": float(e.max()),
+        "error_nominal_mean_m": (
+            float(np.linalg.norm(run.ee_position - run.nominal_point, axis=1).mean())
+            if run.nominal_point is not None
+            else float("nan")
+        ),
         "current_mean_a": float(np.abs(current).mean()),
         "energy_a2s": float((current**2).sum() * run.dt),
         "saturation_share": float(run.saturated.mean()),

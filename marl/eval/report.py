@@ -45,12 +45,15 @@ class Row:
     #: "own": the trained robot's mass; "other": any other; "any".
     mass: str = "own"
     pose_noise: bool = False
+    #: Whether the simulated robot's anchors are off (``anchor_error_m`` > 0).
+    anchor_error: bool = False
     dynamics: str = "ideal"
     trajectories: tuple[str, ...] = TRACKING
 
     def select(self, df: pd.DataFrame, trained: Robot) -> pd.Series:
         rows = df["trajectory"].isin(self.trajectories) & (df["dynamics"] == self.dynamics)
         rows &= (df["pose_noise_m"] > 0) if self.pose_noise else (df["pose_noise_m"] == 0)
+        rows &= (df["anchor_error_m"] > 0) if self.anchor_error else (df["anchor_error_m"] == 0)
         if self.robots == "trained":
             rows &= df["robot"] == trained.name
         else:
@@ -83,6 +86,12 @@ ROWS = (
         mass="any",
         dynamics="elastic",
     ),
+    Row(
+        "parameter errors",
+        "the trained robot at its own mass with its anchors off by up to `anchor_error_m` per coordinate "
+        "(controllers know the nominal anchors) on spiral, cardioid, insect",
+        anchor_error=True,
+    ),
 )
 
 
@@ -95,6 +104,8 @@ def load_results(folders: Sequence[str | os.PathLike[str]]) -> pd.DataFrame:
             raise ValueError(f"{path} does not exist: run `marl evaluate --out {folder}` first")
         frame = pd.read_csv(path)
         frame["source"] = str(folder)
+        if "anchor_error_m" not in frame:  # results written before the parameter-error row
+            frame["anchor_error_m"] = 0.0
         frames.append(frame)
     return pd.concat(frames, ignore_index=True)
 
@@ -120,6 +131,8 @@ def _cell(runs: pd.DataFrame, bound: float) -> tuple[str, str]:
             f"; worst mean error {worst['error_mean_m']:.3f} m ({worst['robot']}, {worst['trajectory']}, "
             f"m = {worst['mass_kg']:g} kg); worst p95 {started['error_p95_m'].max():.3f} m"
         )
+    if "error_nominal_mean_m" in started and started["error_nominal_mean_m"].notna().any():
+        numbers += f"; worst mean distance to the nominal point {started['error_nominal_mean_m'].max():.3f} m"
     if failures:
         numbers += "; " + ", ".join(failures)
     return ("✓" if not failures else "×"), numbers
@@ -143,6 +156,18 @@ def robustness_table(
     return pd.DataFrame(rows)
 
 
+def _settings_line(results: pd.DataFrame) -> str:
+    """The trajectory and condition settings behind the table, from the runs."""
+    spiral = sorted({int(j) for j in results.loc[results["trajectory"] == "spiral", "j_max"].dropna()})
+    masses = sorted(set(results["mass_kg"]))
+    seeds = sorted(set(results["seed"]))
+    return (
+        f"**Settings.** Spiral j_max {', '.join(map(str, spiral)) or '-'}; cardioid and insect as in the robot "
+        f"configs; unbounded targets (noisy_fixed) run 1000 steps (10 s); masses {', '.join(f'{m:g}' for m in masses)} kg; "
+        f"seeds {', '.join(map(str, seeds))}."
+    )
+
+
 def write_report(
     folders: Sequence[str | os.PathLike[str]],
     out: str | os.PathLike[str],
@@ -164,7 +189,12 @@ def write_report(
         f"**Pass rule.** A cell passes (✓) when the row has runs for the controller and every run started, "
         f"finished without early termination, and kept its mean tracking error within **{error_bound:g} m**. "
         "Otherwise it fails (×); a row without runs reads *not run*. Slack cables are not checked: the ideal "
-        "dynamics model has none.",
+        "dynamics model has none. On the noisy fixed target the error is measured against the noisy target: "
+        f"standing still at the nominal point scores about 0.05 m there (the mean of |U(-0.1, 0.1)| m), so the "
+        "bound asks for no worse than standing still; the distance to the nominal point is listed beside it. "
+        "Only the PID estimates a pose: a policy's row with pose-estimation noise repeats its nominal runs.",
+        "",
+        _settings_line(results),
         "",
         markdown_table(table, ["condition", *controllers]),
         "",
@@ -177,7 +207,8 @@ def write_report(
             numbers = entry[f"{controller} (numbers)"] or "no runs"
             lines.append(f"  - {controller}: {entry[controller]}, {numbers}")
     lines += ["", "## Runs", ""]
-    columns = ["controller", "robot", "trajectory", "j_max", "mass_kg", "dynamics", "pose_noise_m", "seed", "status", "error_mean_m", "error_p95_m", "error_max_m", "current_mean_a", "saturation_share"]
+    columns = ["controller", "robot", "trajectory", "j_max", "mass_kg", "dynamics", "pose_noise_m", "anchor_error_m", "seed", "status", "error_mean_m", "error_median_m", "error_p95_m", "error_max_m", "error_nominal_mean_m", "current_mean_a", "saturation_share"]
+    columns = [c for c in columns if c in results]
     lines += [markdown_table(results, columns), ""]
     path = Path(out)
     path.parent.mkdir(parents=True, exist_ok=True)

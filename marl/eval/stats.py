@@ -26,7 +26,7 @@ if TYPE_CHECKING:
 __all__ = ["GROUP_KEYS", "compare_to_baseline", "mark"]
 
 #: The columns that define one evaluation condition (seeds are pooled).
-GROUP_KEYS = ("robot", "trajectory", "j_max", "mass_kg", "dynamics", "pose_noise_m")
+GROUP_KEYS = ("robot", "trajectory", "j_max", "mass_kg", "dynamics", "pose_noise_m", "anchor_error_m")
 
 _LEVELS = ((0.001, "***"), (0.01, "**"), (0.05, "*"))
 

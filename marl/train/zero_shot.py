@@ -1,9 +1,9 @@
 """Zero-shot transfer: run a policy trained on one robot, unchanged, on others.
 
-:func:`transfer` evaluates the policy next to the PID baseline (and optionally a
-centralised policy, which cannot run on another number of cables: its runs are recorded
-as incompatible, never hidden) with the evaluation harness, in the folders the
-robustness report reads, and writes the report:
+:func:`transfer` evaluates one or more policies next to the PID baseline and the PID with
+feed-forward (and optionally a centralised policy, which cannot run on another number of
+cables: its runs are recorded as incompatible, never hidden) with the evaluation harness,
+in the folders the robustness report reads, and writes the report:
 
 - ``cables/``: every robot on the test trajectories (spiral, cardioid, insect);
 - ``mass/``: the training robot at other end-effector masses;
@@ -11,6 +11,7 @@ robustness report reads, and writes the report:
 - ``pose/``: the training robot with pose-estimation noise (only the PID estimates a
   pose; the policy's runs are there for the comparison);
 - ``mismatch/``: the training robot with the elastic cable dynamics (model mismatch);
+- ``params/``: the training robot with its anchors off (parameter errors);
 - ``report.md``: thesis table 5.1 with the numbers behind every mark, and
   ``transfer.md``: the per-robot error table with its ratio to the policy's own error on
   the training robot.
@@ -38,13 +39,18 @@ __all__ = ["transfer", "transfer_table"]
 
 
 def _policy_name(path: str | os.PathLike[str]) -> str:
-    """``runs/NAME/best.pt`` -> NAME, ``policies/cdpr4_actuator.pt`` -> cdpr4_actuator."""
+    """``runs/NAME/best.pt`` -> NAME, ``runs/NAME/final.pt`` -> NAME_final,
+    ``policies/cdpr4_actuator.pt`` -> cdpr4_actuator."""
     path = Path(path)
-    return path.parent.name if path.stem in ("best", "final") and path.parent.name else path.stem
+    if path.stem == "best" and path.parent.name:
+        return path.parent.name
+    if path.stem == "final" and path.parent.name:
+        return f"{path.parent.name}_final"
+    return path.stem
 
 
 def transfer(
-    policy: str | os.PathLike[str],
+    policy: str | os.PathLike[str] | Sequence[str | os.PathLike[str]],
     robots: Sequence[str] = TRANSFER_ROBOTS,
     out: str | os.PathLike[str] = "transfer",
     *,
@@ -52,18 +58,33 @@ def transfer(
     trajectories: Sequence[str] = TRACKING_TRAJECTORIES,
     masses: Sequence[float] = TRANSFER_MASSES,
     pose_noise: float = 0.01,
+    anchor_error: float = 0.01,
     seeds: Sequence[int] = (0,),
     j_max: int | None = None,
     plots: bool = True,
     progress: bool = True,
     command: str | None = None,
 ) -> dict[str, Any]:
-    """Evaluate ``policy`` (a checkpoint of :mod:`marl.train`) on ``robots`` and the
-    robustness conditions next to the PID; returns the summaries and the report paths."""
-    loaded = load_policy(policy)
-    trained = loaded.metadata["robot"]["name"]
-    overrides = env_overrides(loaded)
-    controllers = [loaded.controller(name=_policy_name(policy)), PIDController()]
+    """Evaluate ``policy`` (a checkpoint of :mod:`marl.train`, or several trained on the
+    same robot) on ``robots`` and the robustness conditions next to the PID and the PID with
+    feed-forward; returns the summaries and the report paths."""
+    paths = [policy] if isinstance(policy, (str, os.PathLike)) else list(policy)
+    if not paths:
+        raise ValueError("policy: give at least one checkpoint")
+    loaded = [load_policy(path) for path in paths]
+    trained = loaded[0].metadata["robot"]["name"]
+    for path, one in zip(paths, loaded):
+        if one.metadata["robot"]["name"] != trained:
+            raise ValueError(
+                f"policy: {path} was trained on {one.metadata['robot']['name']}, {paths[0]} on {trained}; "
+                "transfer compares policies trained on the same robot"
+            )
+    # Observation scaling and action limits are the policies' (shared by every shipped
+    # policy); each robot is built in each controller's own observation layout.
+    overrides = env_overrides(loaded[0])
+    names = [_policy_name(path) for path in paths]
+    controllers = [one.controller(name=name) for one, name in zip(loaded, names)]
+    controllers += [PIDController(), PIDController(name="pid_ff", feedforward=1.0)]
     if central is not None:
         controllers.append(load_policy(central).controller(name="central"))
     out = Path(out)
@@ -74,6 +95,7 @@ def transfer(
         "noisy": dict(robots=[trained], trajectories=["noisy_fixed"]),
         "pose": dict(robots=[trained], trajectories=list(trajectories), pose_noise=[pose_noise]),
         "mismatch": dict(robots=[trained], trajectories=list(trajectories), dynamics=["elastic"]),
+        "params": dict(robots=[trained], trajectories=list(trajectories), anchor_error=[anchor_error]),
     }
     summaries = {}
     for name, study in studies.items():
@@ -83,15 +105,17 @@ def transfer(
         evaluation.write(out / name, plots=plots, step_records=False)
         summaries[name] = evaluation.summary
     report = write_report([out / name for name in studies], out / "report.md", trained_robot=trained)
-    table = transfer_table(summaries["cables"], controllers[0].name, trained)
+    sections = [
+        f"## `{path}`\n\n" + markdown_table(transfer_table(summaries["cables"], name, trained)) + "\n"
+        for path, name in zip(paths, names)
+    ]
     (out / "transfer.md").write_text(
-        f"# Zero-shot transfer of `{policy}` (trained on {trained})\n\n"
+        f"# Zero-shot transfer (trained on {trained})\n\n"
         + (f"Command: `{command}`\n\n" if command else "")
         + "Median tracking error (m), command smoothness (rps) and early terminations per robot and trajectory; "
         "`vs own` is the policy's median error divided by its median error on the training robot on the same "
         "trajectory, `vs pid` by the PID's on the same robot.\n\n"
-        + markdown_table(table)
-        + "\n"
+        + "\n".join(sections)
     )
     return {"summaries": summaries, "report": report, "transfer": out / "transfer.md"}
 
