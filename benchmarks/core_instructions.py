@@ -2,7 +2,11 @@
 of the arithmetic the model needs.
 
     cargo build --release -p cdpr --example batch_step
-    .venv/bin/python benchmarks/core_instructions.py [--envs 64]
+    .venv/bin/python benchmarks/core_instructions.py [--envs 64] [--baseline OTHER_BINARY]
+
+``--baseline`` counts a second build of ``batch_step`` (another commit's, built with its
+own ``--target-dir``) the same way and adds its count and the ratio: instruction counts
+are deterministic, so this compares two commits' cost without the machine's noise.
 
 For each robot, ``target/release/examples/batch_step ROBOT ENVS STEPS 1`` (one thread) runs
 under callgrind twice, with a short and a long step count; the difference of the two
@@ -39,11 +43,11 @@ def floor_flops(n_cables: int, substeps: int) -> int:
     return substeps * (40 * n_cables + 91) + 100 * n_cables + 100
 
 
-def instructions(robot: str, envs: int, steps: int) -> int:
+def instructions(robot: str, envs: int, steps: int, binary: Path = BINARY) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "callgrind.out"
         subprocess.run(
-            ["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", str(BINARY), robot, str(envs), str(steps), "1"],
+            ["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", str(binary), robot, str(envs), str(steps), "1"],
             check=True,
             capture_output=True,
         )
@@ -58,18 +62,32 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--envs", type=int, default=64)
     parser.add_argument("--steps", type=int, nargs=2, default=(20, 220), metavar=("SHORT", "LONG"))
+    parser.add_argument("--baseline", type=Path, default=None, help="another build of batch_step to compare with")
     args = parser.parse_args()
-    if not BINARY.exists():
-        raise SystemExit(f"{BINARY} is missing: run `cargo build --release -p cdpr --example batch_step` first")
+    for binary in [BINARY, args.baseline]:
+        if binary is not None and not binary.exists():
+            raise SystemExit(f"{binary} is missing: run `cargo build --release -p cdpr --example batch_step` first")
     short, long = args.steps
-    print("| robot | cables | instructions / env-step | floor (flops / env-step) | ratio | noise draws / env-step |")
-    print("|---|---|---|---|---|---|")
+
+    def per_step(name: str, binary: Path) -> float:
+        extra = instructions(name, args.envs, long, binary) - instructions(name, args.envs, short, binary)
+        return extra / (args.envs * (long - short))
+
+    header = "| robot | cables | instructions / env-step | floor (flops / env-step) | ratio | noise draws / env-step |"
+    if args.baseline:
+        header += " baseline instructions / env-step | this / baseline |"
+    print(header)
+    print("|---" * header.count(" | ") + "|---|")
     for name in ["cdpr4", "cdpr8", "cdpr12"]:
         robot = marl.Robot(name)
-        per_step = (instructions(name, args.envs, long) - instructions(name, args.envs, short)) / (args.envs * (long - short))
+        count = per_step(name, BINARY)
         floor = floor_flops(robot.n_cables, robot.substeps)
         draws = 6 * robot.n_cables + 4 * robot.dof + robot.n_cables
-        print(f"| {name} | {robot.n_cables} | {per_step:,.0f} | {floor:,} | {per_step / floor:.1f}x | {draws} |")
+        line = f"| {name} | {robot.n_cables} | {count:,.0f} | {floor:,} | {count / floor:.1f}x | {draws} |"
+        if args.baseline:
+            reference = per_step(name, args.baseline)
+            line += f" {reference:,.0f} | {count / reference:.3f} |"
+        print(line)
 
 
 if __name__ == "__main__":

@@ -48,6 +48,9 @@ presets:
     gamma: 0.95
     centralised_critic: true
     env_overrides:                # the training env of the off-policy fast presets (docs/training.md)
+      # The anticipation layout (L_target,t-1 appended): with it the off-policy family
+      # reaches the PID's validation error (docs/results.md); --observation thesis to compare.
+      observation: {layout: anticipation}
       reward: {termination_penalty: 10.0, alpha: [1.0, 0.0, 0.001, 0.0], error_smoothing: 0.005}
       trajectories: {random: {max_acceleration: 10.0, acceleration_std: 5.0, max_speed: 3.0}}
     validation_j_max: 12
