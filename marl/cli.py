@@ -118,7 +118,13 @@ def _evaluate_command(args: argparse.Namespace) -> int:
 def _report_command(args: argparse.Namespace) -> int:
     from marl.eval.report import write_report
 
-    path = write_report(args.results, args.out, trained_robot=args.trained_robot, error_bound=args.error_bound)
+    path = write_report(
+        args.results,
+        args.out,
+        trained_robot=args.trained_robot,
+        error_bound=args.error_bound,
+        command="marl " + shlex.join(args.argv),
+    )
     print(path.read_text().split("## The numbers behind every mark")[0].rstrip())
     print(f"\nReport written to {path}")
     return 0

@@ -226,3 +226,14 @@ def test_incompatible_controllers_are_recorded_when_asked():
     summary = evaluate(FourCablesOnly(), ["cdpr4", "cdpr8"], "spiral", max_cycles=10, on_incompatible="record", progress=False)
     assert list(summary["status"]) == ["completed", "incompatible"]
     assert summary["steps"].tolist() == [10, 0] and np.isnan(summary["error_mean_m"].iloc[1])
+
+
+def test_summary_reports_how_much_of_the_path_the_current_limits_allow():
+    """The spiral at 2 kg on cdpr4 needs more force than the current limits give on over
+    a third of its points (the mass row of table 5.1); noisy_fixed has no path."""
+    summary = evaluate("pid", "cdpr4", ["spiral", "noisy_fixed"], masses=[1.0, 2.0], j_max=12, max_cycles=20, progress=False)
+    share = summary.set_index(["trajectory", "mass_kg"])["path_infeasible_share"]
+    assert share["spiral", 2.0] > 0.3 > share["spiral", 1.0]
+    assert np.isnan(share["noisy_fixed", 1.0])
+    nominal = summary.set_index(["trajectory", "mass_kg"])["error_nominal_mean_m"]
+    assert np.isnan(nominal["spiral", 1.0]) and nominal["noisy_fixed", 1.0] >= 0

@@ -65,6 +65,9 @@ class Run:
     anchor_error_m: float = 0.0
     #: noisy_fixed: the target's noise-free point (robot coordinates); None otherwise.
     nominal_point: np.ndarray | None = None
+    #: Share of the target path's points whose acceleration needs more force than the
+    #: current limits give (the core's path feasibility); NaN for targets without a path.
+    path_infeasible_share: float = float("nan")
     status: str = "completed"  # completed | terminated | incompatible
     message: str = ""
     tracking_error: np.ndarray = field(default_factory=lambda: np.zeros(0))
@@ -266,11 +269,12 @@ def run_evaluation(
             layout: {t: _core.Env(r._core, _REWARD_MODE, t, _episode_cap(r, t, max_cycles), 0) for t in trajectory_list}
             for layout, r in by_layout.items()
         }
-        variants.append((robot, by_layout, envs, anchors))
+        infeasible = {t: _path_infeasible_share(robot, t) for t in trajectory_list}
+        variants.append((robot, by_layout, envs, anchors, infeasible))
 
     jobs = [
-        (controller, by_layout[layout], envs[layout], trajectory, noise, seed, anchors)
-        for robot, by_layout, envs, anchors in variants
+        (controller, by_layout[layout], envs[layout], trajectory, noise, seed, anchors, infeasible[trajectory])
+        for robot, by_layout, envs, anchors, infeasible in variants
         for trajectory in trajectory_list
         for noise in noise_list
         for seed in seed_list
@@ -280,7 +284,7 @@ def run_evaluation(
     runs: list[Run] = []
     started = time.perf_counter()
     with tqdm(total=len(jobs), desc="evaluate", unit="run", disable=not progress, file=sys.stderr) as bar:
-        for controller, robot, envs, trajectory, noise, seed, anchors in jobs:
+        for controller, robot, envs, trajectory, noise, seed, anchors, infeasible_share in jobs:
             run = Run(
                 controller=controller.name,
                 robot=robot.name,
@@ -295,6 +299,7 @@ def run_evaluation(
                 dt=robot.dt,
                 anchor_error_m=anchors,
                 nominal_point=_nominal_point(robot) if trajectory == "noisy_fixed" else None,
+                path_infeasible_share=infeasible_share,
             )
             bar.set_postfix_str(run.run_id, refresh=False)
             try:
@@ -326,7 +331,7 @@ def run_evaluation(
     }
     robot_yaml = {
         f"{robot.name}__m{robot.mass:g}__{robot.dynamics}" + (f"__ae{anchors:g}" if anchors else ""): robot.to_yaml()
-        for robot, _, _, anchors in variants
+        for robot, _, _, anchors, _ in variants
     }
     return Evaluation(runs=runs, config=config, robot_yaml=robot_yaml, elapsed_s=elapsed)
 
@@ -356,6 +361,12 @@ def evaluate(
     if out is not None:
         evaluation.write(out, plots=plots, step_records=step_records)
     return evaluation.summary
+
+
+def _path_infeasible_share(robot: Robot, trajectory: str) -> float:
+    """Share of the path's points the cables cannot follow within the current limits."""
+    feasible = robot._core.path_feasibility(trajectory)
+    return float("nan") if feasible is None else float(1.0 - feasible.mean())
 
 
 def _nominal_point(robot: Robot) -> np.ndarray:

@@ -29,6 +29,8 @@ METRIC_COLUMNS = {
     "saturation_share": "share of (step, cable) commands the current limits changed",
     "zero_tension_share": "share of (step, cable) measurements with zero tension (a cable not pulling)",
     "smoothness_rps": "command smoothness: mean |u_t - u_t-1| of the applied set speeds, rps",
+    "path_infeasible_share": "share of the target path's points whose acceleration needs more force than the current "
+    "limits give (no controller can follow them exactly; NaN for targets without a path)",
 }
 
 
@@ -38,7 +40,12 @@ def summarize_run(run: Run) -> dict[str, Any]:
     row: dict[str, Any] = run.condition_row()
     e = run.tracking_error
     if e.size == 0:
-        return row | {"steps": 0, "terminated": False} | {k: float("nan") for k in list(METRIC_COLUMNS)[2:]}
+        return (
+            row
+            | {"steps": 0, "terminated": False}
+            | {k: float("nan") for k in list(METRIC_COLUMNS)[2:]}
+            | {"path_infeasible_share": run.path_infeasible_share}
+        )
     current = run.current
     smoothness = float(np.abs(np.diff(run.set_speed, axis=0)).mean()) if len(run.set_speed) > 1 else 0.0
     return row | {
@@ -58,4 +65,5 @@ def summarize_run(run: Run) -> dict[str, Any]:
         "saturation_share": float(run.saturated.mean()),
         "zero_tension_share": float((run.tension <= 0.0).mean()),
         "smoothness_rps": smoothness,
+        "path_infeasible_share": run.path_infeasible_share,
     }

@@ -131,6 +131,13 @@ def _cell(runs: pd.DataFrame, bound: float) -> tuple[str, str]:
             f"; worst mean error {worst['error_mean_m']:.3f} m ({worst['robot']}, {worst['trajectory']}, "
             f"m = {worst['mass_kg']:g} kg); worst p95 {started['error_p95_m'].max():.3f} m"
         )
+    if "path_infeasible_share" in started and (started["path_infeasible_share"] > 0.05).any():
+        hard = started[started["path_infeasible_share"] > 0.05]
+        worst = hard.loc[hard["path_infeasible_share"].idxmax()]
+        numbers += (
+            f"; {len(hard)} on paths the current limits cannot follow at over 5 % of their points "
+            f"(worst {worst['path_infeasible_share']:.0%}: {worst['robot']}, {worst['trajectory']}, m = {worst['mass_kg']:g} kg)"
+        )
     if "error_nominal_mean_m" in started and started["error_nominal_mean_m"].notna().any():
         numbers += f"; worst mean distance to the nominal point {started['error_nominal_mean_m'].max():.3f} m"
     if failures:
@@ -174,8 +181,10 @@ def write_report(
     *,
     trained_robot: str = "cdpr4",
     error_bound: float = DEFAULT_ERROR_BOUND_M,
+    command: str | None = None,
 ) -> Path:
-    """Write the robustness report (markdown) built from the result folders."""
+    """Write the robustness report (markdown) built from the result folders; ``command``
+    (the command line that wrote it) goes into its header."""
     if not error_bound > 0:
         raise ValueError(f"error_bound must be positive, got {error_bound}")
     results = load_results(folders)
@@ -186,13 +195,16 @@ def write_report(
         "",
         f"Results: {', '.join(f'`{f}`' for f in folders)}; trained configuration: `{trained_robot}`.",
         "",
+        *([f"Command: `{command}`", ""] if command else []),
         f"**Pass rule.** A cell passes (✓) when the row has runs for the controller and every run started, "
         f"finished without early termination, and kept its mean tracking error within **{error_bound:g} m**. "
         "Otherwise it fails (×); a row without runs reads *not run*. Slack cables are not checked: the ideal "
         "dynamics model has none. On the noisy fixed target the error is measured against the noisy target: "
         f"standing still at the nominal point scores about 0.05 m there (the mean of |U(-0.1, 0.1)| m), so the "
         "bound asks for no worse than standing still; the distance to the nominal point is listed beside it. "
-        "Only the PID estimates a pose: a policy's row with pose-estimation noise repeats its nominal runs.",
+        "Only the PID estimates a pose: a policy's row with pose-estimation noise repeats its nominal runs. "
+        "Runs whose target path needs more force than the current limits give at over 5 % of its points "
+        "(`path_infeasible_share`, the core's path feasibility) count like the others and are listed.",
         "",
         _settings_line(results),
         "",

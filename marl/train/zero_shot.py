@@ -104,7 +104,7 @@ def transfer(
             evaluation.config["command"] = command
         evaluation.write(out / name, plots=plots, step_records=False)
         summaries[name] = evaluation.summary
-    report = write_report([out / name for name in studies], out / "report.md", trained_robot=trained)
+    report = write_report([out / name for name in studies], out / "report.md", trained_robot=trained, command=command)
     sections = [
         f"## `{path}`\n\n" + markdown_table(transfer_table(summaries["cables"], name, trained)) + "\n"
         for path, name in zip(paths, names)

@@ -231,3 +231,23 @@ pub fn feasible_by_lp(robot: &Robot, x: &Vec3, required: &ForceBox) -> Result<bo
     }
     Ok(true)
 }
+
+/// Which points of a timed path (one per control period `dt`) the cables can follow:
+/// point i is feasible when tensions within the limits produce m a_i besides holding the
+/// weight at the point, a_i being the path's acceleration by central differences (zero
+/// at the ends). A target whose point is infeasible demands more force than the current
+/// limits allow, so no controller can track it there exactly.
+pub fn path_feasibility(robot: &Robot, points: &[Vec3], dt: f64) -> Vec<bool> {
+    let m = robot.mass();
+    (0..points.len())
+        .map(|i| {
+            let acceleration = if i == 0 || i + 1 == points.len() {
+                Vec3::zeros()
+            } else {
+                (points[i + 1] - 2.0 * points[i] + points[i - 1]) / (dt * dt)
+            };
+            let force = ForceBox { centre: acceleration * m, half: Vec3::zeros() };
+            WrenchModel::with_required(robot, force).check(&points[i]).feasible
+        })
+        .collect()
+}

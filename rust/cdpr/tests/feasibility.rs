@@ -266,3 +266,25 @@ fn grids_validate_their_input() {
     .unwrap();
     assert!(cancelled.is_none() && calls == 1);
 }
+
+/// A path's force feasibility: a still target is feasible where its pose can be held, and the
+/// fast spiral asks for more force than the current limits give at more of its points
+/// as the mass grows (the mass row of thesis table 5.1 on cdpr4).
+#[test]
+fn path_feasibility_follows_the_force_the_path_needs() {
+    use cdpr::feasibility::path_feasibility;
+    use cdpr::trajectory::{Trajectory, TrajectoryKind};
+    let still = common::robot("cdpr4");
+    let centre = still.workspace.centre();
+    assert!(path_feasibility(&still, &[centre; 5], still.config.dt).iter().all(|f| *f));
+    let infeasible = |mass: f64| {
+        let robot = common::robot_with("cdpr4", Some(&format!("mass: {mass}\ntrajectories: {{spiral: {{j_max: 12}}}}")));
+        let path = Trajectory::new(&robot, TrajectoryKind::Spiral, None).unwrap().path().unwrap().to_vec();
+        path_feasibility(&robot, &path, robot.config.dt).iter().filter(|f| !**f).count()
+    };
+    let (light, nominal, heavy) = (infeasible(0.5), infeasible(1.0), infeasible(2.0));
+    // The spiral's radius steps at every turn (eq. 3.16): those few points need a jump in
+    // speed, so no mass can follow them.
+    assert!(light <= nominal && nominal < heavy, "{light} {nominal} {heavy}");
+    assert!(heavy > 300, "2 kg: {heavy} of 961 points infeasible");
+}

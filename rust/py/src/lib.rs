@@ -13,7 +13,7 @@ use cdpr::checks::CheckReport;
 use cdpr::collision::CollisionModel;
 use cdpr::control::{ControlError, DEFAULT_PID_YAML};
 use cdpr::env::{central_observation_dim, state_dim};
-use cdpr::feasibility::{feasible_by_lp, ForceBox, WrenchModel};
+use cdpr::feasibility::{self, feasible_by_lp, ForceBox, WrenchModel};
 use cdpr::robot::{to_coords, Aabb};
 use cdpr::workspace::{self, FeasibilityMethod, Grid, AXIS_NAMES};
 use cdpr::{
@@ -324,6 +324,15 @@ impl PyRobot {
         let kind = TrajectoryKind::parse(trajectory).map_err(config_err)?;
         let t = trajectory::Trajectory::new(&self.inner, kind, self.config_dir.as_deref()).map_err(config_err)?;
         Ok(t.path().map(|p| rows(py, p, self.inner.dof)))
+    }
+    /// For each point of a precomputed trajectory's path, whether tensions within the
+    /// limits produce the force its acceleration needs (`cdpr::feasibility::path_feasibility`);
+    /// None for `random` / `noisy_fixed`.
+    fn path_feasibility<'py>(&self, py: Python<'py>, trajectory: &str) -> PyResult<Option<Bound<'py, PyArray1<bool>>>> {
+        let kind = TrajectoryKind::parse(trajectory).map_err(config_err)?;
+        let t = trajectory::Trajectory::new(&self.inner, kind, self.config_dir.as_deref()).map_err(config_err)?;
+        Ok(t.path()
+            .map(|p| PyArray1::from_vec(py, feasibility::path_feasibility(&self.inner, p, self.inner.config.dt))))
     }
     // -- pose checks (issue 3) --------------------------------------------------------
 
