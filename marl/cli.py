@@ -173,6 +173,7 @@ def _transfer_command(args: argparse.Namespace) -> int:
         anchor_error=args.anchor_error,
         seeds=args.seed,
         j_max=args.j_max,
+        robustness_robots=args.robustness_robots,
         plots=not args.no_plots,
         progress=not args.quiet,
         command="marl " + shlex.join(args.argv),
@@ -219,6 +220,7 @@ def _add_train_parsers(commands) -> None:
     tf.add_argument("--mass", nargs="+", type=float, default=list(TRANSFER_MASSES), metavar="KG", help="other masses for the mass row")
     tf.add_argument("--pose-noise", type=float, default=0.01, help="pose-estimation noise of the PID's row, m (default 0.01)")
     tf.add_argument("--anchor-error", type=float, default=0.01, help="parameter-error row: anchors off by up to this per coordinate, m (default 0.01)")
+    tf.add_argument("--robustness-robots", nargs="+", default=None, metavar="ROBOT", help="also run the robustness rows on these robots, zero shot (report_<robot>.md each; default: the training robot only)")
     tf.add_argument("--seed", "--seeds", nargs="+", type=int, default=[0])
     tf.add_argument("--j-max", type=int, default=None, help="spiral turns (default 24)")
     tf.add_argument("--out", default="transfer", help="output folder (default transfer/)")

@@ -193,7 +193,8 @@ def write_report(
     lines = [
         "# Robustness (thesis table 5.1), from measured runs",
         "",
-        f"Results: {', '.join(f'`{f}`' for f in folders)}; trained configuration: `{trained_robot}`.",
+        f"Results: {', '.join(f'`{f}`' for f in folders)}; the rows' configuration (\"trained configuration\": "
+        f"its own mass and dynamics): `{trained_robot}`.",
         "",
         *([f"Command: `{command}`", ""] if command else []),
         f"**Pass rule.** A cell passes (✓) when the row has runs for the controller and every run started, "

@@ -61,13 +61,18 @@ def transfer(
     anchor_error: float = 0.01,
     seeds: Sequence[int] = (0,),
     j_max: int | None = None,
+    robustness_robots: Sequence[str] | None = None,
     plots: bool = True,
     progress: bool = True,
     command: str | None = None,
 ) -> dict[str, Any]:
     """Evaluate ``policy`` (a checkpoint of :mod:`marl.train`, or several trained on the
     same robot) on ``robots`` and the robustness conditions next to the PID and the PID with
-    feed-forward; returns the summaries and the report paths."""
+    feed-forward; returns the summaries and the report paths.
+
+    The robustness conditions (mass, noisy target, pose error, model mismatch, parameter
+    errors) run on the training robot, and on ``robustness_robots`` too when given (zero
+    shot: ``report_<robot>.md`` holds each one's table)."""
     paths = [policy] if isinstance(policy, (str, os.PathLike)) else list(policy)
     if not paths:
         raise ValueError("policy: give at least one checkpoint")
@@ -89,13 +94,14 @@ def transfer(
         controllers.append(load_policy(central).controller(name="central"))
     out = Path(out)
     common = dict(seeds=list(seeds), j_max=j_max, robot_overrides=overrides, progress=progress, on_incompatible="record")
+    tested = list(dict.fromkeys([trained, *(robustness_robots or [])]))
     studies: dict[str, dict[str, Any]] = {
         "cables": dict(robots=list(robots), trajectories=list(trajectories)),
-        "mass": dict(robots=[trained], trajectories=list(trajectories), masses=list(masses)),
-        "noisy": dict(robots=[trained], trajectories=["noisy_fixed"]),
-        "pose": dict(robots=[trained], trajectories=list(trajectories), pose_noise=[pose_noise]),
-        "mismatch": dict(robots=[trained], trajectories=list(trajectories), dynamics=["elastic"]),
-        "params": dict(robots=[trained], trajectories=list(trajectories), anchor_error=[anchor_error]),
+        "mass": dict(robots=tested, trajectories=list(trajectories), masses=list(masses)),
+        "noisy": dict(robots=tested, trajectories=["noisy_fixed"]),
+        "pose": dict(robots=tested, trajectories=list(trajectories), pose_noise=[pose_noise]),
+        "mismatch": dict(robots=tested, trajectories=list(trajectories), dynamics=["elastic"]),
+        "params": dict(robots=tested, trajectories=list(trajectories), anchor_error=[anchor_error]),
     }
     summaries = {}
     for name, study in studies.items():
@@ -104,7 +110,10 @@ def transfer(
             evaluation.config["command"] = command
         evaluation.write(out / name, plots=plots, step_records=False)
         summaries[name] = evaluation.summary
-    report = write_report([out / name for name in studies], out / "report.md", trained_robot=trained, command=command)
+    folders = [out / name for name in studies]
+    report = write_report(folders, out / "report.md", trained_robot=trained, command=command)
+    for robot in tested[1:]:
+        write_report(folders, out / f"report_{robot}.md", trained_robot=robot, command=command)
     sections = [
         f"## `{path}`\n\n" + markdown_table(transfer_table(summaries["cables"], name, trained)) + "\n"
         for path, name in zip(paths, names)
