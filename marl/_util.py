@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
-__all__ = ["deep_merge"]
+__all__ = ["atomic_write_text", "deep_merge", "fsync_tree"]
 
 
 def deep_merge(base: Mapping[str, Any], update: Mapping[str, Any]) -> dict[str, Any]:
@@ -18,3 +20,25 @@ def deep_merge(base: Mapping[str, Any], update: Mapping[str, Any]) -> dict[str, 
         else:
             out[key] = value
     return out
+
+
+def fsync_tree(path: Path) -> None:
+    """Flush a file, or every file of a folder and the folders themselves, to the disk."""
+    paths = [path] if path.is_file() else [*sorted(path.rglob("*")), path]
+    for item in paths:
+        fd = os.open(item, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    """Replace ``path`` by ``text`` so that a reader (or a crash) sees the old file or the
+    new one, never a part: write a temporary file, flush it to the disk, rename it."""
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w") as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)

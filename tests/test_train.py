@@ -142,6 +142,36 @@ def test_resume_continues_without_losing_finished_iterations(tmp_path):
         train(smoke("ddpg", total_frames=4096, actor_lr=1e-3), run, resume=True, progress=False)
 
 
+def test_resume_after_a_kill_drops_rows_after_the_last_save(tmp_path):
+    """A kill between two saves leaves metrics rows the resume state does not count, and
+    a kill during a save leaves a partial folder: the resumed run continues from the last
+    complete save, with those rows dropped (none repeated) and the partial folder ignored."""
+    run = tmp_path / "run"
+    train(smoke("ppo", total_frames=2048, checkpoint_every=2), run, progress=False)
+    saved = rows(run)
+    assert (run / "resume" / "latest").read_text().strip() == "iteration_4"
+    # As if the process died after logging iterations 5 and 6, and while saving after 6.
+    with open(run / "metrics.csv", "a", newline="") as f:
+        for iteration in (5, 6):
+            f.write(f"{iteration},{iteration * 512},1.0,0,,,,,,\r\n")
+    (run / "resume" / "iteration_6.partial").mkdir()
+    (run / "resume" / "iteration_6.partial" / "state.pt").write_bytes(b"truncated")
+    result = train(smoke("ppo", total_frames=4096, checkpoint_every=2), run, resume=True, progress=False)
+    log = rows(run)
+    assert [int(r["iteration"]) for r in log] == list(range(1, 9))
+    assert log[:4] == saved and log[4]["wall_s"] != "1.0"
+    assert result.iterations == 8
+    assert sorted(p.name for p in (run / "resume").iterdir()) == ["iteration_8", "latest"]
+
+
+def test_resume_state_loads_without_unpickling_code(tmp_path):
+    run = tmp_path / "run"
+    train(smoke("ddpg", total_frames=512), run, progress=False)
+    latest = run / "resume" / (run / "resume" / "latest").read_text().strip()
+    state = torch.load(latest / "state.pt", weights_only=True)
+    assert state["counters"]["iteration"] == 2
+
+
 def test_mismatched_checkpoints_are_refused(tmp_path):
     result = train(smoke("ppo", total_frames=512, validation_every=100), tmp_path / "run", progress=False)
     blob = torch.load(result.final_checkpoint, weights_only=True)

@@ -20,6 +20,7 @@ from typing import Any
 
 import torch
 
+from marl._util import fsync_tree
 from marl.robot import Robot
 from marl.train.config import OBSERVATION_LAYOUTS
 from marl.train.networks import ActuatorPolicyNet, CentralPolicyNet, layout_name
@@ -116,6 +117,7 @@ def save_policy(path: str | os.PathLike[str], module: torch.nn.Module, metadata:
     state = {k: v.detach().cpu().clone() for k, v in module.state_dict().items()}
     tmp = path.with_suffix(path.suffix + ".tmp")
     torch.save({"format": FORMAT, "metadata": metadata, "state_dict": state}, tmp)
+    fsync_tree(tmp)
     os.replace(tmp, path)
     return path
 

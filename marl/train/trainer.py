@@ -11,22 +11,29 @@ A run lives in one folder (``runs/NAME``):
   same way);
 - ``final.pt``: the policy at the end of training;
 - ``resume/``: everything needed to continue after an interruption (networks, optimiser,
-  target networks, replay buffer, counters and RNG states), rewritten every
+  target networks, replay buffer, counters and RNG states), saved every
   ``checkpoint_every`` iterations and when the run stops (Ctrl-C included).
 
 Runs are repeatable: the same configuration and seed give the same metrics. A resumed
-run continues from its last ``resume/`` state, losing at most ``checkpoint_every``
-iterations; it is not bit-identical to an uninterrupted run (the environments restart
-their episodes).
+run continues from its last ``resume/`` state; it is not bit-identical to an
+uninterrupted run (the environments restart their episodes).
+
+Crash consistency: a save writes ``resume/iteration_N/`` in full (flushed to the disk,
+after the metrics rows up to N), then replaces the one-line ``resume/latest`` that names
+it, atomically; checkpoints are written the same way. A kill at any moment therefore
+leaves the last complete save, and a resumed run drops the metrics rows (and TensorBoard
+events) after it: it loses at most the iterations since that save, never repeats a row.
 """
 
 from __future__ import annotations
 
 import csv
 import dataclasses
+import io
 import math
 import os
 import random
+import shutil
 import sys
 import time
 from dataclasses import dataclass
@@ -40,6 +47,7 @@ from torchrl.collectors import Collector
 from torchrl.envs import RewardSum, TransformedEnv
 from tqdm import tqdm
 
+from marl._util import atomic_write_text, fsync_tree
 from marl.robot import Robot
 from marl.torchrl.env import GROUP, CDPREnv
 from marl.train.algorithms import Algorithm, make_algorithm
@@ -125,18 +133,23 @@ def validate_controller(controller: Any, config: TrainConfig) -> dict[str, Any]:
 
 
 class _Logs:
-    """metrics.csv plus TensorBoard, appended to (so a resumed run keeps its history)."""
+    """metrics.csv plus TensorBoard, appended to (so a resumed run keeps its history).
+    ``resumed_at``: the iteration and frame count of the state a run resumes from; the
+    rows and events after it (written after that save, before a crash) are dropped."""
 
-    def __init__(self, out: Path) -> None:
+    def __init__(self, out: Path, resumed_at: tuple[int, int] | None = None) -> None:
         from torch.utils.tensorboard import SummaryWriter
 
         path = out / "metrics.csv"
+        if resumed_at is not None and path.exists():
+            _truncate_metrics(path, resumed_at[0])
         new = not path.exists()
         self._file = open(path, "a", newline="")
         self._csv = csv.DictWriter(self._file, fieldnames=_METRIC_FIELDS)
         if new:
             self._csv.writeheader()
-        self._tb = SummaryWriter(log_dir=str(out / "tb"))
+        purge = None if resumed_at is None else resumed_at[1] + 1
+        self._tb = SummaryWriter(log_dir=str(out / "tb"), purge_step=purge)
 
     def write(self, row: dict[str, Any]) -> None:
         self._csv.writerow({k: row.get(k, "") for k in _METRIC_FIELDS})
@@ -145,9 +158,25 @@ class _Logs:
             if key not in ("iteration", "frames") and isinstance(value, (int, float)) and math.isfinite(value):
                 self._tb.add_scalar(key, value, row["frames"])
 
+    def sync(self) -> None:
+        """Flush the rows written so far to the disk (before a resume state that counts them)."""
+        self._file.flush()
+        os.fsync(self._file.fileno())
+
     def close(self) -> None:
         self._file.close()
         self._tb.close()
+
+
+def _truncate_metrics(path: Path, iteration: int) -> None:
+    """Keep the rows of ``metrics.csv`` up to ``iteration`` (atomically)."""
+    with open(path, newline="") as f:
+        rows = [row for row in csv.DictReader(f) if row["iteration"] and int(row["iteration"]) <= iteration]
+    text = io.StringIO()
+    writer = csv.DictWriter(text, fieldnames=_METRIC_FIELDS, lineterminator="\r\n")
+    writer.writeheader()
+    writer.writerows({k: row.get(k, "") for k in _METRIC_FIELDS} for row in rows)
+    atomic_write_text(path, text.getvalue())
 
 
 def _seed_everything(seed: int) -> None:
@@ -157,12 +186,17 @@ def _seed_everything(seed: int) -> None:
 
 
 def _rng_state() -> dict[str, Any]:
-    return {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate()}
+    # Tensors, numbers and tuples only, so that the state loads with weights_only=True.
+    kind, keys, pos, has_gauss, gauss = np.random.get_state()
+    numpy_state = {"kind": kind, "keys": torch.from_numpy(keys.astype(np.int64)), "pos": int(pos),
+                   "has_gauss": int(has_gauss), "gauss": float(gauss)}
+    return {"torch": torch.get_rng_state(), "numpy": numpy_state, "python": random.getstate()}
 
 
 def _set_rng_state(state: dict[str, Any]) -> None:
     torch.set_rng_state(state["torch"])
-    np.random.set_state(state["numpy"])
+    n = state["numpy"]
+    np.random.set_state((n["kind"], n["keys"].numpy().astype(np.uint32), n["pos"], n["has_gauss"], n["gauss"]))
     random.setstate(state["python"])
 
 
@@ -182,25 +216,53 @@ def _losses_for_log(losses: dict[str, float]) -> dict[str, float]:
 
 
 def _save_resume(out: Path, algorithm: Algorithm, counters: dict[str, Any]) -> None:
+    """Save ``resume/iteration_N`` in full, then point ``resume/latest`` at it (see the
+    module docs); earlier saves are removed after."""
     folder = out / "resume"
     folder.mkdir(parents=True, exist_ok=True)
-    state = {"algorithm": algorithm.state_dict(), "counters": counters, "rng": _rng_state()}
-    tmp = folder / "state.pt.tmp"
-    torch.save(state, tmp)
+    name = f"iteration_{counters['iteration']}"
+    staging = folder / f"{name}.partial"
+    shutil.rmtree(staging, ignore_errors=True)
+    staging.mkdir()
+    state = {"algorithm": algorithm.state_dict(), "counters": dict(counters), "rng": _rng_state()}
+    torch.save(state, staging / "state.pt")
     if algorithm.buffer is not None and len(algorithm.buffer):
-        algorithm.buffer.dumps(folder / "buffer")
-    os.replace(tmp, folder / "state.pt")
+        algorithm.buffer.dumps(staging / "buffer")
+    fsync_tree(staging)
+    target = folder / name
+    shutil.rmtree(target, ignore_errors=True)
+    os.replace(staging, target)
+    fsync_tree(folder)
+    atomic_write_text(folder / "latest", name + "\n")
+    for old in folder.iterdir():
+        if old.name not in (name, "latest"):
+            shutil.rmtree(old) if old.is_dir() else old.unlink()
 
 
-def _load_resume(out: Path, algorithm: Algorithm) -> dict[str, Any]:
-    folder = out / "resume"
-    # The file holds numpy RNG state and optimiser state: it is our own, written above.
-    state = torch.load(folder / "state.pt", map_location="cpu", weights_only=False)
+def _resume_state(out: Path) -> Path | None:
+    """The folder of the last complete save of the run in ``out``, if any."""
+    latest = out / "resume" / "latest"
+    if not latest.is_file():
+        return None
+    folder = out / "resume" / latest.read_text().strip()
+    return folder if (folder / "state.pt").is_file() else None
+
+
+def _load_resume(folder: Path, algorithm: Algorithm) -> dict[str, Any]:
+    state = torch.load(folder / "state.pt", map_location="cpu", weights_only=True)
     algorithm.load_state_dict(state["algorithm"])
     if algorithm.buffer is not None and (folder / "buffer").exists():
         algorithm.buffer.loads(folder / "buffer")
     _set_rng_state(state["rng"])
     return state["counters"]
+
+
+def _best_score(path: Path) -> float:
+    """The validation score recorded in a checkpoint (inf when it has none)."""
+    from marl.train.checkpoint import load_policy
+
+    validation = load_policy(path).metadata.get("training", {}).get("validation") or {}
+    return float(validation.get("score", math.inf))
 
 
 def train(config: TrainConfig, out: str | os.PathLike[str], *, resume: bool = False, progress: bool = True) -> TrainResult:
@@ -212,10 +274,10 @@ def train(config: TrainConfig, out: str | os.PathLike[str], *, resume: bool = Fa
     """
     config.validate()
     out = Path(out)
-    has_state = (out / "resume" / "state.pt").exists()
-    if resume and not has_state:
-        raise FileNotFoundError(f"{out} has no resume/state.pt to continue from; start the run without --resume")
-    if not resume and (has_state or (out / "metrics.csv").exists()):
+    saved_state = _resume_state(out)
+    if resume and saved_state is None:
+        raise FileNotFoundError(f"{out} has no complete resume/ state to continue from; start the run without --resume")
+    if not resume and (saved_state is not None or (out / "metrics.csv").exists()):
         raise FileExistsError(f"{out} already holds a run; pass resume=True (--resume) to continue it, or choose another folder")
     out.mkdir(parents=True, exist_ok=True)
     if resume:
@@ -233,7 +295,10 @@ def train(config: TrainConfig, out: str | os.PathLike[str], *, resume: bool = Fa
     algorithm = make_algorithm(config, env.base_env)
     counters = {"iteration": 0, "frames": 0, "wall_s": 0.0, "best_score": math.inf, "best_error_m": math.inf}
     if resume:
-        counters = _load_resume(out, algorithm)
+        counters = _load_resume(saved_state, algorithm)
+        if (out / "best.pt").exists():
+            # best.pt may have been written after the save: never replace it by a worse one.
+            counters["best_score"] = min(counters["best_score"], _best_score(out / "best.pt"))
     robot = Robot(config.robot, **config.env_overrides)
     training_meta = {"algo": config.algo, "preset": config.preset, "seed": config.seed, "config": config.to_dict()}
     commit = git_commit()  # the code that runs is the code at the start (a later commit is not)
@@ -247,7 +312,7 @@ def train(config: TrainConfig, out: str | os.PathLike[str], *, resume: bool = Fa
         return save_policy(path, algorithm.deploy_module(), meta)
 
     remaining = config.total_frames - counters["frames"]
-    logs = _Logs(out)
+    logs = _Logs(out, resumed_at=(counters["iteration"], counters["frames"]) if resume else None)
     best_path = out / "best.pt" if (out / "best.pt").exists() else None
     collector = None
     try:
@@ -293,6 +358,7 @@ def train(config: TrainConfig, out: str | os.PathLike[str], *, resume: bool = Fa
                 bar.update(frames)
                 bar.set_postfix(ret=f"{episode_return:.2f}", val=f"{counters['best_error_m']:.4f}m", refresh=False)
                 if counters["iteration"] % config.checkpoint_every == 0:
+                    logs.sync()
                     _save_resume(out, algorithm, counters)
             bar.close()
         final_validation = validate_policy(algorithm.deploy_module(), config)
@@ -303,6 +369,7 @@ def train(config: TrainConfig, out: str | os.PathLike[str], *, resume: bool = Fa
             best_path = checkpoint(out / "best.pt", final_validation)
     finally:
         # Whatever stopped the loop (the end, Ctrl-C, an error), keep what was learned.
+        logs.sync()
         _save_resume(out, algorithm, counters)
         logs.close()
         if collector is not None:
