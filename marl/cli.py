@@ -88,7 +88,7 @@ def _rollout_command(args: argparse.Namespace) -> int:
 def _evaluate_command(args: argparse.Namespace) -> int:
     from marl.eval import controller_from_spec, run_evaluation
 
-    controllers = [controller_from_spec(spec) for spec in args.controller]
+    controllers = [controller_from_spec(spec, trust_pickle=args.trust_pickle) for spec in args.controller]
     evaluation = run_evaluation(
         controllers,
         args.robot,
@@ -236,6 +236,7 @@ def _add_evaluate_parsers(commands) -> None:
 
     ev = commands.add_parser("evaluate", help="evaluate controllers on every combination of robot, trajectory, mass, ...")
     ev.add_argument("--controller", "--controllers", nargs="+", default=["pid"], metavar="SPEC", help=f"[NAME=]KIND with KIND one of {', '.join(CONTROLLER_KINDS)} (default: pid)")
+    ev.add_argument("--trust-pickle", action="store_true", help="let actuator:/central: load a pickled torch module (torch.save(module)); unpickling runs the code inside the file, so only for files you trust (default: off; checkpoints and .pt2 archives need no trust)")
     ev.add_argument("--robot", "--robots", nargs="+", default=["cdpr4"], metavar="ROBOT", help="robot names or YAML paths (default: cdpr4)")
     ev.add_argument("--trajectory", "--trajectories", nargs="+", default=list(DEFAULT_TRAJECTORIES), metavar="NAME", help="trajectories (default: spiral cardioid insect noisy_fixed)")
     ev.add_argument("--mass", nargs="+", type=float, default=None, metavar="KG", help="end-effector masses (default: each robot's own)")

@@ -1,6 +1,8 @@
 """The torch controllers of marl.eval: a shared actuator-level policy runs on any number
 of cables, a centralised policy only on its own, and both load from files."""
 
+from pathlib import Path
+
 import pytest
 import torch
 
@@ -61,7 +63,10 @@ def test_policies_load_from_files(tmp_path):
     pickled = tmp_path / "central.pt"
     torch.save(central_module(), pickled)
     actuator = controller_from_spec(f"multi=actuator:{exported}")
-    central = controller_from_spec(f"central:{pickled}")
+    # A pickled module runs code when loaded: refused unless trusted explicitly.
+    with pytest.raises(ValueError, match="--trust-pickle"):
+        controller_from_spec(f"central:{pickled}")
+    central = controller_from_spec(f"central:{pickled}", trust_pickle=True)
     assert isinstance(actuator, ActuatorPolicy) and actuator.name == "multi"
     assert isinstance(central, CentralPolicy) and central.name == "central" and central.n_cables == 4
     summary = evaluate([actuator, central], "cdpr4", "insect", max_cycles=15, progress=False)
@@ -70,3 +75,28 @@ def test_policies_load_from_files(tmp_path):
     assert (summary["steps"] == 15).all()
     with pytest.raises(ValueError, match="does not exist"):
         controller_from_spec(f"actuator:{tmp_path / 'missing.pt'}")
+
+
+def test_crafted_pickles_never_run(tmp_path):
+    """A file whose unpickling would run code, a truncated checkpoint and a foreign file
+    are refused with one clear line, and nothing inside them runs."""
+    import pickle
+
+    marker = tmp_path / "ran"
+
+    class Exploit:
+        def __reduce__(self):
+            return (open, (str(marker), "w"))
+
+    crafted = tmp_path / "crafted.pt"
+    crafted.write_bytes(pickle.dumps(Exploit()))
+    shipped = Path(__file__).resolve().parents[1] / "policies" / "cdpr4_actuator.pt"
+    truncated = tmp_path / "truncated.pt"
+    truncated.write_bytes(shipped.read_bytes()[:1000])
+    foreign = tmp_path / "README.md"
+    foreign.write_text("# not a policy")
+    for path in (crafted, truncated, foreign):
+        for kind in ("actuator", "central"):
+            with pytest.raises(ValueError, match="neither a marl policy checkpoint nor a torch.export archive"):
+                controller_from_spec(f"{kind}:{path}")
+    assert not marker.exists()

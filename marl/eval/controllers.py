@@ -340,13 +340,15 @@ def as_controller(obj: Any, name: str | None = None) -> Controller:
 CONTROLLER_KINDS = ("pid", "pid_ff", "actuator:PATH", "central:PATH", "callable:MODULE:ATTR")
 
 
-def controller_from_spec(spec: str) -> Controller:
+def controller_from_spec(spec: str, *, trust_pickle: bool = False) -> Controller:
     """A controller from a command-line spec ``[NAME=]KIND``:
 
     - ``pid``: the PID baseline with the shipped gains;
     - ``pid_ff``: the same PID with the target's velocity fed forward (``feedforward: 1``);
-    - ``actuator:PATH``: a policy checkpoint of ``marl train`` (``best.pt``), or a torch
-      module (``.pt2`` from ``torch.export``, or pickled), shared by every cable;
+    - ``actuator:PATH``: a policy checkpoint of ``marl train`` (``best.pt``) or a
+      ``torch.export`` archive (``.pt2``), shared by every cable; a pickled module
+      (``torch.save(module)``) only with ``trust_pickle=True`` (``--trust-pickle``):
+      unpickling runs whatever code the file holds;
     - ``central:PATH``: the same for a centralised policy;
     - ``callable:MODULE:ATTR``: ``MODULE.ATTR``, a Controller (instance or class) or a
       function of the :class:`ObservationBatch`.
@@ -367,7 +369,7 @@ def controller_from_spec(spec: str) -> Controller:
             if policy.kind != head:
                 raise ValueError(f"controller {spec!r}: {rest} holds a policy of kind {policy.kind!r}; write {policy.kind}:{rest}")
             return policy.controller(name=label or default)
-        module = _load_module(rest)
+        module = _load_module(rest, trust_pickle=trust_pickle)
         if head == "actuator":
             return ActuatorPolicy(module, name=label or default)
         return CentralPolicy(module, name=label or default)
@@ -396,15 +398,23 @@ def _is_policy_checkpoint(path: str) -> bool:
     return isinstance(blob, dict) and blob.get("format") == FORMAT
 
 
-def _load_module(path: str) -> Any:
+def _load_module(path: str, *, trust_pickle: bool) -> Any:
     """A torch module from a ``torch.export`` archive (``.pt2``, exported with a dynamic
-    number of cables for an actuator policy) or a pickled module (``torch.save(module)``;
-    unpickling runs code, so load only files you trust)."""
+    number of cables for an actuator policy), or with ``trust_pickle`` a pickled module
+    (``torch.save(module)``: unpickling runs code, so only for files you trust)."""
     torch = _torch()
     if not Path(path).is_file():
         raise ValueError(f"controller file {path!r} does not exist")
     if path.endswith(".pt2"):
-        return torch.export.load(path).module()
+        try:
+            return torch.export.load(path).module()
+        except Exception as error:  # noqa: BLE001 - any unreadable archive gets one clear line
+            raise ValueError(f"{path} is not a readable torch.export archive ({error.__class__.__name__})") from error
+    if not trust_pickle:
+        raise ValueError(
+            f"{path} is neither a marl policy checkpoint nor a torch.export archive (.pt2); "
+            "a pickled module loads only with --trust-pickle (trust_pickle=True), which runs the code inside it"
+        )
     module = torch.load(path, map_location="cpu", weights_only=False)
     if not callable(module):
         raise ValueError(f"{path!r} holds a {type(module).__name__}, not a module: save the module itself (torch.save(module, path))")

@@ -145,7 +145,10 @@ def load_policy(path: str | os.PathLike[str]) -> LoadedPolicy:
     try:
         blob = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as error:  # noqa: BLE001 - any unreadable file gets the same clear message
-        raise PolicyMismatchError(f"{path} is not a marl policy checkpoint ({error.__class__.__name__}: {error})") from error
+        # torch's own message may suggest weights_only=False, which would run the file's code.
+        raise PolicyMismatchError(
+            f"{path} is not a marl policy checkpoint (torch cannot read it as one: {error.__class__.__name__})"
+        ) from error
     if not isinstance(blob, dict) or blob.get("format") != FORMAT:
         found = blob.get("format") if isinstance(blob, dict) else type(blob).__name__
         raise PolicyMismatchError(f"{path} is not a {FORMAT} checkpoint (found format {found!r})")
