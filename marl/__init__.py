@@ -12,7 +12,7 @@ call (numpy arrays), and ``marl.torchrl.CDPREnv`` is the same batch as a torchrl
 from pettingzoo import register as _register
 
 from marl import _core
-from marl._core import ConfigError, EnvStateError
+from marl._core import ConfigError, EnvStateError, InternalError
 from marl.envs.batch import CDPRBatch, env_seed, make_batch
 from marl.envs.cdpr import INFO_KEYS, CDPRParallelEnv
 from marl.envs.cdpr_v0 import env, parallel_env, raw_env
@@ -22,6 +22,10 @@ from marl import workspace  # noqa: E402  (marl.workspace.analyze after `import 
 
 __version__ = "0.1.0"
 
+# The core's exceptions are marl's: tracebacks and reprs name them marl.ConfigError, ...
+for _error in (ConfigError, EnvStateError, InternalError):
+    _error.__module__ = "marl"
+
 __all__ = [
     "CDPRBatch",
     "CDPRParallelEnv",
@@ -29,6 +33,7 @@ __all__ = [
     "ConfigError",
     "EnvStateError",
     "INFO_KEYS",
+    "InternalError",
     "Robot",
     "env",
     "env_seed",

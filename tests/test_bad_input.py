@@ -278,3 +278,28 @@ def test_robot_methods_reject_bad_input():
         robot.forward_kinematics([1.0, np.nan, 1.0, 1.0])
     with pytest.raises(ValueError, match=r"no cable tensions within the current limits"):
         robot.static_tensions([3.41, 2.6])
+
+
+def test_a_core_panic_is_an_ordinary_exception():
+    """Every binding entry turns a Rust panic into marl.InternalError, which `except
+    Exception` catches (pyo3's PanicException is a BaseException)."""
+    assert issubclass(marl.InternalError, Exception)
+    with pytest.raises(marl.InternalError, match="internal error in the marl core"):
+        marl._core._force_panic()
+    assert repr(marl.ConfigError("x")).startswith("ConfigError") and marl.ConfigError.__module__ == "marl"
+
+
+def test_values_that_once_aborted_or_hung_are_refused():
+    """The issue's examples: a 2^31-turn spiral (an allocation abort), a huge period or
+    duration, dt = 1e300 (NaN outputs), a huge substeps (a step that never ends)."""
+    cases = [
+        (dict(trajectory="spiral", trajectories={"spiral": {"j_max": 2**31}}), "trajectories.spiral.j_max"),
+        (dict(trajectory="spiral", trajectories={"spiral": {"period": 1e12}}), "trajectories.spiral.period"),
+        (dict(trajectory="cardioid", trajectories={"cardioid": {"duration": 1e12}}), "trajectories.cardioid.duration"),
+        (dict(dt=1e300), "`dt`"),
+        (dict(substeps=10**9), "`substeps`"),
+        (dict(max_cycles=10**12), "max_cycles"),
+    ]
+    for kwargs, field in cases:
+        with pytest.raises(marl.ConfigError, match=field.replace("[", r"\[")):
+            marl.parallel_env(robot="cdpr4", **kwargs)

@@ -227,12 +227,15 @@ impl RandomizeConfig {
                 let bound = if zero_allowed { ">= 0" } else { "> 0" };
                 return Err(ConfigError::new(field, format!("values must be {bound}, got [{lo}, {hi}]")));
             }
+            // Masses in kg, noises and factors: the bounds of the values they replace or scale.
+            let most = if field == "randomize.mass" { 1.0e4 } else { 1.0e2 };
+            check_in(field, hi, 0.0, most)?;
         }
         for (field, error) in
             [("randomize.anchor_error", self.anchor_error), ("randomize.attachment_error", self.attachment_error)]
         {
             if let Some(e) = error {
-                check_non_negative(field, e)?;
+                check_in(field, e, 0.0, 1.0)?;
             }
         }
         Ok(())
@@ -560,22 +563,17 @@ impl RobotConfig {
         check_box("target_box", &self.target_box, dof)?;
         check_box_inside("workspace", &self.workspace, "frame", &self.frame)?;
         check_box_inside("target_box", &self.target_box, "workspace", &self.workspace)?;
-        check_vec("start", &self.start, dof)?;
+        check_point("start", &self.start, dof)?;
         if !inside(&self.start, &self.workspace) {
             return Err(ConfigError::new(
                 "start",
                 format!("{:?} is outside the workspace {:?}..{:?}", self.start, self.workspace.min, self.workspace.max),
             ));
         }
-        check_positive("mass", self.mass)?;
+        check_positive_upto("mass", self.mass, 1.0e4)?;
         check_vec("end_effector.half_extents", &self.end_effector.half_extents, dof)?;
         for (i, h) in self.end_effector.half_extents.iter().enumerate() {
-            if *h < 0.0 {
-                return Err(ConfigError::new(
-                    format!("end_effector.half_extents[{i}]"),
-                    format!("must be >= 0, got {h}"),
-                ));
-            }
+            check_in(&format!("end_effector.half_extents[{i}]"), *h, 0.0, 1.0e2)?;
         }
         // The end-effector body must fit in the frame wherever its centre may go.
         let body_fits = (0..dof).all(|i| {
@@ -592,7 +590,7 @@ impl RobotConfig {
                 ),
             ));
         }
-        check_non_negative("cable_radius", self.cable_radius)?;
+        check_in("cable_radius", self.cable_radius, 0.0, 1.0)?;
 
         let n = self.cables.len();
         if n < dof + 1 {
@@ -601,9 +599,10 @@ impl RobotConfig {
                 format!("a {dof}-DOF robot needs at least {} cables (cables can only pull), got {n}", dof + 1),
             ));
         }
+        check_count("cables", n, dof + 1, bounds::CABLES)?;
         for (k, cable) in self.cables.iter().enumerate() {
-            check_vec(&format!("cables[{k}].anchor"), &cable.anchor, dof)?;
-            check_vec(&format!("cables[{k}].attachment"), &cable.attachment, dof)?;
+            check_point(&format!("cables[{k}].anchor"), &cable.anchor, dof)?;
+            check_point(&format!("cables[{k}].attachment"), &cable.attachment, dof)?;
         }
         for i in 0..n {
             for j in i + 1..n {
@@ -652,44 +651,47 @@ impl RobotConfig {
         }
 
         let m = &self.motor;
-        check_positive("motor.torque_constant", m.torque_constant)?;
-        check_positive("motor.speed_gain", m.speed_gain)?;
-        check_positive("motor.drum_radius", m.drum_radius)?;
-        check_positive("motor.speed_limit", m.speed_limit)?;
+        check_positive_upto("motor.torque_constant", m.torque_constant, 1.0e3)?;
+        check_positive_upto("motor.speed_gain", m.speed_gain, 1.0e4)?;
+        check_positive_upto("motor.drum_radius", m.drum_radius, 10.0)?;
+        check_positive_upto("motor.speed_limit", m.speed_limit, 1.0e5)?;
         check_range("motor.current_limits", m.current_limits, true)?;
-        check_non_negative("gravity", self.gravity)?;
-        check_positive("dt", self.dt)?;
-        if self.substeps == 0 {
-            return Err(ConfigError::new("substeps", "must be at least 1"));
-        }
+        check_in("motor.current_limits[1]", m.current_limits[1], 0.0, 1.0e4)?;
+        check_in("gravity", self.gravity, 0.0, 1.0e3)?;
+        check_in("dt", self.dt, bounds::DT[0], bounds::DT[1])?;
+        check_count("substeps", self.substeps, 1, bounds::SUBSTEPS)?;
 
         let e = &self.elastic;
-        check_positive("elastic.cable_stiffness", e.cable_stiffness)?;
-        check_non_negative("elastic.cable_damping", e.cable_damping)?;
-        check_positive("elastic.motor_inertia", e.motor_inertia)?;
+        check_positive_upto("elastic.cable_stiffness", e.cable_stiffness, 1.0e9)?;
+        check_in("elastic.cable_damping", e.cable_damping, 0.0, 1.0e7)?;
+        check_in("elastic.motor_inertia", e.motor_inertia, 1.0e-9, 1.0e3)?;
+        check_count("obstacles", self.obstacles.len(), 0, bounds::OBSTACLES)?;
         for (i, obstacle) in self.obstacles.iter().enumerate() {
+            if let ObstacleConfig::Convex { points } = obstacle {
+                check_count(&format!("obstacles[{i}].points"), points.len(), 1, bounds::CONVEX_POINTS)?;
+            }
             crate::collision::obstacle_shape(obstacle, dof, &format!("obstacles[{i}]"))?;
         }
         self.validate_checks()?;
         self.randomize.validate()?;
 
         let o = &self.observation;
-        check_positive("observation.length_scale", o.length_scale)?;
+        check_positive_upto("observation.length_scale", o.length_scale, 1.0e4)?;
         check_range("observation.current_range", o.current_range, false)?;
-        check_non_negative("observation.noise_std", o.noise_std)?;
-        check_non_negative("observation.noise_truncation", o.noise_truncation)?;
+        check_in("observation.noise_std", o.noise_std, 0.0, 1.0)?;
+        check_in("observation.noise_truncation", o.noise_truncation, 0.0, 10.0)?;
 
         let r = &self.reward;
         for (i, a) in r.alpha.iter().enumerate() {
-            check_non_negative(&format!("reward.alpha[{i}]"), *a)?;
+            check_in(&format!("reward.alpha[{i}]"), *a, 0.0, 1.0e6)?;
         }
         if r.alpha.iter().sum::<f64>() <= 0.0 {
             return Err(ConfigError::new("reward.alpha", "at least one coefficient must be positive"));
         }
-        check_positive("reward.scale", r.scale)?;
-        check_non_negative("reward.termination_penalty", r.termination_penalty)?;
-        check_non_negative("reward.error_smoothing", r.error_smoothing)?;
-        check_non_negative("reward.gap_smoothing", r.gap_smoothing)?;
+        check_positive_upto("reward.scale", r.scale, 1.0e6)?;
+        check_in("reward.termination_penalty", r.termination_penalty, 0.0, 1.0e9)?;
+        check_in("reward.error_smoothing", r.error_smoothing, 0.0, 1.0e3)?;
+        check_in("reward.gap_smoothing", r.gap_smoothing, 0.0, 1.0e3)?;
 
         self.trajectories.validate(dof)?;
         Ok(())
@@ -733,6 +735,7 @@ impl TrajectoriesConfig {
     fn validate(&self, dof: usize) -> Result<(), ConfigError> {
         self.validate_kinds(dof)?;
         let components = &self.mixture.components;
+        check_count("trajectories.mixture.components", components.len(), 0, bounds::MIXTURE_COMPONENTS)?;
         for (i, component) in components.iter().enumerate() {
             let field = format!("trajectories.mixture.components[{i}]");
             if component.kind == "mixture" {
@@ -744,7 +747,7 @@ impl TrajectoriesConfig {
                     format!("unknown trajectory {:?}; choose one of {}", component.kind, TRAJECTORY_NAMES.join(", ")),
                 ));
             }
-            check_non_negative(&format!("{field}.weight"), component.weight)?;
+            check_in(&format!("{field}.weight"), component.weight, 0.0, 1.0e6)?;
             self.for_component(i)?.validate_kinds(dof).map_err(|e| component_error(i, &component.kind, e))?;
         }
         if !components.is_empty() && components.iter().map(|c| c.weight).sum::<f64>() <= 0.0 {
@@ -785,36 +788,33 @@ impl TrajectoriesConfig {
 
     fn validate_kinds(&self, dof: usize) -> Result<(), ConfigError> {
         let t = self;
-        check_positive("trajectories.random.max_acceleration", t.random.max_acceleration)?;
-        check_non_negative("trajectories.random.acceleration_std", t.random.acceleration_std)?;
-        check_positive("trajectories.random.max_speed", t.random.max_speed)?;
-        if t.spiral.j_max == 0 {
-            return Err(ConfigError::new("trajectories.spiral.j_max", "must be at least 1"));
-        }
-        check_positive("trajectories.spiral.radius", t.spiral.radius)?;
-        check_positive("trajectories.spiral.period", t.spiral.period)?;
-        check_non_negative("trajectories.spiral.y_amplitude", t.spiral.y_amplitude)?;
-        check_positive("trajectories.spiral.y_period", t.spiral.y_period)?;
+        check_positive_upto("trajectories.random.max_acceleration", t.random.max_acceleration, 1.0e4)?;
+        check_in("trajectories.random.acceleration_std", t.random.acceleration_std, 0.0, 1.0e4)?;
+        check_positive_upto("trajectories.random.max_speed", t.random.max_speed, 1.0e3)?;
+        check_count("trajectories.spiral.j_max", t.spiral.j_max as usize, 1, 10_000)?;
+        check_positive_upto("trajectories.spiral.radius", t.spiral.radius, 1.0e3)?;
+        check_positive_upto("trajectories.spiral.period", t.spiral.period, 1.0e4)?;
+        check_in("trajectories.spiral.y_amplitude", t.spiral.y_amplitude, 0.0, 1.0e3)?;
+        check_positive_upto("trajectories.spiral.y_period", t.spiral.y_period, 1.0e6)?;
         if let Some(c) = &t.spiral.centre {
-            check_vec("trajectories.spiral.centre", c, dof)?;
+            check_point("trajectories.spiral.centre", c, dof)?;
         }
-        check_positive("trajectories.cardioid.size", t.cardioid.size)?;
+        check_positive_upto("trajectories.cardioid.size", t.cardioid.size, 1.0e3)?;
         check_range("trajectories.cardioid.period_range", t.cardioid.period_range, false)?;
         if t.cardioid.period_range[0] <= 0.0 {
             return Err(ConfigError::new("trajectories.cardioid.period_range", "periods must be positive"));
         }
-        check_positive("trajectories.cardioid.duration", t.cardioid.duration)?;
+        check_in("trajectories.cardioid.period_range[1]", t.cardioid.period_range[1], 0.0, 1.0e4)?;
+        check_positive_upto("trajectories.cardioid.duration", t.cardioid.duration, 1.0e5)?;
         if let Some(c) = &t.cardioid.centre {
-            check_vec("trajectories.cardioid.centre", c, dof)?;
+            check_point("trajectories.cardioid.centre", c, dof)?;
         }
         if let Some(b) = &t.noisy_fixed.base {
-            check_vec("trajectories.noisy_fixed.base", b, dof)?;
+            check_point("trajectories.noisy_fixed.base", b, dof)?;
         }
-        check_non_negative("trajectories.noisy_fixed.amplitude", t.noisy_fixed.amplitude)?;
-        if t.noisy_fixed.hold_steps == 0 {
-            return Err(ConfigError::new("trajectories.noisy_fixed.hold_steps", "must be at least 1"));
-        }
-        check_non_negative("trajectories.hold.offset", t.hold.offset)?;
+        check_in("trajectories.noisy_fixed.amplitude", t.noisy_fixed.amplitude, 0.0, 1.0e3)?;
+        check_count("trajectories.noisy_fixed.hold_steps", t.noisy_fixed.hold_steps as usize, 1, 1_000_000_000)?;
+        check_in("trajectories.hold.offset", t.hold.offset, 0.0, 1.0e3)?;
         Ok(())
     }
 }
@@ -916,6 +916,57 @@ fn check_finite(field: &str, x: f64) -> Result<(), ConfigError> {
     }
 }
 
+/// Bounds of config values that no robot of this library's scale exceeds; they keep
+/// every allocation and loop finite (docs/model.md §1, "Bounds").
+pub mod bounds {
+    /// |coordinate| of any point (frame, anchors, starts, centres), m.
+    pub const COORDINATE: f64 = 1.0e3;
+    /// Most cables of one robot.
+    pub const CABLES: usize = 256;
+    /// Most obstacles, and points of one convex obstacle.
+    pub const OBSTACLES: usize = 1_000;
+    pub const CONVEX_POINTS: usize = 10_000;
+    /// Control period, s.
+    pub const DT: [f64; 2] = [1.0e-5, 1.0];
+    /// Integration sub-steps per control step (also the elastic model's own need).
+    pub const SUBSTEPS: usize = 10_000;
+    /// Most points of a precomputed path (spiral, cardioid, recorded): 48 MB, 5.5 h at 100 Hz.
+    pub const PATH_POINTS: usize = 2_000_000;
+    /// Most components of a mixture.
+    pub const MIXTURE_COMPONENTS: usize = 100;
+    /// Longest episode, steps.
+    pub const MAX_CYCLES: usize = 1_000_000_000;
+}
+
+/// `x` finite and within [lo, hi].
+pub(crate) fn check_in(field: &str, x: f64, lo: f64, hi: f64) -> Result<(), ConfigError> {
+    check_finite(field, x)?;
+    if (lo..=hi).contains(&x) {
+        Ok(())
+    } else {
+        Err(ConfigError::new(field, format!("must lie in [{lo}, {hi}], got {x}")))
+    }
+}
+
+/// `x` finite, positive and at most `hi`.
+pub(crate) fn check_positive_upto(field: &str, x: f64, hi: f64) -> Result<(), ConfigError> {
+    check_positive(field, x)?;
+    if x <= hi {
+        Ok(())
+    } else {
+        Err(ConfigError::new(field, format!("must lie in (0, {hi}], got {x}")))
+    }
+}
+
+/// A count within [lo, hi].
+pub(crate) fn check_count(field: &str, n: usize, lo: usize, hi: usize) -> Result<(), ConfigError> {
+    if (lo..=hi).contains(&n) {
+        Ok(())
+    } else {
+        Err(ConfigError::new(field, format!("must lie in [{lo}, {hi}], got {n}")))
+    }
+}
+
 pub(crate) fn check_positive(field: &str, x: f64) -> Result<(), ConfigError> {
     check_finite(field, x)?;
     if x > 0.0 {
@@ -957,9 +1008,18 @@ pub(crate) fn check_vec(field: &str, v: &[f64], dof: usize) -> Result<(), Config
     Ok(())
 }
 
+/// A point: `dof` finite coordinates within +-[`bounds::COORDINATE`] m.
+pub(crate) fn check_point(field: &str, v: &[f64], dof: usize) -> Result<(), ConfigError> {
+    check_vec(field, v, dof)?;
+    for (i, x) in v.iter().enumerate() {
+        check_in(&format!("{field}[{i}]"), *x, -bounds::COORDINATE, bounds::COORDINATE)?;
+    }
+    Ok(())
+}
+
 fn check_box(field: &str, b: &BoxConfig, dof: usize) -> Result<(), ConfigError> {
-    check_vec(&format!("{field}.min"), &b.min, dof)?;
-    check_vec(&format!("{field}.max"), &b.max, dof)?;
+    check_point(&format!("{field}.min"), &b.min, dof)?;
+    check_point(&format!("{field}.max"), &b.max, dof)?;
     for i in 0..dof {
         if b.min[i] >= b.max[i] {
             return Err(ConfigError::new(

@@ -267,10 +267,22 @@ impl EnvOptions {
 }
 
 fn check_max_cycles(max_cycles: usize) -> Result<(), EnvError> {
-    if max_cycles == 0 {
-        return Err(EnvError::Config(crate::error::ConfigError::new("max_cycles", "must be at least 1")));
+    Ok(crate::config::check_count("max_cycles", max_cycles, 1, crate::config::bounds::MAX_CYCLES)?)
+}
+
+/// Sub-steps the elastic model of `robot` needs, or an error when its stiffness would
+/// need more than [`crate::config::bounds::SUBSTEPS`] (a step that never ends).
+fn elastic_substeps(robot: &Robot) -> Result<usize, EnvError> {
+    let needed = elastic::substeps(robot);
+    let most = crate::config::bounds::SUBSTEPS;
+    if needed > most {
+        return Err(crate::error::ConfigError::new(
+            "elastic.cable_stiffness",
+            format!("the elastic model would need {needed} sub-steps per control step (at most {most}): lower the stiffness or the control period"),
+        )
+        .into());
     }
-    Ok(())
+    Ok(needed)
 }
 
 /// Check one env's actions: one per cable, all finite.
@@ -363,7 +375,7 @@ impl EnvState {
         let (winch, substeps) = match robot.config.dynamics {
             DynamicsModel::Ideal => (None, robot.config.substeps),
             DynamicsModel::Elastic => {
-                (Some(WinchState::holding(robot, &start, &vec![0.0; n])), elastic::substeps(robot))
+                (Some(WinchState::holding(robot, &start, &vec![0.0; n])), elastic_substeps(robot)?)
             }
         };
         let mut state = Self {
@@ -458,13 +470,15 @@ impl EnvState {
             self.seed(seed);
             self.continue_from = None;
         }
+        // Until this reset succeeds, the env has no episode to step.
+        self.phase = Phase::NotReset;
         self.trajectory.draw_episode(&mut self.target_rng);
         if robot.config.randomize.enabled() {
             self.draw = EpisodeDraw::draw(robot, &mut self.randomize_rng);
             let body = self.draw.physical.as_deref().unwrap_or(robot);
             self.checks = StepChecks::new(body)?;
             if self.winch.is_some() {
-                self.substeps = elastic::substeps(body);
+                self.substeps = elastic_substeps(body)?;
             }
         }
         let physical = self.draw.physical.clone();

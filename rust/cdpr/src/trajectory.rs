@@ -12,7 +12,7 @@ use rand_chacha::rand_core::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-use crate::config::{Placement, RandomTrajectoryConfig, RecordedConfig, TrajectoriesConfig, TRAJECTORY_NAMES};
+use crate::config::{bounds, Placement, RandomTrajectoryConfig, RecordedConfig, TrajectoriesConfig, TRAJECTORY_NAMES};
 use crate::error::ConfigError;
 use crate::robot::{axes, embed, Aabb, Robot, Vec3};
 
@@ -143,8 +143,9 @@ impl Trajectory {
             TrajectoryKind::Spiral => {
                 let s = &cfg.spiral;
                 let centre = centre_or(&s.centre);
-                let steps_per_turn = (s.period / dt).round().max(1.0) as usize;
-                let steps = s.j_max as usize * steps_per_turn;
+                let steps_per_turn = (s.period / dt).round().max(1.0);
+                let steps = check_path_length("trajectories.spiral", s.j_max as f64 * steps_per_turn)?;
+                let steps_per_turn = steps_per_turn as usize;
                 let points: Vec<Vec3> = (0..=steps)
                     .map(|i| {
                         let t = i as f64 * dt;
@@ -165,7 +166,7 @@ impl Trajectory {
                 let c = &cfg.cardioid;
                 let centre = centre_or(&c.centre);
                 let [t_short, t_long] = c.period_range;
-                let steps = (c.duration / dt).round().max(1.0) as usize;
+                let steps = check_path_length("trajectories.cardioid", (c.duration / dt).round().max(1.0))?;
                 let mut theta = 0.0_f64;
                 let mut points = Vec::with_capacity(steps + 1);
                 for i in 0..=steps {
@@ -409,6 +410,22 @@ fn noisy_fixed_target<R: Rng>(
     *target
 }
 
+/// A path of `steps` + 1 points, or an error naming `field` when it is longer than
+/// [`bounds::PATH_POINTS`] (checked before anything is allocated).
+fn check_path_length(field: &str, steps: f64) -> Result<usize, ConfigError> {
+    if steps + 1.0 > bounds::PATH_POINTS as f64 {
+        return Err(ConfigError::new(
+            field,
+            format!(
+                "the path would have {steps:.3e} points at this control period; at most {} are allowed \
+                 (shorten it or lengthen its period)",
+                bounds::PATH_POINTS
+            ),
+        ));
+    }
+    Ok(steps as usize)
+}
+
 fn clamp_to(p: &Vec3, b: &Aabb) -> Vec3 {
     Vec3::new(p.x.clamp(b.min.x, b.max.x), p.y.clamp(b.min.y, b.max.y), p.z.clamp(b.min.z, b.max.z))
 }
@@ -478,6 +495,9 @@ pub fn parse_track_csv(text: &str, source: &str) -> Result<Track, ConfigError> {
                 ));
             }
         }
+        if time.len() == bounds::PATH_POINTS {
+            return Err(ConfigError::new(source, format!("more than {} rows", bounds::PATH_POINTS)));
+        }
         time.push(values[0]);
         position.push(Vec3::new(values[1], values[2], values[3]));
     }
@@ -540,6 +560,7 @@ fn recorded_points(
             .map_err(|e| ConfigError::new(field, format!("cannot read {}: {e}", path.display())))?;
         parse_track_csv(&text, &path.display().to_string())?
     };
+    check_path_length(field, (track.time[track.time.len() - 1] - track.time[0]) / dt)?;
     let mut points = resample(&track, dt);
     if dof == 2 {
         // Planar robots follow the track's projection on the x-z plane.

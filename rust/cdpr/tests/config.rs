@@ -237,3 +237,61 @@ fn end_effector_body_must_fit_in_the_frame() {
     );
     assert!(e.message.contains("half-extents"), "{e}");
 }
+
+/// Values that once aborted, hung or poisoned an env (allocation of a 2^31-turn spiral,
+/// 10^9 sub-steps, dt = 1e300) are refused by validation, before anything is allocated,
+/// with the field and the allowed range in the message.
+#[test]
+fn unbounded_values_are_refused_with_their_range() {
+    let cases = [
+        ("dt: 1.0e300", "dt"),
+        ("dt: 1.0e-9", "dt"),
+        ("substeps: 1000000000", "substeps"),
+        ("mass: 1.0e9", "mass"),
+        ("gravity: 1.0e9", "gravity"),
+        ("trajectories: {spiral: {j_max: 2147483648}}", "trajectories.spiral.j_max"),
+        ("trajectories: {spiral: {period: 1.0e12}}", "trajectories.spiral.period"),
+        ("trajectories: {cardioid: {duration: 1.0e12}}", "trajectories.cardioid.duration"),
+        ("trajectories: {noisy_fixed: {hold_steps: 4294967295}}", "trajectories.noisy_fixed.hold_steps"),
+        ("motor: {speed_limit: 1.0e300}", "motor.speed_limit"),
+        ("observation: {noise_std: 1.0e6}", "observation.noise_std"),
+        ("reward: {scale: 1.0e300}", "reward.scale"),
+        ("elastic: {cable_stiffness: 1.0e300}", "elastic.cable_stiffness"),
+        ("start: [1.0e300, 1.0]", "start[0]"),
+        ("randomize: {mass: [1.0, 1.0e9]}", "randomize.mass"),
+        ("randomize: {anchor_error: 1.0e6}", "randomize.anchor_error"),
+    ];
+    for (o, field) in cases {
+        let e = assert_field(with_overrides("cdpr4", o), field);
+        assert!(e.message.contains("must lie in"), "{o}: {e}");
+    }
+}
+
+/// A path longer than the cap (here 10^4 turns of a 10 s period at 100 Hz) is refused
+/// before its points are allocated; so is an elastic model whose stiffness would need
+/// more sub-steps than the cap.
+#[test]
+fn paths_and_sub_steps_are_capped_before_allocation() {
+    use cdpr::{Env, EnvOptions, RewardMode, TrajectoryKind};
+    use std::sync::Arc;
+    let robot = Arc::new(
+        cdpr::Robot::new(with_overrides("cdpr4", "trajectories: {spiral: {j_max: 10000, period: 10.0}}").unwrap())
+            .unwrap(),
+    );
+    let options =
+        |trajectory| EnvOptions { reward_mode: RewardMode::Collaborative, trajectory, max_cycles: 10, seed: 0 };
+    let err = Env::new(robot, options(TrajectoryKind::Spiral), None).unwrap_err();
+    assert!(err.to_string().contains("trajectories.spiral") && err.to_string().contains("at most"), "{err}");
+    let stiff =
+        with_overrides("cdpr4", "{dynamics: elastic, elastic: {cable_stiffness: 1.0e9, motor_inertia: 1.0e-9}}")
+            .unwrap();
+    let err = Env::new(Arc::new(cdpr::Robot::new(stiff).unwrap()), options(TrajectoryKind::Random), None).unwrap_err();
+    assert!(err.to_string().contains("elastic.cable_stiffness") && err.to_string().contains("sub-steps"), "{err}");
+    let err = Env::new(
+        Arc::new(cdpr::Robot::new(with_overrides("cdpr4", "{}").unwrap()).unwrap()),
+        EnvOptions { max_cycles: usize::MAX, ..options(TrajectoryKind::Random) },
+        None,
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("max_cycles"), "{err}");
+}

@@ -278,7 +278,8 @@ fn path_feasibility_follows_the_force_the_path_needs() {
     let centre = still.workspace.centre();
     assert!(path_feasibility(&still, &[centre; 5], still.config.dt).iter().all(|f| *f));
     let infeasible = |mass: f64| {
-        let robot = common::robot_with("cdpr4", Some(&format!("mass: {mass}\ntrajectories: {{spiral: {{j_max: 12}}}}")));
+        let robot =
+            common::robot_with("cdpr4", Some(&format!("mass: {mass}\ntrajectories: {{spiral: {{j_max: 12}}}}")));
         let path = Trajectory::new(&robot, TrajectoryKind::Spiral, None).unwrap().path().unwrap().to_vec();
         path_feasibility(&robot, &path, robot.config.dt).iter().filter(|f| !**f).count()
     };

@@ -44,6 +44,35 @@ create_exception!(
     "An env method called in the wrong state (step before reset, step after the episode ended)."
 );
 
+create_exception!(
+    _core,
+    InternalError,
+    PyRuntimeError,
+    "A bug in marl: the core panicked. The call had no effect you can rely on; please report it."
+);
+
+/// Run a binding entry, turning a Rust panic into `InternalError` (an `Exception`; pyo3's
+/// own `PanicException` derives from `BaseException`, which `except Exception` misses).
+fn guard<T>(f: impl FnOnce() -> PyResult<T>) -> PyResult<T> {
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)) {
+        Ok(result) => result,
+        Err(payload) => {
+            let message = payload
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| payload.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "unknown panic".to_string());
+            Err(InternalError::new_err(format!("internal error in the marl core (please report it): {message}")))
+        }
+    }
+}
+
+/// Panic inside a guarded entry (for the test that the guard holds).
+#[pyfunction]
+fn _force_panic() -> PyResult<()> {
+    guard(|| panic!("forced by _force_panic"))
+}
+
 fn config_err(e: CoreConfigError) -> PyErr {
     ConfigError::new_err(e.to_string())
 }
@@ -185,22 +214,25 @@ impl PyRobot {
     #[new]
     #[pyo3(signature = (robot, overrides=None))]
     fn new(robot: &str, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
-        let overrides = overrides.map(|d| to_value(d.as_any(), "")).transpose()?;
-        let is_path = robot.ends_with(".yaml") || robot.ends_with(".yml") || robot.contains(std::path::MAIN_SEPARATOR);
-        let (config, config_dir) = if is_path {
-            let path = Path::new(robot);
-            let text = std::fs::read_to_string(path)
-                .map_err(|e| ConfigError::new_err(format!("`robot`: cannot read {robot}: {e}")))?;
-            let config = RobotConfig::from_yaml_str(&text, overrides.as_ref())
-                .map_err(|e| ConfigError::new_err(format!("{robot}: {e}")))?;
-            (config, path.parent().map(Path::to_path_buf))
-        } else {
-            let config = shipped::load(robot, overrides.as_ref())
-                .map_err(|e| ConfigError::new_err(format!("robot {robot:?}: {e}")))?;
-            (config, None)
-        };
-        let inner = Robot::new(config).map_err(config_err)?;
-        Ok(Self { inner: Arc::new(inner), config_dir, source: robot.to_owned() })
+        guard(|| {
+            let overrides = overrides.map(|d| to_value(d.as_any(), "")).transpose()?;
+            let is_path =
+                robot.ends_with(".yaml") || robot.ends_with(".yml") || robot.contains(std::path::MAIN_SEPARATOR);
+            let (config, config_dir) = if is_path {
+                let path = Path::new(robot);
+                let text = std::fs::read_to_string(path)
+                    .map_err(|e| ConfigError::new_err(format!("`robot`: cannot read {robot}: {e}")))?;
+                let config = RobotConfig::from_yaml_str(&text, overrides.as_ref())
+                    .map_err(|e| ConfigError::new_err(format!("{robot}: {e}")))?;
+                (config, path.parent().map(Path::to_path_buf))
+            } else {
+                let config = shipped::load(robot, overrides.as_ref())
+                    .map_err(|e| ConfigError::new_err(format!("robot {robot:?}: {e}")))?;
+                (config, None)
+            };
+            let inner = Robot::new(config).map_err(config_err)?;
+            Ok(Self { inner: Arc::new(inner), config_dir, source: robot.to_owned() })
+        })
     }
 
     #[getter]
@@ -279,60 +311,76 @@ impl PyRobot {
     }
     /// The whole validated configuration as nested dicts and lists.
     fn config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let value = serde_norway::to_value(&self.inner.config)
-            .map_err(|e| PyRuntimeError::new_err(format!("cannot serialise config: {e}")))?;
-        from_value(py, &value)
+        guard(|| {
+            let value = serde_norway::to_value(&self.inner.config)
+                .map_err(|e| PyRuntimeError::new_err(format!("cannot serialise config: {e}")))?;
+            from_value(py, &value)
+        })
     }
     /// The validated configuration as YAML text (loadable as a robot file).
     fn to_yaml(&self) -> PyResult<String> {
-        serde_norway::to_string(&self.inner.config)
-            .map_err(|e| PyRuntimeError::new_err(format!("cannot serialise config: {e}")))
+        guard(|| {
+            serde_norway::to_string(&self.inner.config)
+                .map_err(|e| PyRuntimeError::new_err(format!("cannot serialise config: {e}")))
+        })
     }
 
     /// Cable lengths IK(X) at end-effector centre `position`, m.
     fn inverse_kinematics<'py>(&self, py: Python<'py>, position: Vec<f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let x = vec3_from(&position, self.inner.dof, "position")?;
-        let mut out = vec![0.0; self.inner.n_cables()];
-        kinematics::cable_lengths(&self.inner, &x, &mut out);
-        Ok(PyArray1::from_vec(py, out))
+        guard(|| {
+            let x = vec3_from(&position, self.inner.dof, "position")?;
+            let mut out = vec![0.0; self.inner.n_cables()];
+            kinematics::cable_lengths(&self.inner, &x, &mut out);
+            Ok(PyArray1::from_vec(py, out))
+        })
     }
     /// Jacobian J (n x dof) with dL/dt = J dX/dt.
     fn jacobian<'py>(&self, py: Python<'py>, position: Vec<f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let x = vec3_from(&position, self.inner.dof, "position")?;
-        let j = kinematics::jacobian(&self.inner, &x);
-        let (n, d) = j.shape();
-        let flat: Vec<f64> = (0..n).flat_map(|r| (0..d).map(move |c| (r, c))).map(|(r, c)| j[(r, c)]).collect();
-        Ok(Array2::from_shape_vec((n, d), flat).expect("shape matches data").into_pyarray(py))
+        guard(|| {
+            let x = vec3_from(&position, self.inner.dof, "position")?;
+            let j = kinematics::jacobian(&self.inner, &x);
+            let (n, d) = j.shape();
+            let flat: Vec<f64> = (0..n).flat_map(|r| (0..d).map(move |c| (r, c))).map(|(r, c)| j[(r, c)]).collect();
+            Ok(Array2::from_shape_vec((n, d), flat).expect("shape matches data").into_pyarray(py))
+        })
     }
     /// End-effector centre from cable lengths (least squares for inconsistent lengths).
     fn forward_kinematics<'py>(&self, py: Python<'py>, lengths: Vec<f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let x =
-            kinematics::forward_kinematics(&self.inner, &lengths).map_err(|e| PyValueError::new_err(e.to_string()))?;
-        Ok(PyArray1::from_vec(py, to_coords(&x, self.inner.dof)))
+        guard(|| {
+            let x = kinematics::forward_kinematics(&self.inner, &lengths)
+                .map_err(|e| PyValueError::new_err(e.to_string()))?;
+            Ok(PyArray1::from_vec(py, to_coords(&x, self.inner.dof)))
+        })
     }
     /// Minimum-norm cable tensions (N) within the limits that hold the end effector at
     /// `position`; raises ValueError where none exist.
     fn static_tensions<'py>(&self, py: Python<'py>, position: Vec<f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let x = vec3_from(&position, self.inner.dof, "position")?;
-        let t = statics::tension_distribution(&self.inner, &x, &Vec3::zeros())
-            .map_err(|e| PyValueError::new_err(e.to_string()))?;
-        Ok(PyArray1::from_vec(py, t))
+        guard(|| {
+            let x = vec3_from(&position, self.inner.dof, "position")?;
+            let t = statics::tension_distribution(&self.inner, &x, &Vec3::zeros())
+                .map_err(|e| PyValueError::new_err(e.to_string()))?;
+            Ok(PyArray1::from_vec(py, t))
+        })
     }
     /// Target positions (steps + 1, dof) of a precomputed trajectory, or None for
     /// `random` / `noisy_fixed`.
     fn trajectory_path<'py>(&self, py: Python<'py>, trajectory: &str) -> PyResult<Option<Bound<'py, PyArray2<f64>>>> {
-        let kind = TrajectoryKind::parse(trajectory).map_err(config_err)?;
-        let t = trajectory::Trajectory::new(&self.inner, kind, self.config_dir.as_deref()).map_err(config_err)?;
-        Ok(t.path().map(|p| rows(py, p, self.inner.dof)))
+        guard(|| {
+            let kind = TrajectoryKind::parse(trajectory).map_err(config_err)?;
+            let t = trajectory::Trajectory::new(&self.inner, kind, self.config_dir.as_deref()).map_err(config_err)?;
+            Ok(t.path().map(|p| rows(py, p, self.inner.dof)))
+        })
     }
     /// For each point of a precomputed trajectory's path, whether tensions within the
     /// limits produce the force its acceleration needs (`cdpr::feasibility::path_feasibility`);
     /// None for `random` / `noisy_fixed`.
     fn path_feasibility<'py>(&self, py: Python<'py>, trajectory: &str) -> PyResult<Option<Bound<'py, PyArray1<bool>>>> {
-        let kind = TrajectoryKind::parse(trajectory).map_err(config_err)?;
-        let t = trajectory::Trajectory::new(&self.inner, kind, self.config_dir.as_deref()).map_err(config_err)?;
-        Ok(t.path()
-            .map(|p| PyArray1::from_vec(py, feasibility::path_feasibility(&self.inner, p, self.inner.config.dt))))
+        guard(|| {
+            let kind = TrajectoryKind::parse(trajectory).map_err(config_err)?;
+            let t = trajectory::Trajectory::new(&self.inner, kind, self.config_dir.as_deref()).map_err(config_err)?;
+            Ok(t.path()
+                .map(|p| PyArray1::from_vec(py, feasibility::path_feasibility(&self.inner, p, self.inner.config.dt))))
+        })
     }
     // -- pose checks (issue 3) --------------------------------------------------------
 
@@ -340,19 +388,22 @@ impl PyRobot {
     /// dict (interference, min_cable_distance, closest_pair, ee_collision,
     /// obstacle_collision, wrench_feasible, capacity_margin).
     fn check_pose<'py>(&self, py: Python<'py>, position: Vec<f64>) -> PyResult<Bound<'py, PyDict>> {
-        let x = vec3_from(&position, self.inner.dof, "position")?;
-        let mut collision = CollisionModel::new(&self.inner).map_err(config_err)?;
-        let report = CheckReport { collision: collision.check(&x), wrench: WrenchModel::new(&self.inner).check(&x) };
-        let dict = PyDict::new(py);
-        let c = &report.collision;
-        dict.set_item("interference", c.interference)?;
-        dict.set_item("min_cable_distance", c.min_cable_distance)?;
-        dict.set_item("closest_pair", c.closest_pair.map(|[i, j]| (i, j)))?;
-        dict.set_item("ee_collision", c.ee_collision)?;
-        dict.set_item("obstacle_collision", c.obstacle_collision)?;
-        dict.set_item("wrench_feasible", report.wrench.feasible)?;
-        dict.set_item("capacity_margin", report.wrench.capacity_margin)?;
-        Ok(dict)
+        guard(|| {
+            let x = vec3_from(&position, self.inner.dof, "position")?;
+            let mut collision = CollisionModel::new(&self.inner).map_err(config_err)?;
+            let report =
+                CheckReport { collision: collision.check(&x), wrench: WrenchModel::new(&self.inner).check(&x) };
+            let dict = PyDict::new(py);
+            let c = &report.collision;
+            dict.set_item("interference", c.interference)?;
+            dict.set_item("min_cable_distance", c.min_cable_distance)?;
+            dict.set_item("closest_pair", c.closest_pair.map(|[i, j]| (i, j)))?;
+            dict.set_item("ee_collision", c.ee_collision)?;
+            dict.set_item("obstacle_collision", c.obstacle_collision)?;
+            dict.set_item("wrench_feasible", report.wrench.feasible)?;
+            dict.set_item("capacity_margin", report.wrench.capacity_margin)?;
+            Ok(dict)
+        })
     }
     /// Wrench feasibility at `position`: `method` "lp" (Clarabel) or "hyperplane"; the
     /// required net force box (N) is `wrench` = (min, max) or the robot's configured one.
@@ -363,28 +414,34 @@ impl PyRobot {
         method: &str,
         wrench: Option<(Vec<f64>, Vec<f64>)>,
     ) -> PyResult<bool> {
-        let x = vec3_from(&position, self.inner.dof, "position")?;
-        let required = self.force_box(wrench)?;
-        match FeasibilityMethod::parse(method).map_err(config_err)? {
-            FeasibilityMethod::Lp => {
-                feasible_by_lp(&self.inner, &x, &required).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+        guard(|| {
+            let x = vec3_from(&position, self.inner.dof, "position")?;
+            let required = self.force_box(wrench)?;
+            match FeasibilityMethod::parse(method).map_err(config_err)? {
+                FeasibilityMethod::Lp => {
+                    feasible_by_lp(&self.inner, &x, &required).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+                }
+                FeasibilityMethod::HyperplaneShifting => {
+                    Ok(WrenchModel::with_required(&self.inner, required).check(&x).feasible)
+                }
             }
-            FeasibilityMethod::HyperplaneShifting => {
-                Ok(WrenchModel::with_required(&self.inner, required).check(&x).feasible)
-            }
-        }
+        })
     }
     /// Capacity margin (N) at `position` by hyperplane shifting, for required net force
     /// box `wrench` = (min, max) or the robot's configured one.
     #[pyo3(signature = (position, wrench=None))]
     fn capacity_margin(&self, position: Vec<f64>, wrench: Option<(Vec<f64>, Vec<f64>)>) -> PyResult<f64> {
-        let x = vec3_from(&position, self.inner.dof, "position")?;
-        Ok(WrenchModel::with_required(&self.inner, self.force_box(wrench)?).check(&x).capacity_margin)
+        guard(|| {
+            let x = vec3_from(&position, self.inner.dof, "position")?;
+            Ok(WrenchModel::with_required(&self.inner, self.force_box(wrench)?).check(&x).capacity_margin)
+        })
     }
     /// Translational stiffness (N/m) at `position`.
     fn stiffness(&self, position: Vec<f64>) -> PyResult<f64> {
-        let x = vec3_from(&position, self.inner.dof, "position")?;
-        Ok(workspace::translational_stiffness(&self.inner, &x))
+        guard(|| {
+            let x = vec3_from(&position, self.inner.dof, "position")?;
+            Ok(workspace::translational_stiffness(&self.inner, &x))
+        })
     }
 
     fn __repr__(&self) -> String {
@@ -461,28 +518,34 @@ impl PyEnv {
     #[new]
     #[pyo3(signature = (robot, reward_mode, trajectory, max_cycles, seed))]
     fn new(robot: &PyRobot, reward_mode: &str, trajectory: &str, max_cycles: usize, seed: u64) -> PyResult<Self> {
-        let options = EnvOptions {
-            reward_mode: RewardMode::parse(reward_mode).map_err(config_err)?,
-            trajectory: TrajectoryKind::parse(trajectory).map_err(config_err)?,
-            max_cycles,
-            seed,
-        };
-        let inner = Env::new(Arc::clone(&robot.inner), options, robot.config_dir.as_deref()).map_err(env_err)?;
-        Ok(Self { inner })
+        guard(|| {
+            let options = EnvOptions {
+                reward_mode: RewardMode::parse(reward_mode).map_err(config_err)?,
+                trajectory: TrajectoryKind::parse(trajectory).map_err(config_err)?,
+                max_cycles,
+                seed,
+            };
+            let inner = Env::new(Arc::clone(&robot.inner), options, robot.config_dir.as_deref()).map_err(env_err)?;
+            Ok(Self { inner })
+        })
     }
 
     #[pyo3(signature = (seed=None))]
     fn reset<'py>(&mut self, py: Python<'py>, seed: Option<u64>) -> PyResult<StepResult<'py>> {
-        self.inner.reset(seed).map_err(env_err)?;
-        Ok(self.pack(py))
+        guard(|| {
+            self.inner.reset(seed).map_err(env_err)?;
+            Ok(self.pack(py))
+        })
     }
 
     /// Step with one normalised action per cable (float64, shape (n,)).
     fn step<'py>(&mut self, py: Python<'py>, actions: PyReadonlyArray1<'py, f64>) -> PyResult<StepResult<'py>> {
-        let actions = actions.as_slice()?;
-        let inner = &mut self.inner;
-        py.detach(|| inner.step(actions).map(|_| ())).map_err(env_err)?;
-        Ok(self.pack(py))
+        guard(|| {
+            let actions = actions.as_slice()?;
+            let inner = &mut self.inner;
+            py.detach(|| inner.step(actions).map(|_| ())).map_err(env_err)?;
+            Ok(self.pack(py))
+        })
     }
 
     /// Measured winding speeds of time t, rps (positive when reeling in).
@@ -531,7 +594,7 @@ impl PyEnv {
     }
     #[setter]
     fn set_max_cycles(&mut self, value: usize) -> PyResult<()> {
-        self.inner.set_max_cycles(value).map_err(env_err)
+        guard(|| self.inner.set_max_cycles(value).map_err(env_err))
     }
     #[getter]
     fn trajectory(&self) -> &'static str {
@@ -562,12 +625,15 @@ impl PyPidController {
     #[new]
     #[pyo3(signature = (robot, overrides=None, seed=0))]
     fn new(robot: &PyRobot, overrides: Option<&Bound<'_, PyDict>>, seed: u64) -> PyResult<Self> {
-        let overrides = overrides.map(|d| to_value(d.as_any(), "")).transpose()?;
-        let config = PidConfig::shipped(overrides.as_ref()).map_err(|e| ConfigError::new_err(format!("pid: {e}")))?;
-        let inner = PidController::new(Arc::clone(&robot.inner), config, seed)
-            .map_err(|e| ConfigError::new_err(format!("pid: {e}")))?;
-        let actions = vec![0.0; robot.inner.n_cables()];
-        Ok(Self { inner, actions })
+        guard(|| {
+            let overrides = overrides.map(|d| to_value(d.as_any(), "")).transpose()?;
+            let config =
+                PidConfig::shipped(overrides.as_ref()).map_err(|e| ConfigError::new_err(format!("pid: {e}")))?;
+            let inner = PidController::new(Arc::clone(&robot.inner), config, seed)
+                .map_err(|e| ConfigError::new_err(format!("pid: {e}")))?;
+            let actions = vec![0.0; robot.inner.n_cables()];
+            Ok(Self { inner, actions })
+        })
     }
 
     #[pyo3(signature = (seed=None))]
@@ -584,12 +650,14 @@ impl PyPidController {
         winding_speed: PyReadonlyArray1<'py, f64>,
         target_position: PyReadonlyArray1<'py, f64>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let dof = self.inner.robot().dof;
-        let target = vec3_from(target_position.as_slice()?, dof, "target_position")?;
-        self.inner
-            .act(cable_length.as_slice()?, winding_speed.as_slice()?, &target, &mut self.actions)
-            .map_err(control_err)?;
-        Ok(PyArray1::from_slice(py, &self.actions))
+        guard(|| {
+            let dof = self.inner.robot().dof;
+            let target = vec3_from(target_position.as_slice()?, dof, "target_position")?;
+            self.inner
+                .act(cable_length.as_slice()?, winding_speed.as_slice()?, &target, &mut self.actions)
+                .map_err(control_err)?;
+            Ok(PyArray1::from_slice(py, &self.actions))
+        })
     }
 
     /// Pose estimate of the last step (FK plus configured bias and noise), m.
@@ -618,11 +686,13 @@ impl PyPidController {
 #[pyfunction]
 #[pyo3(signature = (overrides=None))]
 fn pid_config<'py>(py: Python<'py>, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<Bound<'py, PyAny>> {
-    let overrides = overrides.map(|d| to_value(d.as_any(), "")).transpose()?;
-    let config = PidConfig::shipped(overrides.as_ref()).map_err(|e| ConfigError::new_err(format!("pid: {e}")))?;
-    let value = serde_norway::to_value(&config)
-        .map_err(|e| PyRuntimeError::new_err(format!("cannot serialise PID config: {e}")))?;
-    from_value(py, &value)
+    guard(|| {
+        let overrides = overrides.map(|d| to_value(d.as_any(), "")).transpose()?;
+        let config = PidConfig::shipped(overrides.as_ref()).map_err(|e| ConfigError::new_err(format!("pid: {e}")))?;
+        let value = serde_norway::to_value(&config)
+            .map_err(|e| PyRuntimeError::new_err(format!("cannot serialise PID config: {e}")))?;
+        from_value(py, &value)
+    })
 }
 
 /// The shipped PID settings file (configs/controllers/pid.yaml), as text.
@@ -719,63 +789,75 @@ impl PyBatch {
         auto_reset: bool,
         num_threads: Option<usize>,
     ) -> PyResult<Self> {
-        let options = EnvOptions {
-            reward_mode: RewardMode::parse(reward_mode).map_err(config_err)?,
-            trajectory: TrajectoryKind::parse(trajectory).map_err(config_err)?,
-            max_cycles,
-            seed,
-        };
-        let batch = BatchOptions { num_envs, auto_reset, num_threads };
-        let inner =
-            Batch::new(Arc::clone(&robot.inner), options, batch, robot.config_dir.as_deref()).map_err(env_err)?;
-        Ok(Self { inner })
+        guard(|| {
+            let options = EnvOptions {
+                reward_mode: RewardMode::parse(reward_mode).map_err(config_err)?,
+                trajectory: TrajectoryKind::parse(trajectory).map_err(config_err)?,
+                max_cycles,
+                seed,
+            };
+            let batch = BatchOptions { num_envs, auto_reset, num_threads };
+            let inner =
+                Batch::new(Arc::clone(&robot.inner), options, batch, robot.config_dir.as_deref()).map_err(env_err)?;
+            Ok(Self { inner })
+        })
     }
 
     /// Reset every env (env i reseeded with env_seed(seed, i) when a seed is given).
     #[pyo3(signature = (seed=None))]
     fn reset(&mut self, py: Python<'_>, seed: Option<u64>) -> PyResult<()> {
-        let inner = &mut self.inner;
-        py.detach(|| inner.reset(seed).map(|_| ())).map_err(batch_err)
+        guard(|| {
+            let inner = &mut self.inner;
+            py.detach(|| inner.reset(seed).map(|_| ())).map_err(batch_err)
+        })
     }
 
     /// Reset the envs where `mask` (bool, shape (num_envs,)) is true.
     #[pyo3(signature = (mask, seed=None))]
     fn reset_envs(&mut self, py: Python<'_>, mask: PyReadonlyArray1<'_, bool>, seed: Option<u64>) -> PyResult<()> {
-        let mask = mask.as_slice()?;
-        let inner = &mut self.inner;
-        py.detach(|| inner.reset_envs(mask, seed).map(|_| ())).map_err(batch_err)
+        guard(|| {
+            let mask = mask.as_slice()?;
+            let inner = &mut self.inner;
+            py.detach(|| inner.reset_envs(mask, seed).map(|_| ())).map_err(batch_err)
+        })
     }
 
     /// Step every env with float32 actions of shape (num_envs, n_cables), C-contiguous.
     fn step(&mut self, py: Python<'_>, actions: PyReadonlyArray2<'_, f32>) -> PyResult<()> {
-        let expected = [self.inner.num_envs(), self.inner.robot().n_cables()];
-        if actions.shape() != expected {
-            return Err(PyValueError::new_err(format!(
-                "actions must have shape (num_envs, n_cables) = ({}, {}), got {:?}",
-                expected[0],
-                expected[1],
-                actions.shape()
-            )));
-        }
-        let actions = actions.as_slice()?;
-        let inner = &mut self.inner;
-        py.detach(|| inner.step(actions).map(|_| ())).map_err(batch_err)
+        guard(|| {
+            let expected = [self.inner.num_envs(), self.inner.robot().n_cables()];
+            if actions.shape() != expected {
+                return Err(PyValueError::new_err(format!(
+                    "actions must have shape (num_envs, n_cables) = ({}, {}), got {:?}",
+                    expected[0],
+                    expected[1],
+                    actions.shape()
+                )));
+            }
+            let actions = actions.as_slice()?;
+            let inner = &mut self.inner;
+            py.detach(|| inner.step(actions).map(|_| ())).map_err(batch_err)
+        })
     }
 
     /// Zero-copy numpy views of the output buffers, by name; overwritten in place by
     /// every reset and step.
     fn buffers<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyDict>> {
-        let this = slf.borrow();
-        let robot = this.inner.robot();
-        output_views(slf.as_any(), this.inner.outputs(), robot.n_cables(), robot.dof)
+        guard(|| {
+            let this = slf.borrow();
+            let robot = this.inner.robot();
+            output_views(slf.as_any(), this.inner.outputs(), robot.n_cables(), robot.dof)
+        })
     }
 
     /// Zero-copy views of the final outputs of the envs' last episodes (auto_reset
     /// batches), or None.
     fn final_buffers<'py>(slf: &Bound<'py, Self>) -> PyResult<Option<Bound<'py, PyDict>>> {
-        let this = slf.borrow();
-        let robot = this.inner.robot();
-        this.inner.final_outputs().map(|f| output_views(slf.as_any(), f, robot.n_cables(), robot.dof)).transpose()
+        guard(|| {
+            let this = slf.borrow();
+            let robot = this.inner.robot();
+            this.inner.final_outputs().map(|f| output_views(slf.as_any(), f, robot.n_cables(), robot.dof)).transpose()
+        })
     }
 
     /// Steps taken in each env's current episode.
@@ -821,7 +903,7 @@ fn shipped_robots() -> Vec<&'static str> {
 
 #[pyfunction]
 fn shipped_robot_yaml(name: &str) -> PyResult<&'static str> {
-    shipped::yaml(name).map_err(config_err)
+    guard(|| shipped::yaml(name).map_err(config_err))
 }
 
 #[pyfunction]
@@ -860,57 +942,58 @@ fn workspace_map<'py>(
     method: &str,
     progress: Option<Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let plane = match plane {
-        None => None,
-        Some((name, value)) => {
-            let axis = AXIS_NAMES
-                .iter()
-                .position(|a| *a == name)
-                .ok_or_else(|| ConfigError::new_err(format!("`plane`: axis must be one of x, y, z, got {name:?}")))?;
-            Some((axis, value))
-        }
-    };
-    let grid = Grid::new(&robot.inner, resolution, plane).map_err(config_err)?;
-    let method = FeasibilityMethod::parse(method).map_err(config_err)?;
-    let callback = progress.map(Bound::unbind);
-    let mut failure: Option<PyErr> = None;
-    let inner = Arc::clone(&robot.inner);
-    let result = py.detach(|| {
-        let mut report = |done: usize, total: usize| -> bool {
-            Python::attach(|py| {
-                let outcome = py.check_signals().and_then(|()| match &callback {
-                    Some(cb) => cb.call1(py, (done, total)).map(|_| ()),
-                    None => Ok(()),
-                });
-                outcome.map_err(|e| failure = Some(e)).is_ok()
-            })
+    guard(|| {
+        let plane = match plane {
+            None => None,
+            Some((name, value)) => {
+                let axis = AXIS_NAMES.iter().position(|a| *a == name).ok_or_else(|| {
+                    ConfigError::new_err(format!("`plane`: axis must be one of x, y, z, got {name:?}"))
+                })?;
+                Some((axis, value))
+            }
         };
-        workspace::analyze(&inner, grid, method, &mut report)
-    });
-    if let Some(e) = failure {
-        return Err(e);
-    }
-    let map = result.map_err(|e| PyRuntimeError::new_err(e.to_string()))?.expect("only a failed callback cancels");
-    let shape = map.grid.shape();
-    let dict = PyDict::new(py);
-    let names: Vec<&str> = map.grid.axes.iter().map(|a| AXIS_NAMES[*a]).collect();
-    dict.set_item("axes", names)?;
-    let coords: Vec<Bound<'py, PyArray1<f64>>> =
-        map.grid.coordinates.iter().map(|c| PyArray1::from_slice(py, c)).collect();
-    dict.set_item("coordinates", coords)?;
-    let floats = |v: Vec<f64>| -> Bound<'py, PyArrayDyn<f64>> {
-        ArrayD::from_shape_vec(IxDyn(&shape), v).expect("grid shape").into_pyarray(py)
-    };
-    let flags = |v: Vec<bool>| -> Bound<'py, PyArrayDyn<bool>> {
-        ArrayD::from_shape_vec(IxDyn(&shape), v).expect("grid shape").into_pyarray(py)
-    };
-    dict.set_item("wrench_feasible", flags(map.wrench_feasible))?;
-    dict.set_item("capacity_margin", floats(map.capacity_margin))?;
-    dict.set_item("interference_free", flags(map.interference_free))?;
-    dict.set_item("min_cable_distance", floats(map.min_cable_distance))?;
-    dict.set_item("collision_free", flags(map.collision_free))?;
-    dict.set_item("stiffness", floats(map.stiffness))?;
-    Ok(dict)
+        let grid = Grid::new(&robot.inner, resolution, plane).map_err(config_err)?;
+        let method = FeasibilityMethod::parse(method).map_err(config_err)?;
+        let callback = progress.map(Bound::unbind);
+        let mut failure: Option<PyErr> = None;
+        let inner = Arc::clone(&robot.inner);
+        let result = py.detach(|| {
+            let mut report = |done: usize, total: usize| -> bool {
+                Python::attach(|py| {
+                    let outcome = py.check_signals().and_then(|()| match &callback {
+                        Some(cb) => cb.call1(py, (done, total)).map(|_| ()),
+                        None => Ok(()),
+                    });
+                    outcome.map_err(|e| failure = Some(e)).is_ok()
+                })
+            };
+            workspace::analyze(&inner, grid, method, &mut report)
+        });
+        if let Some(e) = failure {
+            return Err(e);
+        }
+        let map = result.map_err(|e| PyRuntimeError::new_err(e.to_string()))?.expect("only a failed callback cancels");
+        let shape = map.grid.shape();
+        let dict = PyDict::new(py);
+        let names: Vec<&str> = map.grid.axes.iter().map(|a| AXIS_NAMES[*a]).collect();
+        dict.set_item("axes", names)?;
+        let coords: Vec<Bound<'py, PyArray1<f64>>> =
+            map.grid.coordinates.iter().map(|c| PyArray1::from_slice(py, c)).collect();
+        dict.set_item("coordinates", coords)?;
+        let floats = |v: Vec<f64>| -> Bound<'py, PyArrayDyn<f64>> {
+            ArrayD::from_shape_vec(IxDyn(&shape), v).expect("grid shape").into_pyarray(py)
+        };
+        let flags = |v: Vec<bool>| -> Bound<'py, PyArrayDyn<bool>> {
+            ArrayD::from_shape_vec(IxDyn(&shape), v).expect("grid shape").into_pyarray(py)
+        };
+        dict.set_item("wrench_feasible", flags(map.wrench_feasible))?;
+        dict.set_item("capacity_margin", floats(map.capacity_margin))?;
+        dict.set_item("interference_free", flags(map.interference_free))?;
+        dict.set_item("min_cable_distance", floats(map.min_cable_distance))?;
+        dict.set_item("collision_free", flags(map.collision_free))?;
+        dict.set_item("stiffness", floats(map.stiffness))?;
+        Ok(dict)
+    })
 }
 
 /// Synthesise an insect-like track and return it as CSV text (t, x, y, z).
@@ -925,21 +1008,23 @@ fn synthesize_insect_csv(
     max_speed: f64,
     max_acceleration: f64,
 ) -> PyResult<String> {
-    for (name, v) in
-        [("duration", duration), ("dt", dt), ("max_speed", max_speed), ("max_acceleration", max_acceleration)]
-    {
-        if !(v.is_finite() && v > 0.0) {
-            return Err(PyValueError::new_err(format!("{name} must be positive and finite, got {v}")));
+    guard(|| {
+        for (name, v) in
+            [("duration", duration), ("dt", dt), ("max_speed", max_speed), ("max_acceleration", max_acceleration)]
+        {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(PyValueError::new_err(format!("{name} must be positive and finite, got {v}")));
+            }
         }
-    }
-    let bounds = Aabb { min: Vec3::from(bounds_min), max: Vec3::from(bounds_max) };
-    if (0..3).any(|i| bounds.min[i].partial_cmp(&bounds.max[i]) != Some(std::cmp::Ordering::Less)) {
-        return Err(PyValueError::new_err(format!(
-            "bounds_min {bounds_min:?} must be below bounds_max {bounds_max:?}"
-        )));
-    }
-    let params = trajectory::InsectParams { duration, dt, bounds, max_speed, max_acceleration, seed };
-    Ok(trajectory::track_to_csv(&trajectory::synthesize_insect(&params)))
+        let bounds = Aabb { min: Vec3::from(bounds_min), max: Vec3::from(bounds_max) };
+        if (0..3).any(|i| bounds.min[i].partial_cmp(&bounds.max[i]) != Some(std::cmp::Ordering::Less)) {
+            return Err(PyValueError::new_err(format!(
+                "bounds_min {bounds_min:?} must be below bounds_max {bounds_max:?}"
+            )));
+        }
+        let params = trajectory::InsectParams { duration, dt, bounds, max_speed, max_acceleration, seed };
+        Ok(trajectory::track_to_csv(&trajectory::synthesize_insect(&params)))
+    })
 }
 
 #[pymodule]
@@ -953,6 +1038,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(py_env_seed, m)?)?;
     m.add("ConfigError", m.py().get_type::<ConfigError>())?;
     m.add("EnvStateError", m.py().get_type::<EnvStateError>())?;
+    m.add("InternalError", m.py().get_type::<InternalError>())?;
+    m.add_function(wrap_pyfunction!(_force_panic, m)?)?;
     m.add_function(wrap_pyfunction!(shipped_robots, m)?)?;
     m.add_function(wrap_pyfunction!(shipped_robot_yaml, m)?)?;
     m.add_function(wrap_pyfunction!(trajectory_names, m)?)?;
