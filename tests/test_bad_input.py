@@ -1,6 +1,7 @@
 """Bad input gets a clear exception naming the field, agent or value; never a crash."""
 
 import re
+import warnings
 
 import numpy as np
 import pytest
@@ -303,3 +304,32 @@ def test_values_that_once_aborted_or_hung_are_refused():
     for kwargs, field in cases:
         with pytest.raises(marl.ConfigError, match=field.replace("[", r"\[")):
             marl.parallel_env(robot="cdpr4", **kwargs)
+
+
+def test_huge_actions_clip_and_non_finite_ones_name_the_agent():
+    """Every numeric action converts without overflow: huge values clip (as documented),
+    NaN and inf raise ValueError naming the env and agent, in every env API."""
+    env = marl.parallel_env(robot="cdpr4")
+    env.reset(seed=0)
+    _, _, _, _, infos = env.step({a: (2**2000 if k == 0 else -(10**400)) for k, a in enumerate(env.agents)})
+    assert infos["cable_0"]["tracking_error"] >= 0  # stepped: no OverflowError
+    with pytest.raises(ValueError, match="cable_2"):
+        env.step({a: (float("nan") if k == 2 else 0.0) for k, a in enumerate(env.agents)})
+
+    batch = marl.make_batch(robot="cdpr4", num_envs=3, seed=0)
+    batch.reset()
+    huge = np.zeros((3, 4))
+    huge[1, 2] = 1e300
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no numpy overflow warning either
+        batch.step(huge)
+    assert batch._buffers["action"][1, 2] == 1.0
+    huge[2, 3] = np.inf
+    with pytest.raises(ValueError, match="env 2, agent cable_3 is not finite"):
+        batch.step(huge)
+
+    single = marl.single_agent_env(robot="cdpr4")
+    single.reset(seed=0)
+    single.step(np.array([1e300, -1e300, 0.0, 0.0]))
+    with pytest.raises(ValueError, match="cable 1"):
+        single.step(np.array([0.0, np.nan, 0.0, 0.0]))

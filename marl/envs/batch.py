@@ -192,6 +192,13 @@ class CDPRBatch:
                 f"actions must have shape (num_envs, n_cables) = {self._action_shape} "
                 f"(or with a trailing axis of 1), got {array.shape}"
             )
+        if array.dtype != np.float32:
+            # Check before narrowing: a huge finite value would overflow to inf in float32.
+            bad = ~np.isfinite(array)
+            if bad.any():
+                env, cable = (int(i) for i in np.argwhere(bad)[0])
+                raise ValueError(f"action of env {env}, agent cable_{cable} is not finite ({array[env, cable]})")
+            array = np.clip(array, -2.0, 2.0)  # the core clips to [-1, 1]
         return np.ascontiguousarray(array, dtype=np.float32)
 
     def _out(self, array: np.ndarray) -> np.ndarray:

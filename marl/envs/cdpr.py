@@ -355,7 +355,10 @@ def _scalar_action(agent: str, action: Any) -> float:
     """Validate one agent's action: a real number or an array of shape (1,) or ()."""
     if isinstance(action, (bool, np.bool_)):
         raise TypeError(f"action of {agent} must be a real number, got a boolean {action!r}")
-    if isinstance(action, (int, float, np.floating, np.integer)):
+    if isinstance(action, (int, np.integer)):
+        # Clipped before the conversion, which overflows for ints beyond float range.
+        return float(max(-2, min(2, int(action))))
+    if isinstance(action, (float, np.floating)):
         return float(action)
     try:
         array = np.asarray(action)
