@@ -79,7 +79,7 @@ def test_train_then_transfer_commands(tmp_path, capsys):
     header = next(line for line in report.splitlines() if line.startswith("| condition"))
     assert header == "| condition | run | run_final | pid | pid_ff |"
     table_rows = [line for line in report.split("## The numbers")[0].splitlines() if line.startswith("| ")]
-    assert len(table_rows) == 1 + 7 and not any("not run" in line for line in table_rows)
+    assert len(table_rows) == 1 + 8 and not any("not run" in line for line in table_rows)
     assert "| parameter errors |" in report and "distance to the nominal point" in report
     assert "Spiral j_max" in report
 

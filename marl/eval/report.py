@@ -30,6 +30,9 @@ __all__ = ["DEFAULT_ERROR_BOUND_M", "ROWS", "load_results", "robustness_table", 
 
 #: Default bound on a run's mean tracking error for a pass, m.
 DEFAULT_ERROR_BOUND_M = 0.05
+#: Largest share of a target path's points the current limits may fail to follow for a
+#: run to count as feasible (the "feasible paths" row).
+FEASIBLE_SHARE = 0.05
 #: Trajectories of the tracking rows (the thesis's three test trajectories).
 TRACKING = ("spiral", "cardioid", "insect")
 
@@ -47,6 +50,9 @@ class Row:
     pose_noise: bool = False
     #: Whether the simulated robot's anchors are off (``anchor_error_m`` > 0).
     anchor_error: bool = False
+    #: Only runs whose target path the current limits allow at (at least) 95 % of its
+    #: points (``path_infeasible_share`` <= 0.05).
+    feasible_only: bool = False
     dynamics: str = "ideal"
     trajectories: tuple[str, ...] = TRACKING
 
@@ -58,22 +64,32 @@ class Row:
             rows &= df["robot"] == trained.name
         else:
             rows &= df["n_cables"] != trained.n_cables
+        # Each run's robot at its own configured mass, or at another one.
+        own_mass = df["robot"].map({name: Robot(name).mass for name in df["robot"].unique()})
         if self.mass == "own":
-            rows &= df["mass_kg"] == trained.mass
+            rows &= df["mass_kg"] == own_mass
         elif self.mass == "other":
-            rows &= df["mass_kg"] != trained.mass
+            rows &= df["mass_kg"] != own_mass
+        if self.feasible_only:
+            rows &= df["path_infeasible_share"] <= FEASIBLE_SHARE
         return rows
 
 
 ROWS = (
     Row("trained configuration", "the trained robot at its own mass on spiral, cardioid, insect"),
     Row("different mass", "the trained robot at any other mass on spiral, cardioid, insect", mass="other"),
+    Row(
+        "different mass, feasible paths",
+        "the runs of `different mass` whose target path needs no more force than the current limits give at "
+        "95 % of its points or more",
+        mass="other",
+        feasible_only=True,
+    ),
     Row("noisy fixed target", "the trained robot at its own mass on noisy_fixed", trajectories=("noisy_fixed",)),
     Row(
         "different number of cables",
-        "robots with another number of cables (any mass, ideal, no pose noise) on spiral, cardioid, insect",
+        "robots with another number of cables (at their own mass, ideal, no pose noise) on spiral, cardioid, insect",
         robots="other cables",
-        mass="any",
     ),
     Row(
         "error in position estimation",
@@ -104,8 +120,11 @@ def load_results(folders: Sequence[str | os.PathLike[str]]) -> pd.DataFrame:
             raise ValueError(f"{path} does not exist: run `marl evaluate --out {folder}` first")
         frame = pd.read_csv(path)
         frame["source"] = str(folder)
-        if "anchor_error_m" not in frame:  # results written before the parameter-error row
+        # Results written before the parameter-error row and the path feasibility.
+        if "anchor_error_m" not in frame:
             frame["anchor_error_m"] = 0.0
+        if "path_infeasible_share" not in frame:
+            frame["path_infeasible_share"] = float("nan")
         frames.append(frame)
     return pd.concat(frames, ignore_index=True)
 
@@ -205,7 +224,8 @@ def write_report(
         "bound asks for no worse than standing still; the distance to the nominal point is listed beside it. "
         "Only the PID estimates a pose: a policy's row with pose-estimation noise repeats its nominal runs. "
         "Runs whose target path needs more force than the current limits give at over 5 % of its points "
-        "(`path_infeasible_share`, the core's path feasibility) count like the others and are listed.",
+        "(`path_infeasible_share`, the core's path feasibility) count like the others and are listed; the row "
+        "`different mass, feasible paths` repeats the mass row without them.",
         "",
         _settings_line(results),
         "",
