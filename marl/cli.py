@@ -124,6 +124,7 @@ def _report_command(args: argparse.Namespace) -> int:
         trained_robot=args.trained_robot,
         error_bound=args.error_bound,
         command="marl " + shlex.join(args.argv),
+        runs_table=not args.no_runs,
     )
     print(path.read_text().split("## The numbers behind every mark")[0].rstrip())
     print(f"\nReport written to {path}")
@@ -220,7 +221,7 @@ def _add_train_parsers(commands) -> None:
     tf.add_argument("--mass", nargs="+", type=float, default=list(TRANSFER_MASSES), metavar="KG", help="other masses for the mass row")
     tf.add_argument("--pose-noise", type=float, default=0.01, help="pose-estimation noise of the PID's row, m (default 0.01)")
     tf.add_argument("--anchor-error", type=float, default=0.01, help="parameter-error row: anchors off by up to this per coordinate, m (default 0.01)")
-    tf.add_argument("--robustness-robots", nargs="+", default=None, metavar="ROBOT", help="also run the robustness rows on these robots, zero shot (report_<robot>.md each; default: the training robot only)")
+    tf.add_argument("--robustness-robots", nargs="+", default=None, metavar="ROBOT", help="also run the robustness rows on these robots, zero shot (a table each in report.md; default: the training robot only)")
     tf.add_argument("--seed", "--seeds", nargs="+", type=int, default=[0])
     tf.add_argument("--j-max", type=int, default=None, help="spiral turns (default 24)")
     tf.add_argument("--out", default="transfer", help="output folder (default transfer/)")
@@ -254,7 +255,8 @@ def _add_evaluate_parsers(commands) -> None:
     rep = commands.add_parser("report", help="robustness table (thesis table 5.1) from evaluation results")
     rep.add_argument("--results", nargs="+", default=["results"], metavar="DIR", help="folders written by `marl evaluate` (default results/)")
     rep.add_argument("--out", default="report.md", help="markdown file to write (default report.md)")
-    rep.add_argument("--trained-robot", default="cdpr4", help="the configuration the controllers were designed for (default cdpr4)")
+    rep.add_argument("--trained-robot", "--robots", nargs="+", default=["cdpr4"], metavar="ROBOT", help="the configuration(s) the tables are about: the robot the controllers were designed for, and others for zero-shot tables (default cdpr4)")
+    rep.add_argument("--no-runs", action="store_true", help="leave out the table of every run")
     rep.add_argument("--error-bound", type=float, default=DEFAULT_ERROR_BOUND_M, help=f"largest mean tracking error of a passing run, m (default {DEFAULT_ERROR_BOUND_M})")
     rep.set_defaults(run=_report_command)
 

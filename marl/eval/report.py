@@ -198,22 +198,25 @@ def write_report(
     folders: Sequence[str | os.PathLike[str]],
     out: str | os.PathLike[str],
     *,
-    trained_robot: str = "cdpr4",
+    trained_robot: str | Sequence[str] = "cdpr4",
     error_bound: float = DEFAULT_ERROR_BOUND_M,
     command: str | None = None,
+    runs_table: bool = True,
 ) -> Path:
-    """Write the robustness report (markdown) built from the result folders; ``command``
-    (the command line that wrote it) goes into its header."""
+    """Write the robustness report (markdown) built from the result folders: one table
+    per robot of ``trained_robot`` (the configuration its rows are about), the numbers
+    behind every mark and, with ``runs_table``, every run. ``command`` (the command line
+    that wrote it) goes into its header."""
     if not error_bound > 0:
         raise ValueError(f"error_bound must be positive, got {error_bound}")
+    robots = [trained_robot] if isinstance(trained_robot, str) else list(trained_robot)
     results = load_results(folders)
-    table = robustness_table(results, trained_robot=trained_robot, error_bound=error_bound)
     controllers = list(dict.fromkeys(results["controller"]))
     lines = [
         "# Robustness (thesis table 5.1), from measured runs",
         "",
-        f"Results: {', '.join(f'`{f}`' for f in folders)}; the rows' configuration (\"trained configuration\": "
-        f"its own mass and dynamics): `{trained_robot}`.",
+        f"Results: {', '.join(f'`{f}`' for f in folders)}; tables for {', '.join(f'`{r}`' for r in robots)} "
+        "(each table's rows are about that robot: \"trained configuration\" is its own mass and dynamics).",
         "",
         *([f"Command: `{command}`", ""] if command else []),
         f"**Pass rule.** A cell passes (✓) when the row has runs for the controller and every run started, "
@@ -229,20 +232,24 @@ def write_report(
         "",
         _settings_line(results),
         "",
-        markdown_table(table, ["condition", *controllers]),
-        "",
-        "## The numbers behind every mark",
-        "",
     ]
-    for _, entry in table.iterrows():
-        lines.append(f"- **{entry['condition']}** ({entry['runs']}):")
-        for controller in controllers:
-            numbers = entry[f"{controller} (numbers)"] or "no runs"
-            lines.append(f"  - {controller}: {entry[controller]}, {numbers}")
-    lines += ["", "## Runs", ""]
-    columns = ["controller", "robot", "trajectory", "j_max", "mass_kg", "dynamics", "pose_noise_m", "anchor_error_m", "seed", "status", "error_mean_m", "error_median_m", "error_p95_m", "error_max_m", "error_nominal_mean_m", "current_mean_a", "saturation_share"]
-    columns = [c for c in columns if c in results]
-    lines += [markdown_table(results, columns), ""]
+    for robot in robots:
+        table = robustness_table(results, trained_robot=robot, error_bound=error_bound)
+        heading = "##" if len(robots) > 1 else ""
+        if heading:
+            lines += [f"## {robot}", ""]
+        lines += [markdown_table(table, ["condition", *controllers]), "", f"#{heading or '#'} The numbers behind every mark" + (f" ({robot})" if heading else ""), ""]
+        for _, entry in table.iterrows():
+            lines.append(f"- **{entry['condition']}** ({entry['runs']}):")
+            for controller in controllers:
+                numbers = entry[f"{controller} (numbers)"] or "no runs"
+                lines.append(f"  - {controller}: {entry[controller]}, {numbers}")
+        lines.append("")
+    if runs_table:
+        lines += ["## Runs", ""]
+        columns = ["controller", "robot", "trajectory", "j_max", "mass_kg", "dynamics", "pose_noise_m", "anchor_error_m", "seed", "status", "error_mean_m", "error_median_m", "error_p95_m", "error_max_m", "error_nominal_mean_m", "path_infeasible_share", "current_mean_a", "saturation_share"]
+        columns = [c for c in columns if c in results]
+        lines += [markdown_table(results, columns), ""]
     path = Path(out)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(lines))

@@ -72,7 +72,7 @@ def transfer(
 
     The robustness conditions (mass, noisy target, pose error, model mismatch, parameter
     errors) run on the training robot, and on ``robustness_robots`` too when given (zero
-    shot: ``report_<robot>.md`` holds each one's table)."""
+    shot: ``report.md`` then holds a table per robot)."""
     paths = [policy] if isinstance(policy, (str, os.PathLike)) else list(policy)
     if not paths:
         raise ValueError("policy: give at least one checkpoint")
@@ -110,10 +110,7 @@ def transfer(
             evaluation.config["command"] = command
         evaluation.write(out / name, plots=plots, step_records=False)
         summaries[name] = evaluation.summary
-    folders = [out / name for name in studies]
-    report = write_report(folders, out / "report.md", trained_robot=trained, command=command)
-    for robot in tested[1:]:
-        write_report(folders, out / f"report_{robot}.md", trained_robot=robot, command=command)
+    report = write_report([out / name for name in studies], out / "report.md", trained_robot=tested, command=command)
     sections = [
         f"## `{path}`\n\n" + markdown_table(transfer_table(summaries["cables"], name, trained)) + "\n"
         for path, name in zip(paths, names)
