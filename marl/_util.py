@@ -7,7 +7,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-__all__ = ["atomic_write_text", "deep_merge", "fsync_tree"]
+__all__ = ["atomic_write_text", "deep_merge", "fsync_tree", "in_use_error"]
 
 
 def deep_merge(base: Mapping[str, Any], update: Mapping[str, Any]) -> dict[str, Any]:
@@ -42,3 +42,17 @@ def atomic_write_text(path: Path, text: str) -> None:
         f.flush()
         os.fsync(f.fileno())
     os.replace(tmp, path)
+
+
+def in_use_error(error: RuntimeError, owner: object) -> Exception:
+    """The exception to raise for ``error`` from a core env or batch call: pyo3 refuses a
+    call on an object another thread is using (its "Already borrowed" error) before the
+    call does anything, which this names; other errors pass through unchanged."""
+    if not str(error).startswith("Already"):
+        return error
+    from marl import EnvStateError
+
+    return EnvStateError(
+        f"{type(owner).__name__} is being used by another thread: an env or batch steps in one thread "
+        "at a time (this call did nothing); give each thread its own"
+    )

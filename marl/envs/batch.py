@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from marl import _core
+from marl._util import in_use_error
 from marl.envs.cdpr import INFO_KEYS, _check_seed, episode_infos, make_robot, trajectory_name
 from marl.robot import Robot
 
@@ -157,21 +158,30 @@ class CDPRBatch:
         if seed is not None:
             seed = _check_seed(seed)
         if env_mask is None:
-            self._core.reset(seed)
+            try:
+                self._core.reset(seed)
+            except RuntimeError as error:
+                raise in_use_error(error, self) from None
         else:
             mask = np.asarray(env_mask)
             if mask.dtype != np.bool_ or mask.shape != (self.num_envs,):
                 raise ValueError(
                     f"env_mask must be a boolean array of shape ({self.num_envs},), got {mask.dtype} {mask.shape}"
                 )
-            self._core.reset_envs(np.ascontiguousarray(mask), seed)
+            try:
+                self._core.reset_envs(np.ascontiguousarray(mask), seed)
+            except RuntimeError as error:
+                raise in_use_error(error, self) from None
         return self._out(self._buffers["observation"]), self._out_infos()
 
     def step(self, actions: Any):
         """Step every env. Returns ``(observations, rewards, terminated, truncated,
         infos)``: arrays ``(num_envs, n_cables, 6)``, ``(num_envs, n_cables)`` x 3 and a
         dict of arrays (see the class docs for ended episodes)."""
-        self._core.step(self._check_actions(actions))
+        try:
+            self._core.step(self._check_actions(actions))
+        except RuntimeError as error:
+            raise in_use_error(error, self) from None
         b = self._buffers
         return (
             self._out(b["observation"]),

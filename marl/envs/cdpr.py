@@ -25,6 +25,7 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from marl import _core
+from marl._util import in_use_error
 from marl.robot import Robot
 
 __all__ = ["CDPRParallelEnv", "EPISODE_INFO_KEYS", "INFO_KEYS", "ROBOT_INFO_KEYS", "episode_infos"]
@@ -206,7 +207,10 @@ class CDPRParallelEnv(ParallelEnv):
     def reset(self, seed: int | None = None, options: dict | None = None):
         if seed is not None:
             seed = _check_seed(seed)
-        packed = self._core.reset(seed)
+        try:
+            packed = self._core.reset(seed)
+        except RuntimeError as error:
+            raise in_use_error(error, self) from None
         self.agents = self.possible_agents[:]
         self._episode_over = False
         episode = episode_infos(self.robot, self._core.episode_parameters())
@@ -227,7 +231,10 @@ class CDPRParallelEnv(ParallelEnv):
                 "the episode has ended; call reset() first" if self._episode_over else "step() called before reset()"
             )
         self._gather(actions)
-        packed = self._core.step(self._actions)
+        try:
+            packed = self._core.step(self._actions)
+        except RuntimeError as error:
+            raise in_use_error(error, self) from None
         observations, rewards, infos = self._unpack(packed)
         terminated, truncated = packed[5], packed[6]
         terminations = dict.fromkeys(self.agents, terminated)

@@ -19,6 +19,7 @@ import numpy as np
 from gymnasium import spaces
 
 from marl import _core
+from marl._util import in_use_error
 from marl.envs.cdpr import check_infos, episode_infos, make_renderer, make_robot, record_frame, trajectory_name
 from marl.robot import Robot
 
@@ -62,7 +63,10 @@ class CDPRSingleAgentEnv(gymnasium.Env):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        packed = self._core.reset(None if seed is None else int(seed))
+        try:
+            packed = self._core.reset(None if seed is None else int(seed))
+        except RuntimeError as error:
+            raise in_use_error(error, self) from None
         if self._renderer is not None:
             self._renderer.reset()
             record_frame(self._renderer, packed)
@@ -78,7 +82,10 @@ class CDPRSingleAgentEnv(gymnasium.Env):
             raise TypeError(f"action must be real numbers, got dtype {array.dtype}")
         if array.shape != self.action_space.shape:
             raise ValueError(f"action must have shape {self.action_space.shape} (one set speed per cable), got {array.shape}")
-        packed = self._core.step(array.astype(np.float64))
+        try:
+            packed = self._core.step(array.astype(np.float64))
+        except RuntimeError as error:
+            raise in_use_error(error, self) from None
         if self._renderer is not None:
             record_frame(self._renderer, packed)
             if self.render_mode == "human":
