@@ -1,8 +1,8 @@
 # PPO for the shared actuator-level policy (marl train --algo ppo).
 # thesis: table 4.3 (the thesis collected 10 episodes per epoch and trained 4 iterations).
 # fast: tuned for a 2-core machine (docs/results.md shows the runs behind it).
-# robust: fast, twice as long, on the anticipation layout, with domain randomisation and a
-#   training-trajectory mix (docs/robustness.md, thesis table 5.1).
+# robust: fast, three times as long, on the anticipation layout, with domain randomisation
+#   and a training-trajectory mix (docs/robustness.md, thesis table 5.1).
 # smoke: a few thousand frames, for tests and CI.
 algo: ppo
 common:
@@ -47,7 +47,7 @@ presets:
   robust:
     num_envs: 256
     frames_per_batch: 8192
-    total_frames: 4_800_000
+    total_frames: 7_200_000       # 12 M measured no better (docs/robustness.md)
     actor_lr: 3.0e-4
     critic_lr: 1.0e-3
     minibatch_size: 2048
@@ -71,8 +71,8 @@ presets:
         random: {max_acceleration: 10.0, acceleration_std: 5.0, max_speed: 3.0}
         mixture:
           components:
-            - {kind: random, weight: 0.6}
-            - {kind: noisy_fixed, weight: 0.2}
+            - {kind: random, weight: 0.45}
+            - {kind: noisy_fixed, weight: 0.35}   # 0.2 measured: fails the noisy fixed target
             - {kind: hold, weight: 0.2}
     validation_j_max: 12
     validation_every: 10
