@@ -27,7 +27,7 @@ from marl.train.checkpoint import policy_metadata
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--preset", default="fast", help="configs/train/ddpg.yaml preset")
+    parser.add_argument("--preset", default="fast", help="marl/train/presets/ddpg.yaml preset")
     parser.add_argument("--iterations", type=int, default=300, help="collected batches")
     parser.add_argument("--out", default="ddpg_policy.pt", help="where to save the policy")
     args = parser.parse_args()

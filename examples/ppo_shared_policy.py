@@ -30,7 +30,7 @@ from marl.train import load_config, make_algorithm, make_training_env
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--preset", default="fast", help="configs/train/ppo.yaml preset")
+    parser.add_argument("--preset", default="fast", help="marl/train/presets/ppo.yaml preset")
     parser.add_argument("--iterations", type=int, default=200, help="collected batches")
     args = parser.parse_args()
 

@@ -25,7 +25,7 @@ from marl.train import load_config, make_algorithm, make_training_env
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--preset", default="fast", help="configs/train/sac.yaml preset")
+    parser.add_argument("--preset", default="fast", help="marl/train/presets/sac.yaml preset")
     parser.add_argument("--iterations", type=int, default=300, help="collected batches")
     args = parser.parse_args()
 

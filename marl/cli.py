@@ -199,7 +199,7 @@ def _add_train_parsers(commands) -> None:
     tr.add_argument("--algo", choices=ALGORITHMS, default="ppo", help="default ppo (the algorithm whose fast preset learns; docs/results.md)")
     tr.add_argument("--robot", default="cdpr4", help="robot to train on (default cdpr4)")
     tr.add_argument("--reward-mode", choices=marl.reward_modes(), default="collaborative")
-    tr.add_argument("--preset", choices=PRESETS, default="fast", help="configs/train/<algo>.yaml preset (default fast)")
+    tr.add_argument("--preset", choices=PRESETS, default="fast", help="marl/train/presets/<algo>.yaml preset (default fast)")
     tr.add_argument("--policy", choices=POLICIES, default="actuator", help="actuator: shared per-cable policy; central: the conventional policy")
     tr.add_argument(
         "--observation", choices=list(OBSERVATION_LAYOUTS), default=None,

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import csv
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -288,3 +289,13 @@ def test_td3_resume_keeps_the_actor_delay_phase(tmp_path):
     again = make_algorithm(smoke("td3"), env)
     again.load_state_dict(algorithm.state_dict())
     assert again._critic_steps == 7
+
+
+def test_presets_ship_inside_the_package():
+    """A non-editable install has the presets: they live in the package, not the source tree."""
+    from marl.train.config import ALGORITHMS, CONFIG_DIR, PRESETS
+
+    assert CONFIG_DIR.is_relative_to(Path(marl.__file__).parent)
+    for algo in ALGORITHMS:
+        assert (CONFIG_DIR / f"{algo}.yaml").is_file()
+    assert "robust" in PRESETS

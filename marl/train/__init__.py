@@ -1,7 +1,7 @@
 """Training of the shared actuator-level policy (and the conventional centralised one)
 with torchrl on the native batched env :class:`marl.torchrl.CDPREnv`.
 
-- :mod:`marl.train.config`: presets (``configs/train/{ddpg,sac,ppo}.yaml``) and overrides;
+- :mod:`marl.train.config`: presets (``marl/train/presets/{ddpg,sac,ppo}.yaml``) and overrides;
 - :mod:`marl.train.networks`: the shared policy network, its fixed input features and
   the deployable modules;
 - :mod:`marl.train.algorithms`: DDPG, SAC and PPO from torchrl's losses;

@@ -1,4 +1,4 @@
-"""Training configuration: ``configs/train/{ddpg,sac,ppo}.yaml`` presets plus overrides.
+"""Training configuration: ``marl/train/presets/{ddpg,sac,ppo}.yaml`` presets plus overrides.
 
 Each algorithm's file has a ``common`` section and ``presets`` (``thesis``: the thesis's
 hyperparameters, tables 4.2-4.4; ``fast``: tuned for a 2-core machine; ``smoke``: a few
@@ -35,7 +35,8 @@ TRACKING_TRAJECTORIES = ("spiral", "cardioid", "insect")
 OBSERVATION_LAYOUTS: dict[str, tuple[str, ...]] = {
     name: tuple(entries) for name, entries in _core.observation_layouts()
 }
-CONFIG_DIR = Path(__file__).resolve().parents[2] / "configs" / "train"
+# Inside the package, so that a non-editable install finds them too.
+CONFIG_DIR = Path(__file__).resolve().parent / "presets"
 
 
 @dataclass
