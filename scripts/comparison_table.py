@@ -4,6 +4,10 @@ current limits changed (%), smoothness (rps) and the status (``terminated``: end
 early), one row per controller; the statistics docs/results.md compares on.
 
     python scripts/comparison_table.py results/issue10
+    python scripts/comparison_table.py results/robustness_shipped/cables --pool-seeds
+
+``--pool-seeds``: one row per robot, path and controller, each statistic the mean over
+the seeds' runs, and the status the number of runs that ended early out of all.
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ COLUMNS = {
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("results", nargs="+", type=Path, help="folders holding summary.csv")
+    parser.add_argument("--pool-seeds", action="store_true", help="one row per robot, path and controller (means over seeds)")
     args = parser.parse_args()
     frames = []
     for folder in args.results:
@@ -34,6 +39,13 @@ def main() -> None:
         frames.append(frame)
     summary = pd.concat(frames, ignore_index=True)
     summary = summary[summary["status"] != "incompatible"].copy()
+    if args.pool_seeds:
+        keys = ["robot", "trajectory", "controller"]
+        stats = ["error_median_m", "error_mean_m", "error_p95_m", "current_mean_a", "saturation_share", "smoothness_rps"]
+        grouped = summary.groupby(keys, sort=False)
+        pooled = grouped[stats].mean()
+        ended = grouped["terminated"].agg(lambda t: f"{int(t.sum())}/{len(t)} ended early")
+        summary = pooled.assign(status=ended).reset_index()
     for stat in ("median", "mean", "p95"):
         summary[f"error_{stat}_cm"] = (100 * summary[f"error_{stat}_m"]).round(2)
     summary["current_mean_a"] = summary["current_mean_a"].round(2)

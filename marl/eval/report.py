@@ -16,6 +16,7 @@ reports them. The numbers behind every mark are listed under the table.
 
 from __future__ import annotations
 
+import json
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -182,6 +183,18 @@ def robustness_table(
     return pd.DataFrame(rows)
 
 
+def _result_commands(folders: Sequence[str | os.PathLike[str]]) -> list[str]:
+    """The command lines that wrote the result folders (their ``config.json``), once each."""
+    commands = []
+    for folder in folders:
+        path = Path(folder) / "config.json"
+        if path.is_file():
+            command = json.loads(path.read_text()).get("command")
+            if command and command not in commands:
+                commands.append(command)
+    return commands
+
+
 def _settings_line(results: pd.DataFrame) -> str:
     """The trajectory and condition settings behind the table, from the runs."""
     spiral = sorted({int(j) for j in results.loc[results["trajectory"] == "spiral", "j_max"].dropna()})
@@ -218,6 +231,7 @@ def write_report(
         f"Results: {', '.join(f'`{f}`' for f in folders)}; tables for {', '.join(f'`{r}`' for r in robots)} "
         "(each table's rows are about that robot: \"trained configuration\" is its own mass and dynamics).",
         "",
+        *[f"Results written by: `{c}`" + "\n" for c in _result_commands(folders)],
         *([f"Command: `{command}`", ""] if command else []),
         f"**Pass rule.** A cell passes (✓) when the row has runs for the controller and every run started, "
         f"finished without early termination, and kept its mean tracking error within **{error_bound:g} m**. "
