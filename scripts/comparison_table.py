@@ -30,6 +30,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("results", nargs="+", type=Path, help="folders holding summary.csv")
     parser.add_argument("--pool-seeds", action="store_true", help="one row per robot, path and controller (means over seeds)")
+    parser.add_argument("--robots", nargs="+", default=None, help="only these robots")
     args = parser.parse_args()
     frames = []
     for folder in args.results:
@@ -39,6 +40,8 @@ def main() -> None:
         frames.append(frame)
     summary = pd.concat(frames, ignore_index=True)
     summary = summary[summary["status"] != "incompatible"].copy()
+    if args.robots:
+        summary = summary[summary["robot"].isin(args.robots)]
     if args.pool_seeds:
         keys = ["robot", "trajectory", "controller"]
         stats = ["error_median_m", "error_mean_m", "error_p95_m", "current_mean_a", "saturation_share", "smoothness_rps"]
