@@ -288,6 +288,7 @@ def _workspace_command(args: argparse.Namespace) -> int:
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="marl", description="Cable-driven parallel robot environments and tools.")
     parser.add_argument("--version", action="version", version=f"marl {marl.__version__}")
+    parser.add_argument("--debug", action="store_true", help="show the traceback of an error (default: one line)")
     commands = parser.add_subparsers(dest="command", required=True)
 
     ro = commands.add_parser("rollout", help="roll out the naive per-cable controller and report tracking statistics")
@@ -320,7 +321,11 @@ def main(argv: list[str] | None = None) -> int:
     args.argv = sys.argv[1:] if argv is None else list(argv)
     try:
         return args.run(args)
-    except (marl.ConfigError, ValueError) as error:
+    # User errors: bad settings or values, missing, unreadable or foreign files, an
+    # existing run folder. One line naming the culprit; --debug shows the traceback.
+    except (marl.ConfigError, marl.EnvStateError, ValueError, OSError) as error:
+        if args.debug:
+            raise
         print(f"marl {args.command}: error: {error}", file=sys.stderr)
         return 2
 

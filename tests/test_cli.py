@@ -6,6 +6,7 @@ import sys
 
 import matplotlib.image
 import numpy as np
+import pytest
 
 from marl.cli import main
 
@@ -104,3 +105,24 @@ def test_train_observation_flag_then_transfer_in_that_layout(tmp_path, capsys):
     assert code == 0
     summary = (out / "transfer.md").read_text()
     assert "cdpr8" in summary and "incompatible" not in summary
+
+
+def test_user_errors_are_one_line_without_traceback(tmp_path, capsys):
+    """A missing checkpoint, a file that is no checkpoint and an existing run folder: one
+    line on stderr naming the culprit, exit code 2; --debug shows the traceback."""
+    run = tmp_path / "run"
+    assert main(["train", "--preset", "smoke", "--out", str(run), "--quiet"]) == 0
+    capsys.readouterr()
+    cases = [
+        (["transfer", "--policy", str(tmp_path / "mian" / "best.pt")], "no policy checkpoint"),
+        (["transfer", "--policy", str(run / "metrics.csv")], "is not a marl policy checkpoint"),
+        (["train", "--preset", "smoke", "--out", str(run), "--quiet"], "already holds a run"),
+        (["evaluate", "--controller", f"actuator:{tmp_path / 'none.pt'}"], "does not exist"),
+    ]
+    for argv, message in cases:
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and message in err and "Traceback" not in err, err
+        assert "weights_only=False" not in err
+    with pytest.raises(FileNotFoundError):
+        main(["--debug", "transfer", "--policy", str(tmp_path / "mian" / "best.pt")])
