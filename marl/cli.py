@@ -214,7 +214,7 @@ def _add_train_parsers(commands) -> None:
     tr.set_defaults(run=_train_command)
 
     tf = commands.add_parser("transfer", help="run a trained policy unchanged on other robots, next to the PID, and write the report")
-    tf.add_argument("--policy", "--policies", nargs="+", required=True, metavar="CHECKPOINT", help="one or more checkpoints written by marl train (best.pt), trained on the same robot")
+    tf.add_argument("--policy", "--policies", nargs="+", required=True, metavar="CHECKPOINT", help="one or more checkpoints written by marl train (best.pt), trained on the same robot; NAME=PATH labels one NAME in the tables and pictures (default: the file name, or the algorithm and preset for best.pt/final.pt)")
     tf.add_argument("--robots", nargs="+", default=list(TRANSFER_ROBOTS), metavar="ROBOT")
     tf.add_argument("--central", default=None, help="a centralised policy checkpoint to show next to it (optional)")
     tf.add_argument("--trajectory", "--trajectories", nargs="+", default=list(TRACKING_TRAJECTORIES), metavar="NAME")

@@ -286,10 +286,18 @@ def _wrench(wrench: Any) -> tuple[list[float], list[float]] | None:
 # -- pictures ------------------------------------------------------------------------
 
 
+#: Percentiles of a map's values that bound its colour scale: a few extreme poses (a
+#: singular corner, a pair of cables meeting at an anchor) must not flatten the rest.
+_ROBUST_PERCENTILES = (1.0, 99.0)
+_PANEL_WIDTH_IN = 4.2
+
+
 def plot(workspace_map: WorkspaceMap, planes: Sequence[tuple[str, float]] | None = None) -> Figure:
     """Draw a map: one row per plane, columns capacity margin (feasible where >= 0,
-    black contour), smallest cable distance (interference in red, body or obstacle
-    collisions in grey) and stiffness. A 3D map is cut in ``planes`` (default: the x-z
+    black contour; red below 0, green above, centred at 0), smallest cable distance
+    (log scale; interference in red, body or obstacle collisions in grey) and stiffness.
+    Colour scales span the 1st to 99th percentile of the plane's values (the colour
+    bars' arrows mark values beyond). A 3D map is cut in ``planes`` (default: the x-z
     plane through the workspace centre, the x-y plane through the target box centre and
     the x-y plane 0.1 m under the top of the workspace, where the top cables flatten)."""
     from matplotlib.figure import Figure
@@ -302,7 +310,9 @@ def plot(workspace_map: WorkspaceMap, planes: Sequence[tuple[str, float]] | None
         rows = [m.slice(axis, value) for axis, value in planes]
     else:
         rows = [m]
-    figure = Figure(figsize=(15, 3.6 * len(rows) + 0.6), dpi=100, layout="constrained")
+    # Rows as tall as their widest-to-tallest plane needs (equal aspect), plus labels.
+    aspect = max(np.ptp(r.coordinates[r.axes[1]]) / max(np.ptp(r.coordinates[r.axes[0]]), 1e-9) for r in rows)
+    figure = Figure(figsize=(15, len(rows) * (_PANEL_WIDTH_IN * min(aspect, 1.5) + 1.3) + 0.6), dpi=100, layout="constrained")
     axes = figure.subplots(len(rows), 3, squeeze=False)
     for row, plane_map in zip(axes, rows):
         _draw_row(row, plane_map)
@@ -315,44 +325,79 @@ def plot(workspace_map: WorkspaceMap, planes: Sequence[tuple[str, float]] | None
     return figure
 
 
+def _robust_range(values: np.ndarray) -> tuple[float, float, str]:
+    """(low, high, colour bar ``extend``) of finite ``values`` from the robust percentiles."""
+    finite = values[np.isfinite(values)]
+    low, high = (float(v) for v in np.percentile(finite, _ROBUST_PERCENTILES))
+    extend = {(False, False): "neither", (True, False): "min", (False, True): "max", (True, True): "both"}
+    return low, high, extend[(bool(finite.min() < low), bool(finite.max() > high))]
+
+
+def _margin_scale(low: float, high: float):
+    """(norm, colour map, ticks) of the capacity margin: red-yellow-green centred at 0 N,
+    ticks on both sides of 0 when the values are (only one half of the map otherwise)."""
+    from matplotlib import colormaps
+    from matplotlib.colors import ListedColormap, Normalize, TwoSlopeNorm
+    from matplotlib.ticker import MaxNLocator
+
+    cmap = colormaps["RdYlGn"]
+    if low < 0.0 < high:
+        below = [t for t in MaxNLocator(3).tick_values(low, 0.0) if low <= t < 0.0]
+        above = [t for t in MaxNLocator(4).tick_values(0.0, high) if 0.0 < t <= high]
+        return TwoSlopeNorm(0.0, low, high), cmap, [*below, 0.0, *above]
+    if low >= 0.0:
+        return Normalize(0.0, max(high, 1e-6)), ListedColormap(cmap(np.linspace(0.5, 1.0, 128))), None
+    return Normalize(min(low, -1e-6), 0.0), ListedColormap(cmap(np.linspace(0.0, 0.5, 128))), None
+
+
 def _draw_row(row, m: WorkspaceMap) -> None:
-    from matplotlib.colors import LogNorm, TwoSlopeNorm
+    from matplotlib.colors import LogNorm
 
     h_axis, v_axis = m.axes
     h, v = m.coordinates[h_axis], m.coordinates[v_axis]
     extent = (h[0] - m.resolution / 2, h[-1] + m.resolution / 2, v[0] - m.resolution / 2, v[-1] + m.resolution / 2)
-    where = "" if m.plane is None else f" at {m.plane[0]} = {m.plane[1]:.2f} m"
+    where = "" if m.plane is None else f", {m.plane[0]} = {m.plane[1]:.2f} m"
 
-    def show(ax, values, title, **style):
+    def show(ax, values, title, *, note="", bar=True, extend="neither", ticks=None, **style):
         image = ax.imshow(values.T, origin="lower", extent=extent, aspect="equal", interpolation="nearest", **style)
-        ax.set_title(title + where, fontsize=10)
+        ax.set_title("\n".join(filter(None, [title + where, note])), fontsize=10)
         ax.set_xlabel(f"{h_axis} (m)")
         ax.set_ylabel(f"{v_axis} (m)")
         _draw_box(ax, m, h_axis, v_axis)
+        if bar:
+            ax.figure.colorbar(image, ax=ax, shrink=0.85, extend=extend, ticks=ticks)
         return image
 
     margin = m.capacity_margin
-    finite = margin[np.isfinite(margin)]
-    low, high = (float(finite.min()), float(finite.max())) if finite.size else (-1.0, 1.0)
-    norm = TwoSlopeNorm(0.0, min(low, -1e-6), max(high, 1e-6))
-    image = show(row[0], np.where(np.isfinite(margin), margin, low), "capacity margin (N)", cmap="RdYlGn", norm=norm)
-    if low < 0.0 < high:
-        row[0].contour(h, v, margin.T, levels=[0.0], colors="k", linewidths=1.0)
-    row[0].figure.colorbar(image, ax=row[0], shrink=0.85)
-
-    # One fixed scale, 1 mm to 1 m, for every robot and plane, so that maps compare.
-    distance = np.clip(np.where(np.isfinite(m.min_cable_distance), m.min_cable_distance, np.nan), 1e-3, 1.0)
-    if np.isfinite(distance).any():
-        norm = LogNorm(vmin=1e-3, vmax=1.0)
-        image = show(row[1], distance, "cable distance (m), red: interference", cmap="viridis", norm=norm)
-        row[1].figure.colorbar(image, ax=row[1], shrink=0.85)
+    if np.isfinite(margin).any():
+        low, high, extend = _robust_range(margin)
+        norm, cmap, ticks = _margin_scale(low, high)
+        values = np.where(np.isfinite(margin), margin, low)
+        show(row[0], values, "capacity margin (N)", extend=extend, ticks=ticks, cmap=cmap, norm=norm)
+        if np.nanmin(margin) < 0.0 < np.nanmax(margin):
+            row[0].contour(h, v, margin.T, levels=[0.0], colors="k", linewidths=1.0)
     else:
-        show(row[1], np.zeros_like(m.stiffness), "no cable pair can interfere", cmap="Greys", vmin=0, vmax=1)
+        show(row[0], np.zeros_like(m.stiffness), "no capacity margin", bar=False, cmap="Greys", vmin=0, vmax=1)
+
+    distance = np.where(np.isfinite(m.min_cable_distance), m.min_cable_distance, np.nan)
+    if np.isfinite(distance).any():
+        distance = np.maximum(distance, 1e-4)  # touching cables (0 m) on the log scale
+        # The scale of the poses drawn in colour: interfering ones are painted red over it.
+        coloured = m.interference_free & np.isfinite(distance)
+        shown = distance[coloured] if coloured.any() else distance
+        low, high, extend = _robust_range(shown)
+        if high < 1.5 * low:  # a nearly constant distance: a decade around it, not its noise
+            low, high = low / 3.0, high * 3.0
+        title = "smallest cable distance (m)"
+        show(row[1], distance, title, note="red: interference, grey: collision", extend=extend, cmap="viridis", norm=LogNorm(vmin=low, vmax=high))
+    else:
+        show(row[1], np.zeros_like(m.stiffness), "no cable pair can interfere", bar=False, cmap="Greys", vmin=0, vmax=1)
     _overlay(row[1], ~m.interference_free, extent, color=(0.85, 0.0, 0.0, 0.9))
     _overlay(row[1], ~m.collision_free, extent, color=(0.3, 0.3, 0.3, 0.8))
 
-    image = show(row[2], m.stiffness / 1000.0, "translational stiffness (kN/m)", cmap="viridis")
-    row[2].figure.colorbar(image, ax=row[2], shrink=0.85)
+    stiffness = m.stiffness / 1000.0
+    low, high, extend = _robust_range(stiffness)
+    show(row[2], stiffness, "translational stiffness (kN/m)", extend=extend, cmap="viridis", vmin=low, vmax=max(high, low + 1e-9))
 
 
 def _overlay(ax, mask: np.ndarray, extent, color) -> None:

@@ -78,7 +78,7 @@ def test_train_then_transfer_commands(tmp_path, capsys):
     report = (out / "report.md").read_text()
     # Table 5.1 with both policies, the PID and the PID with feed-forward, every row run.
     header = next(line for line in report.splitlines() if line.startswith("| condition"))
-    assert header == "| condition | run | run_final | pid | pid_ff |"
+    assert header == "| condition | ppo_smoke | ppo_smoke_final | pid | pid_ff |"  # named by algorithm and preset, not folder
     table_rows = [line for line in report.split("## The numbers")[0].splitlines() if line.startswith("| ")]
     assert len(table_rows) == 1 + 8 and not any("not run" in line for line in table_rows)
     assert "| parameter errors |" in report and "distance to the nominal point" in report

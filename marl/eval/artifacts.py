@@ -4,7 +4,8 @@
       config.json          seeds, controllers' settings, robots, trajectories, ...
       robots/*.yaml        the full validated config of every robot variant
       summary.csv          one row per run: condition and metrics
-      summary.md           the same as tables, the Mann-Whitney marks, the pictures
+      summary.md           the same as tables, the controllers' error statistics side by side with
+                           the Mann-Whitney marks, the pictures
       mann_whitney.csv     every comparison against the PID (U, both p-values, mark)
       steps/<run>.csv      per-step records (first line: the run's condition as JSON)
       plots/violin_*.png   tracking error and current per trajectory and controller
@@ -25,7 +26,7 @@ import pandas as pd
 
 from marl.eval.metrics import METRIC_COLUMNS
 from marl.eval.plots import overlay_figure, violin_figure
-from marl.eval.stats import GROUP_KEYS, compare_to_baseline
+from marl.eval.stats import ERROR_STATISTICS, GROUP_KEYS, MARK_LEGEND, compare_to_baseline, side_by_side
 
 if TYPE_CHECKING:
     from marl.eval.harness import Evaluation, Run
@@ -161,15 +162,15 @@ def _summary_markdown(
         lines += ["## Runs that could not start", ""]
         lines += [f"- {r.controller} on {r.robot} ({r.trajectory}, seed {r.seed}): {r.message}" for r in incompatible]
         lines.append("")
-    lines += ["## Mann-Whitney U against the PID (per-step tracking errors, seeds pooled)", ""]
+    lines += ["## Controllers side by side, with Mann-Whitney U against the PID (per-step tracking errors, seeds pooled)", ""]
+    lines += [markdown_table(side_by_side(evaluation.runs), [*GROUP_KEYS, "controller", "runs", "terminated", *ERROR_STATISTICS, "mark", "p_less", "p_greater"]), ""]
     if len(comparisons):
-        lines += [
-            markdown_table(comparisons, [*GROUP_KEYS, "controller", "n_baseline", "n_controller", "u_statistic", "p_less", "p_greater", "mark"]),
-            "",
-            "x = the PID's errors, y = the controller's. `-***`: alternative 'less' at p < 0.001 (the PID's "
-            "errors are stochastically smaller); `+***`: alternative 'greater' at p < 0.001 (the controller's "
-            "are); `**` p < 0.01, `*` p < 0.05, `n.s.` neither.",
-        ]
+        lines.append(
+            "Columns: `runs` with steps, `terminated` of them ended early; "
+            + "; ".join(f"`{k}`: {v}" for k, v in ERROR_STATISTICS.items())
+            + f"; `mark`: {MARK_LEGEND} (x = the PID's errors, y = the controller's; U and sample sizes in "
+            "`mann_whitney.csv`)."
+        )
     else:
         lines.append("No comparison: evaluate the PID (`pid`) together with another controller.")
     lines.append("")

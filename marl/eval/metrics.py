@@ -13,7 +13,13 @@ import numpy as np
 if TYPE_CHECKING:
     from marl.eval.harness import Run
 
-__all__ = ["METRIC_COLUMNS", "summarize_run"]
+__all__ = ["ERROR_THRESHOLD_M", "METRIC_COLUMNS", "summarize_run"]
+
+#: Tracking error above which a step counts as off the path, m: the report's default
+#: pass bound on a run's mean error (``marl.eval.report.DEFAULT_ERROR_BOUND_M``), so the
+#: share of steps over it shows how much of a run a mean within the bound can hide.
+#: Column names spell it (``error_over_5cm_share``): rename them with it.
+ERROR_THRESHOLD_M = 0.05
 
 #: Metric columns of ``summary.csv``, with their meaning.
 METRIC_COLUMNS = {
@@ -23,6 +29,7 @@ METRIC_COLUMNS = {
     "error_median_m": "median tracking error, m",
     "error_p95_m": "95th percentile of the tracking error, m",
     "error_max_m": "largest tracking error, m",
+    "error_over_5cm_share": f"share of steps with a tracking error above {ERROR_THRESHOLD_M * 100:g} cm",
     "error_nominal_mean_m": "noisy_fixed only: mean distance to the target's noise-free point, m",
     "current_mean_a": "mean |i| over steps and cables, A",
     "energy_a2s": "energy proxy: sum over steps and cables of i^2 dt, A^2 s",
@@ -55,6 +62,7 @@ def summarize_run(run: Run) -> dict[str, Any]:
         "error_median_m": float(np.median(e)),
         "error_p95_m": float(np.percentile(e, 95)),
         "error_max_m": float(e.max()),
+        "error_over_5cm_share": float((e > ERROR_THRESHOLD_M).mean()),
         "error_nominal_mean_m": (
             float(np.linalg.norm(run.ee_position - run.nominal_point, axis=1).mean())
             if run.nominal_point is not None

@@ -25,12 +25,14 @@ from pathlib import Path
 import pandas as pd
 
 from marl.eval.artifacts import markdown_table
+from marl.eval.metrics import ERROR_THRESHOLD_M
 from marl.robot import Robot
 
 __all__ = ["DEFAULT_ERROR_BOUND_M", "ROWS", "load_results", "robustness_table", "write_report"]
 
-#: Default bound on a run's mean tracking error for a pass, m.
-DEFAULT_ERROR_BOUND_M = 0.05
+#: Default bound on a run's mean tracking error for a pass, m (the threshold of the
+#: metric ``error_over_5cm_share`` too, so that the numbers show what a mean can hide).
+DEFAULT_ERROR_BOUND_M = ERROR_THRESHOLD_M
 #: Largest share of a target path's points the current limits may fail to follow for a
 #: run to count as feasible (the "feasible paths" row).
 FEASIBLE_SHARE = 0.05
@@ -126,6 +128,8 @@ def load_results(folders: Sequence[str | os.PathLike[str]]) -> pd.DataFrame:
             frame["anchor_error_m"] = 0.0
         if "path_infeasible_share" not in frame:
             frame["path_infeasible_share"] = float("nan")
+        if "error_over_5cm_share" not in frame:
+            frame["error_over_5cm_share"] = float("nan")
         frames.append(frame)
     return pd.concat(frames, ignore_index=True)
 
@@ -149,8 +153,11 @@ def _cell(runs: pd.DataFrame, bound: float) -> tuple[str, str]:
         worst = started.loc[started["error_mean_m"].idxmax()]
         numbers += (
             f"; worst mean error {worst['error_mean_m']:.3f} m ({worst['robot']}, {worst['trajectory']}, "
-            f"m = {worst['mass_kg']:g} kg); worst p95 {started['error_p95_m'].max():.3f} m"
+            f"m = {worst['mass_kg']:g} kg); worst median {started['error_median_m'].max():.3f} m, "
+            f"p95 {started['error_p95_m'].max():.3f} m, max {started['error_max_m'].max():.3f} m"
         )
+        if started["error_over_5cm_share"].notna().any():
+            numbers += f"; at most {started['error_over_5cm_share'].max():.0%} of a run's steps over {ERROR_THRESHOLD_M * 100:g} cm"
     if "path_infeasible_share" in started and (started["path_infeasible_share"] > 0.05).any():
         hard = started[started["path_infeasible_share"] > 0.05]
         worst = hard.loc[hard["path_infeasible_share"].idxmax()]
@@ -261,7 +268,7 @@ def write_report(
         lines.append("")
     if runs_table:
         lines += ["## Runs", ""]
-        columns = ["controller", "robot", "trajectory", "j_max", "mass_kg", "dynamics", "pose_noise_m", "anchor_error_m", "seed", "status", "error_mean_m", "error_median_m", "error_p95_m", "error_max_m", "error_nominal_mean_m", "path_infeasible_share", "current_mean_a", "saturation_share"]
+        columns = ["controller", "robot", "trajectory", "j_max", "mass_kg", "dynamics", "pose_noise_m", "anchor_error_m", "seed", "status", "error_mean_m", "error_median_m", "error_p95_m", "error_max_m", "error_over_5cm_share", "error_nominal_mean_m", "path_infeasible_share", "current_mean_a", "saturation_share"]
         columns = [c for c in columns if c in results]
         lines += [markdown_table(results, columns), ""]
     path = Path(out)
