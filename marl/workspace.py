@@ -325,10 +325,14 @@ def plot(workspace_map: WorkspaceMap, planes: Sequence[tuple[str, float]] | None
     return figure
 
 
-def _robust_range(values: np.ndarray) -> tuple[float, float, str]:
-    """(low, high, colour bar ``extend``) of finite ``values`` from the robust percentiles."""
+def _robust_range(values: np.ndarray, keep_signs: bool = False) -> tuple[float, float, str]:
+    """(low, high, colour bar ``extend``) of finite ``values`` from the robust percentiles;
+    with ``keep_signs``, a sign the values take stays in the range, however few take it."""
     finite = values[np.isfinite(values)]
     low, high = (float(v) for v in np.percentile(finite, _ROBUST_PERCENTILES))
+    if keep_signs:
+        low = float(finite.min()) if finite.min() < 0.0 <= low else low
+        high = float(finite.max()) if finite.max() > 0.0 >= high else high
     extend = {(False, False): "neither", (True, False): "min", (False, True): "max", (True, True): "both"}
     return low, high, extend[(bool(finite.min() < low), bool(finite.max() > high))]
 
@@ -370,7 +374,7 @@ def _draw_row(row, m: WorkspaceMap) -> None:
 
     margin = m.capacity_margin
     if np.isfinite(margin).any():
-        low, high, extend = _robust_range(margin)
+        low, high, extend = _robust_range(margin, keep_signs=True)
         norm, cmap, ticks = _margin_scale(low, high)
         values = np.where(np.isfinite(margin), margin, low)
         show(row[0], values, "capacity margin (N)", extend=extend, ticks=ticks, cmap=cmap, norm=norm)

@@ -151,9 +151,10 @@ def test_summary_reports_the_share_of_steps_over_the_threshold(evaluations, tmp_
     assert "error_over_5cm_share" in text
 
 
-@pytest.mark.parametrize("robot", ["cdpr4", "cdpr8_crossed"])
-def test_workspace_maps_are_legible_with_complete_colour_bars(robot):
-    m = marl.workspace.analyze(robot, resolution=0.2, progress=False)
+@pytest.mark.parametrize(("robot", "resolution"), [("cdpr4", 0.2), ("cdpr8_crossed", 0.1)])
+def test_workspace_maps_are_legible_with_complete_colour_bars(robot, resolution):
+    # cdpr8_crossed at 0.1 m: its top plane is infeasible but for a few corner poses.
+    m = marl.workspace.analyze(robot, resolution=resolution, progress=False)
     figure = marl.workspace.plot(m)
     # A row is as tall as its plane's aspect needs: cdpr4's one 6.8 m x 2.6 m row is wide and low.
     assert legibility_problems(figure, min_px=(1200, 320)) == []
@@ -217,3 +218,15 @@ def test_transfer_table_and_headline_compare_on_every_statistic(tmp_path):
     for statistic in ("median", "mean", "95th-percentile", "largest", "over 5 cm", "early terminations", "Mann-Whitney"):
         assert statistic in headline
     assert "| shipped |" in result["report"].read_text()
+
+
+def test_gallery_shows_every_picture_with_its_command_and_stays_small():
+    text = (ROOT / "docs" / "gallery.md").read_text()
+    images = sorted((ROOT / "docs" / "gallery").glob("*.png"))
+    assert {"render_cdpr4.png", "workspace_cdpr8_crossed.png", "violin_cdpr4_m2.png", "paths_cdpr8.png", "learning_curves.png"} <= {p.name for p in images}
+    for image in images:
+        assert f"(gallery/{image.name})" in text, image.name
+        assert image.stat().st_size < 150_000, image.name
+    assert sum(p.stat().st_size for p in images) < 2_000_000
+    sections = text.split("\n## ")[1:]
+    assert all("```bash\n" in section and "![" in section for section in sections)
