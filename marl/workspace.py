@@ -295,8 +295,8 @@ _PANEL_WIDTH_IN = 4.2
 def plot(workspace_map: WorkspaceMap, planes: Sequence[tuple[str, float]] | None = None) -> Figure:
     """Draw a map: one row per plane, columns capacity margin (feasible where >= 0,
     black contour; red below 0, green above, centred at 0), smallest cable distance
-    (log scale; interference in red, body or obstacle collisions in grey) and stiffness.
-    Colour scales span the 1st to 99th percentile of the plane's values (the colour
+    (log scale; interference in red, body or obstacle collisions in grey, named in the
+    title where the plane has them) and stiffness. Colour scales span the 1st to 99th percentile of the plane's values (the colour
     bars' arrows mark values beyond). A 3D map is cut in ``planes`` (default: the x-z
     plane through the workspace centre, the x-y plane through the target box centre and
     the x-y plane 0.1 m under the top of the workspace, where the top cables flatten)."""
@@ -390,10 +390,13 @@ def _draw_row(row, m: WorkspaceMap) -> None:
         coloured = m.interference_free & np.isfinite(distance)
         shown = distance[coloured] if coloured.any() else distance
         low, high, extend = _robust_range(shown)
+        notes = []
         if high < 1.5 * low:  # a nearly constant distance: a decade around it, not its noise
+            notes.append(f"about {np.median(shown):.2g} m everywhere")
             low, high = low / 3.0, high * 3.0
+        notes += [text for text, mask in (("red: interference", m.interference_free), ("grey: collision", m.collision_free)) if not mask.all()]
         title = "smallest cable distance (m)"
-        show(row[1], distance, title, note="red: interference, grey: collision", extend=extend, cmap="viridis", norm=LogNorm(vmin=low, vmax=high))
+        show(row[1], distance, title, note=", ".join(notes), extend=extend, cmap="viridis", norm=LogNorm(vmin=low, vmax=high))
     else:
         show(row[1], np.zeros_like(m.stiffness), "no cable pair can interfere", bar=False, cmap="Greys", vmin=0, vmax=1)
     _overlay(row[1], ~m.interference_free, extent, color=(0.85, 0.0, 0.0, 0.9))

@@ -151,7 +151,7 @@ def test_summary_reports_the_share_of_steps_over_the_threshold(evaluations, tmp_
     assert "error_over_5cm_share" in text
 
 
-@pytest.mark.parametrize(("robot", "resolution"), [("cdpr4", 0.2), ("cdpr8_crossed", 0.1)])
+@pytest.mark.parametrize(("robot", "resolution"), [("cdpr4", 0.2), ("cdpr8", 0.2), ("cdpr8_crossed", 0.1)])
 def test_workspace_maps_are_legible_with_complete_colour_bars(robot, resolution):
     # cdpr8_crossed at 0.1 m: its top plane is infeasible but for a few corner poses.
     m = marl.workspace.analyze(robot, resolution=resolution, progress=False)

@@ -223,12 +223,14 @@ def _headline(table: pd.DataFrame) -> str:
         ]
     }
     fewer_over = int((table["policy_over_5cm_share"] < table["pid_over_5cm_share"]).sum())
+    none_over = int(((table["policy_over_5cm_share"] == 0) & (table["pid_over_5cm_share"] == 0)).sum())
     ended = f"{int(table['policy_terminated'].sum())} early terminations against the PID's {int(table['pid_terminated'].sum())}"
     better = int(table["mann_whitney"].str.startswith("+").sum())
     worse = int(table["mann_whitney"].str.startswith("-").sum())
     return (
         f"Against the PID on {pairs} robot-trajectory pairs, the policy has the lower "
         + ", ".join(f"{label} error on {count}" for label, count in lower.items())
-        + f" and fewer steps over {ERROR_THRESHOLD_M * 100:g} cm on {fewer_over}, with {ended}; "
+        + f" and fewer steps over {ERROR_THRESHOLD_M * 100:g} cm on {fewer_over} (neither has any on {none_over}), "
+        f"with {ended}; "
         f"Mann-Whitney U favours the policy (+) on {better} and the PID (-) on {worse}."
     )
