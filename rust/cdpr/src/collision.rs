@@ -36,17 +36,13 @@ use parry3d_f64::query::details::closest_points_segment_segment_with_locations_n
 use parry3d_f64::query::{intersection_test, PointQuery, Ray, RayCast};
 use parry3d_f64::shape::{Ball, Capsule, ConvexPolyhedron, Cuboid, Segment, Shape};
 
-use crate::config::ObstacleConfig;
+use crate::config::{convex_vertices, ObstacleConfig, PLANAR_HALF_WIDTH};
 use crate::error::ConfigError;
 use crate::robot::{axes, embed, Robot, Vec3};
 
 /// Cables sharing an anchor or attachment interfere when the angle between them at the
 /// shared point is below this (they run along each other), degrees.
 pub const SHARED_POINT_ANGLE_DEG: f64 = 1.0;
-
-/// Half-width across the plane of a planar robot's obstacles and end-effector body, m:
-/// everything of a planar robot lies in the y = 0 plane, so any positive value works.
-const PLANAR_HALF_WIDTH: f64 = 1.0;
 
 /// Two points closer than this are the same point, m.
 const SAME_POINT: f64 = 1e-9;
@@ -94,27 +90,12 @@ impl Obstacle {
     }
 }
 
-/// Build (and so validate) obstacle `config` of a robot with `dof` coordinates; errors
-/// name `field` (e.g. `obstacles[2]`).
+/// The parry shape of obstacle `config` (validated by [`ObstacleConfig::validate`]) of a
+/// robot with `dof` coordinates; errors name `field` (e.g. `obstacles[2]`).
 pub fn obstacle_shape(config: &ObstacleConfig, dof: usize, field: &str) -> Result<Obstacle, ConfigError> {
-    let coords = |name: &str, v: &[f64]| -> Result<Vec3, ConfigError> {
-        if v.len() != dof {
-            return Err(ConfigError::new(
-                format!("{field}.{name}"),
-                format!("must have {dof} coordinates, got {}", v.len()),
-            ));
-        }
-        if let Some(x) = v.iter().find(|x| !x.is_finite()) {
-            return Err(ConfigError::new(format!("{field}.{name}"), format!("must be finite, got {x}")));
-        }
-        Ok(embed(v, dof))
-    };
     let (pose, geometry) = match config {
         ObstacleConfig::Box { min, max } => {
-            let (lo, hi) = (coords("min", min)?, coords("max", max)?);
-            if axes(dof).iter().any(|&a| lo[a] >= hi[a]) {
-                return Err(ConfigError::new(field, format!("min {min:?} must be below max {max:?} on every axis")));
-            }
+            let (lo, hi) = (embed(min, dof), embed(max, dof));
             let mut half = (hi - lo) / 2.0;
             if dof == 2 {
                 half.y = PLANAR_HALF_WIDTH;
@@ -122,39 +103,14 @@ pub fn obstacle_shape(config: &ObstacleConfig, dof: usize, field: &str) -> Resul
             (Pose::from_translation(glam(&((lo + hi) / 2.0))), Geometry::Cuboid(Cuboid::new(glam(&half))))
         }
         ObstacleConfig::Sphere { centre, radius } => {
-            let c = coords("centre", centre)?;
-            if !(radius.is_finite() && *radius > 0.0) {
-                return Err(ConfigError::new(format!("{field}.radius"), format!("must be positive, got {radius}")));
-            }
-            (Pose::from_translation(glam(&c)), Geometry::Ball(Ball::new(*radius)))
+            (Pose::from_translation(glam(&embed(centre, dof))), Geometry::Ball(Ball::new(*radius)))
         }
         ObstacleConfig::Convex { points } => {
-            let mut vertices = Vec::with_capacity(points.len() * 2);
-            for (i, p) in points.iter().enumerate() {
-                let v = coords(&format!("points[{i}]"), p)?;
-                if dof == 2 {
-                    // A polygon in the x-z plane becomes a prism across it.
-                    vertices.push(GVec::new(v.x, -PLANAR_HALF_WIDTH, v.z));
-                    vertices.push(GVec::new(v.x, PLANAR_HALF_WIDTH, v.z));
-                } else {
-                    vertices.push(glam(&v));
-                }
-            }
-            let flat = || {
-                ConfigError::new(
-                    format!("{field}.points"),
-                    format!(
-                        "the {} points do not span a solid (need at least {} points not all on one {})",
-                        points.len(),
-                        dof + 1,
-                        if dof == 2 { "line" } else { "plane" }
-                    ),
-                )
-            };
-            if !spans_volume(&vertices) {
-                return Err(flat());
-            }
-            let hull = ConvexPolyhedron::from_convex_hull(&vertices).ok_or_else(flat)?;
+            let vertices: Vec<GVec> = convex_vertices(points, dof).iter().map(glam).collect();
+            // Validation rejected flat point sets; parry may still find a hull numerically degenerate.
+            let hull = ConvexPolyhedron::from_convex_hull(&vertices).ok_or_else(|| {
+                ConfigError::new(format!("{field}.points"), "parry could not build the convex hull of these points")
+            })?;
             (Pose::IDENTITY, Geometry::Convex(hull))
         }
     };
@@ -426,20 +382,6 @@ impl CollisionModel {
                 })
         })
     }
-}
-
-/// Whether `points` are not all on one plane (relative tolerance 1e-9): the first point,
-/// the farthest from it, the farthest from their line and the farthest from their plane.
-fn spans_volume(points: &[GVec]) -> bool {
-    let Some(&p0) = points.first() else { return false };
-    let farthest = |f: &dyn Fn(GVec) -> f64| points.iter().copied().max_by(|a, b| f(*a).total_cmp(&f(*b)));
-    let Some(p1) = farthest(&|p| (p - p0).length()) else { return false };
-    let size = (p1 - p0).length();
-    let along = p1 - p0;
-    let Some(p2) = farthest(&|p| along.cross(p - p0).length()) else { return false };
-    let normal = along.cross(p2 - p0);
-    let Some(p3) = farthest(&|p| normal.dot(p - p0).abs()) else { return false };
-    size > 0.0 && normal.dot(p3 - p0).abs() > 1e-9 * size * size * size
 }
 
 /// Distance between the segments p1-q1 and p2-q2 (parry's closest points).

@@ -95,6 +95,93 @@ pub enum ObstacleConfig {
     Convex { points: Vec<Vec<f64>> },
 }
 
+/// Half-width across the plane of a planar robot's obstacles and end-effector body, m:
+/// everything of a planar robot lies in the y = 0 plane, so any positive value works.
+pub const PLANAR_HALF_WIDTH: f64 = 1.0;
+
+impl ObstacleConfig {
+    /// Check the obstacle's data for a robot with `dof` coordinates; errors name `field`
+    /// (e.g. `obstacles[2]`). `collision::obstacle_shape` builds the shape of one that passed.
+    pub fn validate(&self, dof: usize, field: &str) -> Result<(), ConfigError> {
+        let coords = |name: &str, v: &[f64]| -> Result<(), ConfigError> {
+            if v.len() != dof {
+                return Err(ConfigError::new(
+                    format!("{field}.{name}"),
+                    format!("must have {dof} coordinates, got {}", v.len()),
+                ));
+            }
+            match v.iter().find(|x| !x.is_finite()) {
+                Some(x) => Err(ConfigError::new(format!("{field}.{name}"), format!("must be finite, got {x}"))),
+                None => Ok(()),
+            }
+        };
+        match self {
+            ObstacleConfig::Box { min, max } => {
+                coords("min", min)?;
+                coords("max", max)?;
+                if min.iter().zip(max).any(|(lo, hi)| lo >= hi) {
+                    return Err(ConfigError::new(
+                        field,
+                        format!("min {min:?} must be below max {max:?} on every axis"),
+                    ));
+                }
+            }
+            ObstacleConfig::Sphere { centre, radius } => {
+                coords("centre", centre)?;
+                if !(radius.is_finite() && *radius > 0.0) {
+                    return Err(ConfigError::new(format!("{field}.radius"), format!("must be positive, got {radius}")));
+                }
+            }
+            ObstacleConfig::Convex { points } => {
+                check_count(&format!("{field}.points"), points.len(), 1, bounds::CONVEX_POINTS)?;
+                for (i, p) in points.iter().enumerate() {
+                    coords(&format!("points[{i}]"), p)?;
+                }
+                if !spans_solid(&convex_vertices(points, dof)) {
+                    return Err(ConfigError::new(
+                        format!("{field}.points"),
+                        format!(
+                            "the {} points do not span a solid (need at least {} points not all on one {})",
+                            points.len(),
+                            dof + 1,
+                            if dof == 2 { "line" } else { "plane" }
+                        ),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The 3D vertices of a convex obstacle: a planar robot's polygon in the x-z plane
+/// becomes a prism across it.
+pub fn convex_vertices(points: &[Vec<f64>], dof: usize) -> Vec<nalgebra::Vector3<f64>> {
+    use nalgebra::Vector3;
+    if dof == 2 {
+        points
+            .iter()
+            .flat_map(|p| [Vector3::new(p[0], -PLANAR_HALF_WIDTH, p[1]), Vector3::new(p[0], PLANAR_HALF_WIDTH, p[1])])
+            .collect()
+    } else {
+        points.iter().map(|p| Vector3::new(p[0], p[1], p[2])).collect()
+    }
+}
+
+/// Whether `points` are not all on one plane (relative tolerance 1e-9): the first point,
+/// the farthest from it, the farthest from their line and the farthest from their plane.
+fn spans_solid(points: &[nalgebra::Vector3<f64>]) -> bool {
+    let Some(&p0) = points.first() else { return false };
+    let farthest = |f: &dyn Fn(&nalgebra::Vector3<f64>) -> f64| points.iter().max_by(|a, b| f(a).total_cmp(&f(b)));
+    let Some(&p1) = farthest(&|p| (p - p0).norm()) else { return false };
+    let along = p1 - p0;
+    let size = along.norm();
+    let Some(&p2) = farthest(&|p| along.cross(&(p - p0)).norm()) else { return false };
+    let normal = along.cross(&(p2 - p0));
+    let Some(&p3) = farthest(&|p| normal.dot(&(p - p0)).abs()) else { return false };
+    size > 0.0 && normal.dot(&(p3 - p0)).abs() > 1e-9 * size * size * size
+}
+
 /// A check whose failure can end an episode (`checks.terminate_on`).
 #[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
@@ -667,10 +754,7 @@ impl RobotConfig {
         check_in("elastic.motor_inertia", e.motor_inertia, 1.0e-9, 1.0e3)?;
         check_count("obstacles", self.obstacles.len(), 0, bounds::OBSTACLES)?;
         for (i, obstacle) in self.obstacles.iter().enumerate() {
-            if let ObstacleConfig::Convex { points } = obstacle {
-                check_count(&format!("obstacles[{i}].points"), points.len(), 1, bounds::CONVEX_POINTS)?;
-            }
-            crate::collision::obstacle_shape(obstacle, dof, &format!("obstacles[{i}]"))?;
+            obstacle.validate(dof, &format!("obstacles[{i}]"))?;
         }
         self.validate_checks()?;
         self.randomize.validate()?;

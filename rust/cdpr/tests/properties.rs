@@ -16,9 +16,20 @@ use proptest::test_runner::{Config, RngSeed};
 
 /// Keys of the cdpr4 config that overrides may set, with the shape of their value.
 const NUMBER_KEYS: [&str; 14] = [
-    "mass", "dt", "substeps", "gravity", "cable_radius", "obs_noise", "length_scale", "reward_scale",
-    "speed_limit", "trajectories.spiral.j_max", "trajectories.spiral.period", "trajectories.cardioid.duration",
-    "trajectories.noisy_fixed.hold_steps", "randomize.anchor_error",
+    "mass",
+    "dt",
+    "substeps",
+    "gravity",
+    "cable_radius",
+    "obs_noise",
+    "length_scale",
+    "reward_scale",
+    "speed_limit",
+    "trajectories.spiral.j_max",
+    "trajectories.spiral.period",
+    "trajectories.cardioid.duration",
+    "trajectories.noisy_fixed.hold_steps",
+    "randomize.anchor_error",
 ];
 
 /// Numbers that break naive code: zero, negatives, huge and tiny values, NaN and inf.
