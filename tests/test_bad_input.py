@@ -172,6 +172,81 @@ def test_overrides_on_a_robot_object_are_refused():
         marl.parallel_env(robot=marl.Robot("cdpr4"), mass=2.0)
 
 
+def _front_ends():
+    """Every env API, each called with the same keyword arguments (EnvSpec)."""
+    import marl.torchrl
+    from marl.eval import run_evaluation
+
+    def harness(reward_mode="collaborative", trajectory="cardioid", max_cycles=None, robot="cdpr4", **overrides):
+        assert reward_mode == "collaborative", "the harness has no reward mode"
+        return run_evaluation("pid", robot, trajectory, max_cycles=max_cycles, robot_overrides=overrides, progress=False)
+
+    return {
+        "parallel_env": marl.parallel_env,
+        "single_agent_env": lambda reward_mode="collaborative", **kw: marl.single_agent_env(**kw),
+        "make_batch": lambda **kw: marl.make_batch(num_envs=2, **kw),
+        "CDPREnv": lambda **kw: marl.torchrl.CDPREnv(num_envs=2, **kw),
+        "harness": harness,
+    }
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"robot": "cdpr5"},
+        {"trajectory": "spirale"},
+        {"trajectory": {"kind": "spiral", "j_max": -3}},
+        {"max_cycles": 0},
+        {"max_cycles": -4},
+        {"max_cycles": 2.5},
+        {"max_cycles": True},
+        {"max_cycles": 10**10},
+        {"mass": -1.0},
+        {"reward": {"scale": float("nan")}},
+    ],
+    ids=repr,
+)
+def test_every_env_api_gives_the_same_error_for_the_same_input(kwargs):
+    errors = {}
+    for name, make in _front_ends().items():
+        if name == "harness" and isinstance(kwargs.get("trajectory"), dict):
+            continue  # the harness takes trajectory names (parameters go through robot_overrides)
+        with pytest.raises(Exception) as caught:
+            make(**kwargs)
+        errors[name] = (type(caught.value), str(caught.value))
+    assert len(set(errors.values())) == 1, errors
+
+
+def test_every_env_api_gives_the_same_error_for_a_bad_reward_mode():
+    errors = set()
+    for name, make in _front_ends().items():
+        if name in ("single_agent_env", "harness"):
+            continue  # both are collaborative only
+        with pytest.raises(marl.ConfigError) as caught:
+            make(reward_mode="selfish")
+        errors.add(str(caught.value))
+    assert len(errors) == 1 and "`reward_mode`" in errors.pop()
+
+
+def test_every_env_api_applies_one_seed_rule():
+    import marl.torchrl
+
+    messages = set()
+    for reset in (
+        lambda seed: marl.parallel_env().reset(seed=seed),
+        lambda seed: marl.single_agent_env().reset(seed=seed),
+        lambda seed: marl.make_batch(num_envs=2, seed=seed),
+        lambda seed: marl.make_batch(num_envs=2).reset(seed=seed),
+        lambda seed: marl.torchrl.CDPREnv(num_envs=2).set_seed(seed),
+        lambda seed: marl.env_seed(seed, 0),
+    ):
+        for bad in (-1, 2**64, 1.5, True):
+            with pytest.raises(ValueError, match=r"seed must be a non-negative integer below 2\*\*64") as caught:
+                reset(bad)
+            messages.add(str(caught.value).split(",")[0])
+    assert len(messages) == 1
+
+
 # -- actions ----------------------------------------------------------------------
 
 

@@ -181,7 +181,7 @@ def test_bad_input_gives_clear_errors():
         controller_from_spec("pdi")
     with pytest.raises(marl.ConfigError, match='unknown robot "cdpr5"'):
         evaluate("pid", "cdpr5", "spiral", progress=False)
-    with pytest.raises(marl.ConfigError, match="unknown trajectory 'spirale'"):
+    with pytest.raises(marl.ConfigError, match='unknown trajectory "spirale"'):
         evaluate("pid", "cdpr4", "spirale", progress=False)
     with pytest.raises(marl.ConfigError, match="mass"):
         evaluate("pid", "cdpr4", "spiral", masses=[-1.0], progress=False)

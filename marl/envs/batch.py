@@ -24,7 +24,8 @@ import numpy as np
 
 from marl import _core
 from marl._util import in_use_error
-from marl.envs.cdpr import INFO_KEYS, _check_seed, episode_infos, make_robot, trajectory_name
+from marl.envs.cdpr import INFO_KEYS, episode_infos
+from marl.envs.spec import EnvSpec, check_positive_integer, check_seed
 from marl.robot import Robot
 
 __all__ = ["CDPRBatch", "env_seed", "make_batch"]
@@ -33,7 +34,7 @@ def env_seed(seed: int, index: int) -> int:
     """Seed of env ``index`` in a batch seeded ``seed``: the ``index + 1``-th output of a
     SplitMix64 generator started at ``seed``. A :func:`marl.parallel_env` reset with this
     seed replays that env's episode."""
-    return _core.env_seed(_check_seed(seed), int(index))
+    return _core.env_seed(check_seed(seed), int(index))
 
 
 class CDPRBatch:
@@ -79,32 +80,15 @@ class CDPRBatch:
         copy: bool = False,
         **overrides: Any,
     ) -> None:
-        for name, value in (("num_envs", num_envs), ("max_cycles", max_cycles)):
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-                raise ValueError(f"{name} must be a positive integer, got {value!r}")
-        if num_threads is not None and (
-            isinstance(num_threads, bool) or not isinstance(num_threads, (int, np.integer)) or num_threads < 1
-        ):
-            raise ValueError(f"num_threads must be None or a positive integer, got {num_threads!r}")
-        overrides = dict(overrides)
-        kind = trajectory_name(trajectory, overrides)
-        self.robot = make_robot(robot, overrides)
-        self.reward_mode = reward_mode
-        self.num_envs = int(num_envs)
+        spec = EnvSpec.build(robot, reward_mode, trajectory, max_cycles, overrides)
+        self.robot = spec.robot
+        self.reward_mode = spec.reward_mode
+        self.num_envs = check_positive_integer("num_envs", num_envs)
         self.n_cables = self.robot.n_cables
         self.possible_agents: list[str] = self.robot.cable_names
         self.copy = bool(copy)
-        batch_seed = secrets.randbits(64) if seed is None else _check_seed(seed)
-        self._core = _core.Batch(
-            self.robot._core,
-            reward_mode,
-            kind,
-            int(max_cycles),
-            batch_seed,
-            self.num_envs,
-            bool(auto_reset),
-            None if num_threads is None else int(num_threads),
-        )
+        batch_seed = secrets.randbits(64) if seed is None else seed
+        self._core = spec.core_batch(batch_seed, self.num_envs, auto_reset, num_threads)
         # Views of the core's buffers, made once: every step refills them in place.
         self._buffers = self._core.buffers()
         self._infos = _infos(self._buffers, self.robot)
@@ -156,7 +140,7 @@ class CDPRBatch:
         with a seed, env ``i`` is reseeded with ``env_seed(seed, i)``, without one its RNG
         streams continue. Returns ``(observations, infos)``."""
         if seed is not None:
-            seed = _check_seed(seed)
+            seed = check_seed(seed)
         if env_mask is None:
             try:
                 self._core.reset(seed)

@@ -26,6 +26,7 @@ from pettingzoo import ParallelEnv
 
 from marl import _core
 from marl._util import in_use_error
+from marl.envs.spec import EnvSpec, check_integer, check_seed
 from marl.robot import Robot
 
 __all__ = ["CDPRParallelEnv", "EPISODE_INFO_KEYS", "INFO_KEYS", "ROBOT_INFO_KEYS", "episode_infos"]
@@ -80,36 +81,6 @@ def episode_infos(robot: Robot, parameters: np.ndarray) -> dict[str, np.ndarray]
     return infos
 
 
-def make_robot(robot: str | os.PathLike[str] | Robot, overrides: dict[str, Any]) -> Robot:
-    """A Robot from a name, a YAML path or an existing Robot (then without overrides)."""
-    if isinstance(robot, Robot):
-        if overrides:
-            raise TypeError(
-                f"overrides {sorted(overrides)} cannot be applied to an existing Robot; "
-                "pass the robot's name or path instead"
-            )
-        return robot
-    return Robot(robot, **overrides)
-
-
-def trajectory_name(trajectory: str | Mapping[str, Any], overrides: dict[str, Any]) -> str:
-    """Accept ``"spiral"`` or ``{"kind": "spiral", "j_max": 12}`` (the parameters then
-    become an override of ``trajectories.<kind>``)."""
-    if isinstance(trajectory, str):
-        return trajectory
-    if isinstance(trajectory, Mapping):
-        params = dict(trajectory)
-        kind = params.pop("kind", None)
-        if not isinstance(kind, str):
-            raise ValueError(f"a trajectory mapping needs a 'kind' naming one of {_core.trajectory_names()}")
-        if params:
-            merged = dict(overrides.get("trajectories", {}))
-            merged[kind] = {**merged.get(kind, {}), **params}
-            overrides["trajectories"] = merged
-        return kind
-    raise TypeError(f"trajectory must be a name or a mapping with a 'kind', got {type(trajectory).__name__}")
-
-
 class CDPRParallelEnv(ParallelEnv):
     """A cable-driven parallel robot as a PettingZoo ``ParallelEnv``.
 
@@ -149,14 +120,11 @@ class CDPRParallelEnv(ParallelEnv):
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
-        if isinstance(max_cycles, bool) or not isinstance(max_cycles, (int, np.integer)) or max_cycles < 1:
-            raise ValueError(f"max_cycles must be a positive integer, got {max_cycles!r}")
-        overrides = dict(overrides)
-        kind = trajectory_name(trajectory, overrides)
-        self.robot = make_robot(robot, overrides)
-        self.reward_mode = reward_mode
+        spec = EnvSpec.build(robot, reward_mode, trajectory, max_cycles, overrides)
+        self.robot = spec.robot
+        self.reward_mode = spec.reward_mode
         self.render_mode = render_mode
-        self._core = _core.Env(self.robot._core, reward_mode, kind, int(max_cycles), secrets.randbits(64))
+        self._core = spec.core_env(secrets.randbits(64))
         self.possible_agents: list[str] = self.robot.cable_names
         self.agents: list[str] = []
         self._index = {agent: k for k, agent in enumerate(self.possible_agents)}
@@ -193,7 +161,7 @@ class CDPRParallelEnv(ParallelEnv):
 
     @max_cycles.setter
     def max_cycles(self, value: int) -> None:
-        self._core.max_cycles = int(value)
+        self._core.max_cycles = check_integer("max_cycles", value)
 
     @property
     def trajectory(self) -> str:
@@ -206,7 +174,7 @@ class CDPRParallelEnv(ParallelEnv):
 
     def reset(self, seed: int | None = None, options: dict | None = None):
         if seed is not None:
-            seed = _check_seed(seed)
+            seed = check_seed(seed)
         try:
             packed = self._core.reset(seed)
         except RuntimeError as error:
@@ -350,12 +318,6 @@ def check_infos(core: _core.Env) -> tuple[dict[str, Any], list[bool]]:
         "capacity_margin": margin,
     }
     return robot_wide, slack
-
-
-def _check_seed(seed: Any) -> int:
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= int(seed) < 2**64:
-        raise ValueError(f"seed must be a non-negative integer below 2**64, got {seed!r}")
-    return int(seed)
 
 
 def _scalar_action(agent: str, action: Any) -> float:

@@ -20,7 +20,8 @@ from gymnasium import spaces
 
 from marl import _core
 from marl._util import in_use_error
-from marl.envs.cdpr import check_infos, episode_infos, make_renderer, make_robot, record_frame, trajectory_name
+from marl.envs.cdpr import check_infos, episode_infos, make_renderer, record_frame
+from marl.envs.spec import EnvSpec, check_seed
 from marl.robot import Robot
 
 __all__ = ["CDPRSingleAgentEnv", "single_agent_env"]
@@ -50,11 +51,10 @@ class CDPRSingleAgentEnv(gymnasium.Env):
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
-        overrides = dict(overrides)
-        kind = trajectory_name(trajectory, overrides)
-        self.robot = make_robot(robot, overrides)
+        spec = EnvSpec.build(robot, "collaborative", trajectory, max_cycles, overrides)
+        self.robot = spec.robot
         self.render_mode = render_mode
-        self._core = _core.Env(self.robot._core, "collaborative", kind, int(max_cycles), secrets.randbits(64))
+        self._core = spec.core_env(secrets.randbits(64))
         n, dof = self.robot.n_cables, self.robot.dof
         obs_dim = _core.central_dims(n, dof)[0]
         self.observation_space = spaces.Box(-1.0, 1.0, shape=(obs_dim,), dtype=np.float32)
@@ -62,9 +62,10 @@ class CDPRSingleAgentEnv(gymnasium.Env):
         self._renderer = make_renderer(self.robot, render_mode, self.metadata["render_fps"])
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        seed = None if seed is None else check_seed(seed)  # before gymnasium's own rule
         super().reset(seed=seed)
         try:
-            packed = self._core.reset(None if seed is None else int(seed))
+            packed = self._core.reset(seed)
         except RuntimeError as error:
             raise in_use_error(error, self) from None
         if self._renderer is not None:

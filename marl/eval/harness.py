@@ -30,6 +30,7 @@ from tqdm import tqdm
 import marl
 from marl import _core
 from marl._util import deep_merge
+from marl.envs.spec import EnvSpec, check_integer, check_seed
 from marl.eval.controllers import Controller, IncompatibleRobotError, ObservationBatch, as_controller
 from marl.eval.metrics import summarize_run
 from marl.robot import Robot
@@ -239,14 +240,13 @@ def run_evaluation(
     """
     if on_incompatible not in ("raise", "record"):
         raise ValueError(f"on_incompatible must be 'raise' or 'record', got {on_incompatible!r}")
-    if max_cycles is not None and (isinstance(max_cycles, bool) or not isinstance(max_cycles, (int, np.integer)) or max_cycles < 1):
-        raise ValueError(f"max_cycles must be a positive integer or None, got {max_cycles!r}")
+    if max_cycles is not None:
+        max_cycles = check_integer("max_cycles", max_cycles)
     resolved = _controllers(controllers)
     trajectory_list = [str(t) for t in _as_list(trajectories, "trajectories")]
-    unknown = [t for t in trajectory_list if t not in marl.trajectory_names()]
-    if unknown:
-        raise marl.ConfigError(f"`trajectory`: unknown trajectory {unknown[0]!r}; choose from {', '.join(marl.trajectory_names())}")
-    seed_list = [int(s) for s in _as_list(seeds, "seeds")]
+    for trajectory in trajectory_list:  # before any robot is built; the range of max_cycles too
+        _core.check_env_options(_REWARD_MODE, trajectory, 1 if max_cycles is None else max_cycles)
+    seed_list = [check_seed(s, "seeds") for s in _as_list(seeds, "seeds")]
     noise_list = [float(p) for p in _as_list(pose_noise, "pose_noise")]
     if any(not np.isfinite(p) or p < 0 for p in noise_list):
         raise ValueError(f"pose_noise must be finite and >= 0, got {noise_list}")
@@ -266,7 +266,7 @@ def run_evaluation(
             if layout not in by_layout:
                 by_layout[layout] = Robot(robot_name, **deep_merge(overrides, {"observation": {"layout": layout}}))
         envs = {
-            layout: {t: _core.Env(r._core, _REWARD_MODE, t, _episode_cap(r, t, max_cycles), 0) for t in trajectory_list}
+            layout: {t: EnvSpec.build(r, _REWARD_MODE, t, _episode_cap(r, t, max_cycles)).core_env(0) for t in trajectory_list}
             for layout, r in by_layout.items()
         }
         infeasible = {t: _path_infeasible_share(robot, t) for t in trajectory_list}
@@ -378,7 +378,7 @@ def _nominal_point(robot: Robot) -> np.ndarray:
 def _episode_cap(robot: Robot, trajectory: str, max_cycles: int | None) -> int:
     """``max_cycles``, or by default a path's whole length and 1000 steps otherwise."""
     if max_cycles is not None:
-        return int(max_cycles)
+        return max_cycles
     path = robot.trajectory_path(trajectory)
     return len(path) - 1 if path is not None else _UNBOUNDED_STEPS
 

@@ -50,6 +50,7 @@ from torchrl.envs import EnvBase
 
 from marl.envs.batch import CDPRBatch
 from marl.envs.cdpr import INFO_KEYS, ROBOT_INFO_KEYS
+from marl.envs.spec import check_seed
 from marl.robot import Robot
 
 __all__ = ["GROUP", "CDPREnv"]
@@ -171,8 +172,8 @@ class CDPREnv(EnvBase):
     # -- episode --------------------------------------------------------------------
 
     def _set_seed(self, seed: int | None) -> None:
-        # Taken by the next reset; seeds are 64-bit unsigned in the core.
-        self._pending_seed = None if seed is None else int(seed) % 2**64
+        # Taken by the next reset; the same seed rule as every other env API.
+        self._pending_seed = None if seed is None else check_seed(seed)
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs: Any) -> TensorDictBase:
         seed, self._pending_seed = self._pending_seed, None

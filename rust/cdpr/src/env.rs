@@ -22,7 +22,7 @@ use crate::checks::{CheckReport, StepChecks};
 use crate::config::DynamicsModel;
 use crate::dynamics::{integrate_ideal, winding_speeds, EeState};
 use crate::elastic::{self, integrate_elastic, WinchState};
-use crate::error::EnvError;
+use crate::error::{ConfigError, EnvError};
 use crate::kinematics::cable_lengths;
 use crate::randomize::{parameter_dim, EpisodeDraw, TRAJECTORY_COMPONENT};
 use crate::reward::{self, RewardInputs, RewardMode, RewardScales};
@@ -261,9 +261,30 @@ pub struct EnvOptions {
 }
 
 impl EnvOptions {
+    /// The options of an env or batch from the values a user gives (names as in the
+    /// config, `max_cycles` signed so that a negative count is reported, not wrapped):
+    /// the one place where they are validated, for every front end.
+    pub fn parse(reward_mode: &str, trajectory: &str, max_cycles: i64, seed: u64) -> Result<Self, ConfigError> {
+        Ok(Self {
+            reward_mode: RewardMode::parse(reward_mode)?,
+            trajectory: TrajectoryKind::parse(trajectory)?,
+            max_cycles: parse_max_cycles(max_cycles)?,
+            seed,
+        })
+    }
+
     fn check(&self) -> Result<(), EnvError> {
         check_max_cycles(self.max_cycles)
     }
+}
+
+/// `max_cycles` as given by a user, range-checked.
+pub fn parse_max_cycles(max_cycles: i64) -> Result<usize, ConfigError> {
+    let most = crate::config::bounds::MAX_CYCLES;
+    let n = usize::try_from(max_cycles)
+        .map_err(|_| ConfigError::new("max_cycles", format!("must lie in [1, {most}], got {max_cycles}")))?;
+    crate::config::check_count("max_cycles", n, 1, most)?;
+    Ok(n)
 }
 
 fn check_max_cycles(max_cycles: usize) -> Result<(), EnvError> {
@@ -276,7 +297,7 @@ fn elastic_substeps(robot: &Robot) -> Result<usize, EnvError> {
     let needed = elastic::substeps(robot);
     let most = crate::config::bounds::SUBSTEPS;
     if needed > most {
-        return Err(crate::error::ConfigError::new(
+        return Err(ConfigError::new(
             "elastic.cable_stiffness",
             format!("the elastic model would need {needed} sub-steps per control step (at most {most}): lower the stiffness or the control period"),
         )

@@ -517,14 +517,9 @@ impl PyEnv {
 impl PyEnv {
     #[new]
     #[pyo3(signature = (robot, reward_mode, trajectory, max_cycles, seed))]
-    fn new(robot: &PyRobot, reward_mode: &str, trajectory: &str, max_cycles: usize, seed: u64) -> PyResult<Self> {
+    fn new(robot: &PyRobot, reward_mode: &str, trajectory: &str, max_cycles: i64, seed: u64) -> PyResult<Self> {
         guard(|| {
-            let options = EnvOptions {
-                reward_mode: RewardMode::parse(reward_mode).map_err(config_err)?,
-                trajectory: TrajectoryKind::parse(trajectory).map_err(config_err)?,
-                max_cycles,
-                seed,
-            };
+            let options = EnvOptions::parse(reward_mode, trajectory, max_cycles, seed).map_err(config_err)?;
             let inner = Env::new(Arc::clone(&robot.inner), options, robot.config_dir.as_deref()).map_err(env_err)?;
             Ok(Self { inner })
         })
@@ -593,8 +588,11 @@ impl PyEnv {
         self.inner.options().max_cycles
     }
     #[setter]
-    fn set_max_cycles(&mut self, value: usize) -> PyResult<()> {
-        guard(|| self.inner.set_max_cycles(value).map_err(env_err))
+    fn set_max_cycles(&mut self, value: i64) -> PyResult<()> {
+        guard(|| {
+            let max_cycles = cdpr::env::parse_max_cycles(value).map_err(config_err)?;
+            self.inner.set_max_cycles(max_cycles).map_err(env_err)
+        })
     }
     #[getter]
     fn trajectory(&self) -> &'static str {
@@ -783,19 +781,14 @@ impl PyBatch {
         robot: &PyRobot,
         reward_mode: &str,
         trajectory: &str,
-        max_cycles: usize,
+        max_cycles: i64,
         seed: u64,
         num_envs: usize,
         auto_reset: bool,
         num_threads: Option<usize>,
     ) -> PyResult<Self> {
         guard(|| {
-            let options = EnvOptions {
-                reward_mode: RewardMode::parse(reward_mode).map_err(config_err)?,
-                trajectory: TrajectoryKind::parse(trajectory).map_err(config_err)?,
-                max_cycles,
-                seed,
-            };
+            let options = EnvOptions::parse(reward_mode, trajectory, max_cycles, seed).map_err(config_err)?;
             let batch = BatchOptions { num_envs, auto_reset, num_threads };
             let inner =
                 Batch::new(Arc::clone(&robot.inner), options, batch, robot.config_dir.as_deref()).map_err(env_err)?;
@@ -914,6 +907,12 @@ fn trajectory_names() -> Vec<&'static str> {
 #[pyfunction]
 fn reward_modes() -> Vec<&'static str> {
     RewardMode::NAMES.to_vec()
+}
+
+/// Validate an env's options (reward mode, trajectory, max_cycles) without building one.
+#[pyfunction]
+fn check_env_options(reward_mode: &str, trajectory: &str, max_cycles: i64) -> PyResult<()> {
+    guard(|| EnvOptions::parse(reward_mode, trajectory, max_cycles, 0).map(|_| ()).map_err(config_err))
 }
 
 /// The robot-wide episode parameters, in order (the per-cable offsets follow them).
@@ -1044,6 +1043,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(shipped_robot_yaml, m)?)?;
     m.add_function(wrap_pyfunction!(trajectory_names, m)?)?;
     m.add_function(wrap_pyfunction!(reward_modes, m)?)?;
+    m.add_function(wrap_pyfunction!(check_env_options, m)?)?;
     m.add_function(wrap_pyfunction!(observation_layouts, m)?)?;
     m.add_function(wrap_pyfunction!(episode_scalar_parameters, m)?)?;
     m.add_function(wrap_pyfunction!(synthesize_insect_csv, m)?)?;
