@@ -111,7 +111,8 @@ def _evaluate_command(args: argparse.Namespace) -> int:
     for run in evaluation.runs:
         if run.status == "incompatible":
             print(f"warning: {run.controller} on {run.robot}: {run.message}", file=sys.stderr)
-    print(f"\nArtefacts written to {out}/ (summary.md, summary.csv, mann_whitney.csv, steps/, plots/)")
+    written = ["summary.md", "summary.csv", "mann_whitney.csv"] + ["steps/"] * (not args.no_steps) + ["plots/"] * (not args.no_plots)
+    print(f"\nArtefacts written to {out}/ ({', '.join(written)})")
     return 0
 
 

@@ -43,6 +43,7 @@ def test_evaluate_and_report_commands(tmp_path, capsys):
     assert code == 0
     printed = capsys.readouterr().out
     assert "4 runs" in printed and "cdpr8" in printed
+    assert "steps/, plots/)" in printed
     assert (results / "summary.md").is_file() and len(list((results / "plots").glob("*.png"))) == 4
     config = (results / "config.json").read_text()
     assert "marl evaluate --controller pid --robot cdpr4 cdpr8" in config
@@ -51,6 +52,14 @@ def test_evaluate_and_report_commands(tmp_path, capsys):
     report = (tmp_path / "report.md").read_text()
     assert "| model mismatch | not run |" in report
     assert "| noisy fixed target |" in report
+
+
+def test_evaluate_names_only_what_it_wrote(tmp_path, capsys):
+    out = tmp_path / "bare"
+    assert main(["evaluate", "--trajectory", "cardioid", "--max-cycles", "20", "--no-steps", "--no-plots", "--out", str(out), "--quiet"]) == 0
+    last = capsys.readouterr().out.strip().splitlines()[-1]
+    assert last.endswith("(summary.md, summary.csv, mann_whitney.csv)"), last
+    assert not (out / "steps").exists() and not (out / "plots").exists()
 
 
 def test_evaluate_reports_bad_input_clearly(tmp_path, capsys):

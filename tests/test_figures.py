@@ -182,15 +182,19 @@ def _fake_checkpoint(tmp_path, folder, stem):
 
 
 def test_transfer_names_policies_by_file_or_label_never_by_run_folder(tmp_path):
-    from marl.train.zero_shot import _policy_name, _split_label
+    from marl.eval import controller_from_spec
     from marl.train.checkpoint import load_policy
+    from marl.train.zero_shot import _split_label
 
     best = _fake_checkpoint(tmp_path, "main", "best")
     final = _fake_checkpoint(tmp_path, "main", "final")
-    metadata = load_policy(best).metadata
-    assert _policy_name(best, metadata) == "ppo_fast"
-    assert _policy_name(final, metadata) == "ppo_fast_final"
-    assert _policy_name(tmp_path / "main" / "cdpr4_actuator.pt", metadata) == "cdpr4_actuator"
+    renamed = _fake_checkpoint(tmp_path, "main", "cdpr4_actuator")
+    assert load_policy(best).default_name == "ppo_fast"
+    assert load_policy(final).default_name == "ppo_fast_final"
+    assert load_policy(renamed).default_name == "cdpr4_actuator"
+    # marl evaluate names a checkpoint by the same rule, and NAME= still wins.
+    assert controller_from_spec(f"actuator:{best}").name == "ppo_fast"
+    assert controller_from_spec(f"mine=actuator:{best}").name == "mine"
     assert _split_label(f"mine={best}") == ("mine", best)
     assert _split_label(str(best)) == (None, best)
     with pytest.raises(ValueError, match="label 'a b'"):

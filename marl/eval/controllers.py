@@ -368,7 +368,7 @@ def controller_from_spec(spec: str, *, trust_pickle: bool = False) -> Controller
             policy = load_policy(rest)
             if policy.kind != head:
                 raise ValueError(f"controller {spec!r}: {rest} holds a policy of kind {policy.kind!r}; write {policy.kind}:{rest}")
-            return policy.controller(name=label or default)
+            return policy.controller(name=label)
         module = _load_module(rest, trust_pickle=trust_pickle)
         if head == "actuator":
             return ActuatorPolicy(module, name=label or default)

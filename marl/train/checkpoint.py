@@ -40,16 +40,40 @@ class LoadedPolicy:
 
     module: torch.nn.Module
     metadata: dict[str, Any]
+    #: The file it was read from (None for a policy built in memory).
+    path: Path | None = None
 
     @property
     def kind(self) -> str:
         return self.metadata["kind"]
 
+    @property
+    def default_name(self) -> str:
+        """The name reports give it: the file name, but for the trainer's
+        ``best.pt``/``final.pt`` (whose folder is often a generic ``runs/main``) the
+        algorithm and preset it was trained with, its kind and observation layout where not
+        the defaults, and ``final``: ``runs/main/best.pt`` -> ``ppo_fast``,
+        ``policies/cdpr4_actuator.pt`` -> ``cdpr4_actuator``."""
+        training = self.metadata.get("training", {})
+        if self.path is None:
+            return self.metadata.get("name", self.kind)
+        if self.path.stem not in ("best", "final") or "algo" not in training:
+            return self.path.stem
+        parts = [training["algo"], training.get("preset", "")]
+        if self.kind != "actuator":
+            parts.append(self.kind)
+        elif (layout := layout_name(self.metadata["observation"]["layout"])) != "thesis":
+            parts.append(layout)
+        if self.path.stem == "final":
+            parts.append("final")
+        return "_".join(p for p in parts if p)
+
     def controller(self, name: str | None = None):
-        """This policy as a :class:`marl.eval.Controller` for the evaluation harness."""
+        """This policy as a :class:`marl.eval.Controller` for the evaluation harness
+        (named ``name``, else :attr:`default_name`)."""
         from marl.eval import ActuatorPolicy, CentralPolicy
 
-        label = name or self.metadata.get("name", self.kind)
+        label = name or self.default_name
         if self.kind == "actuator":
             return ActuatorPolicy(self.module, name=label, observation_layout=layout_name(self.metadata["observation"]["layout"]))
         central = self.metadata["central"]
@@ -165,7 +189,7 @@ def load_policy(path: str | os.PathLike[str]) -> LoadedPolicy:
     except RuntimeError as error:
         raise PolicyMismatchError(f"{path}: the weights do not fit the network the metadata describes: {error}") from error
     module.eval()
-    return LoadedPolicy(module=module, metadata=metadata)
+    return LoadedPolicy(module=module, metadata=metadata, path=path)
 
 
 def env_overrides(policy: LoadedPolicy | dict[str, Any]) -> dict[str, Any]:

@@ -40,7 +40,6 @@ from marl.eval.report import write_report
 from marl.eval.stats import MARK_LEGEND, side_by_side
 from marl.train.checkpoint import env_overrides, load_policy
 from marl.train.config import TRACKING_TRAJECTORIES, TRANSFER_MASSES, TRANSFER_ROBOTS
-from marl.train.networks import layout_name
 
 __all__ = ["transfer", "transfer_table"]
 
@@ -62,25 +61,6 @@ def _split_label(spec: str | os.PathLike[str]) -> tuple[str | None, Path]:
     return name, Path(path)
 
 
-def _policy_name(path: Path, metadata: dict[str, Any]) -> str:
-    """A controller name for a checkpoint: its file name, but for the trainer's
-    ``best.pt``/``final.pt`` (whose folder is often a generic ``runs/main``) the
-    algorithm and preset it was trained with, its kind and observation layout where not
-    the defaults, and ``final``: ``runs/main/best.pt`` -> ``ppo_fast``,
-    ``policies/cdpr4_actuator.pt`` -> ``cdpr4_actuator``."""
-    training = metadata.get("training", {})
-    if path.stem not in ("best", "final") or "algo" not in training:
-        return path.stem
-    parts = [training["algo"], training.get("preset", "")]
-    if metadata["kind"] != "actuator":
-        parts.append(metadata["kind"])
-    elif (layout := layout_name(metadata["observation"]["layout"])) != "thesis":
-        parts.append(layout)
-    if path.stem == "final":
-        parts.append("final")
-    return "_".join(p for p in parts if p)
-
-
 def transfer(
     policy: str | os.PathLike[str] | Sequence[str | os.PathLike[str]],
     robots: Sequence[str] = TRANSFER_ROBOTS,
@@ -99,7 +79,7 @@ def transfer(
     command: str | None = None,
 ) -> dict[str, Any]:
     """Evaluate ``policy`` (a checkpoint of :mod:`marl.train`, or several trained on the
-    same robot; ``NAME=PATH`` names one NAME, :func:`_policy_name` names the others) on
+    same robot; ``NAME=PATH`` names one NAME, :attr:`LoadedPolicy.default_name` the others) on
     ``robots`` and the robustness conditions next to the PID and the PID with
     feed-forward; returns the summaries and the report paths.
 
@@ -121,7 +101,7 @@ def transfer(
     # Observation scaling and action limits are the policies' (shared by every shipped
     # policy); each robot is built in each controller's own observation layout.
     overrides = env_overrides(loaded[0])
-    names = [label or _policy_name(path, one.metadata) for label, path, one in zip(labels, paths, loaded)]
+    names = [label or one.default_name for label, one in zip(labels, loaded)]
     for index, name in enumerate(names):
         if name in _BASELINES or name in names[:index]:
             other = "a baseline's" if name in _BASELINES else f"{paths[names.index(name)]}'s"
