@@ -7,10 +7,13 @@
   seed, through the core;
 - :mod:`marl.eval.metrics`, :mod:`marl.eval.stats`, :mod:`marl.eval.plots`: the metrics,
   the Mann-Whitney tests against the PID, the pictures;
-- :mod:`marl.eval.artifacts`: the files an evaluation writes;
+- :mod:`marl.eval.records`: :class:`Run`, one controller on one condition;
+- :mod:`marl.eval.artifacts`: :class:`Evaluation` (the runs and their settings) and the
+  files it writes;
 - :mod:`marl.eval.report`: the robustness table (thesis table 5.1) from written results.
 """
 
+from marl.eval.artifacts import Evaluation
 from marl.eval.controllers import (
     ActuatorPolicy,
     CallableController,
@@ -22,7 +25,8 @@ from marl.eval.controllers import (
     as_controller,
     controller_from_spec,
 )
-from marl.eval.harness import DEFAULT_TRAJECTORIES, Evaluation, Run, evaluate, run_evaluation
+from marl.eval.harness import DEFAULT_TRAJECTORIES, evaluate, run_evaluation
+from marl.eval.records import Run
 from marl.eval.stats import compare_to_baseline, mark
 
 __all__ = [

@@ -1,4 +1,4 @@
-"""Writing an evaluation to a folder.
+"""An evaluation's result (:class:`Evaluation`) and the folder it writes.
 
     out/
       config.json          seeds, controllers' settings, robots, trajectories, ...
@@ -17,21 +17,41 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import pandas as pd
 
-from marl.eval.metrics import METRIC_COLUMNS
+from marl.eval.metrics import METRIC_COLUMNS, summarize_run
 from marl.eval.plots import overlay_figure, violin_figure
+from marl.eval.records import Run
 from marl.eval.stats import ERROR_STATISTICS, GROUP_KEYS, MARK_LEGEND, compare_to_baseline, side_by_side
 
-if TYPE_CHECKING:
-    from marl.eval.harness import Evaluation, Run
+__all__ = ["Evaluation", "markdown_table", "write_artifacts"]
 
-__all__ = ["markdown_table", "write_artifacts"]
+
+@dataclass
+class Evaluation:
+    """What :func:`run_evaluation` produced: the runs, the configuration that produced
+    them (seeds, controllers' settings, robots' full configs) and the suite time."""
+
+    runs: list[Run]
+    config: dict[str, Any]
+    robot_yaml: dict[str, str]
+    elapsed_s: float
+
+    @property
+    def summary(self) -> pd.DataFrame:
+        """One row per run: the condition and the metrics of :mod:`marl.eval.metrics`."""
+        return pd.DataFrame([summarize_run(run) for run in self.runs])
+
+    def write(self, out: str | os.PathLike[str], *, plots: bool = True, step_records: bool = True) -> Path:
+        """Write every artefact to ``out`` (see :func:`write_artifacts`)."""
+        return write_artifacts(self, Path(out), plots=plots, step_records=step_records)
 
 
 def _write_json(path: Path, data: Any) -> None:

@@ -19,8 +19,6 @@ import os
 import sys
 import time
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -31,11 +29,12 @@ import marl
 from marl import _core
 from marl._util import deep_merge
 from marl.envs.spec import EnvSpec, check_integer, check_seed
+from marl.eval.artifacts import Evaluation
 from marl.eval.controllers import Controller, IncompatibleRobotError, ObservationBatch, as_controller
-from marl.eval.metrics import summarize_run
+from marl.eval.records import Run
 from marl.robot import Robot
 
-__all__ = ["DEFAULT_TRAJECTORIES", "Evaluation", "Run", "evaluate", "run_evaluation"]
+__all__ = ["DEFAULT_TRAJECTORIES", "evaluate", "run_evaluation"]
 
 #: The thesis's test trajectories and the robustness target (design evaluation.md).
 DEFAULT_TRAJECTORIES = ("spiral", "cardioid", "insect", "noisy_fixed")
@@ -43,113 +42,6 @@ DEFAULT_TRAJECTORIES = ("spiral", "cardioid", "insect", "noisy_fixed")
 _UNBOUNDED_STEPS = 1000
 #: Reward mode of the evaluation envs (rewards are not part of the metrics).
 _REWARD_MODE = "collaborative"
-
-
-@dataclass
-class Run:
-    """One controller on one condition: the condition and the per-step records (one row
-    per control step, after the step)."""
-
-    controller: str
-    robot: str
-    n_cables: int
-    dof: int
-    trajectory: str
-    j_max: int | None
-    mass_kg: float
-    dynamics: str
-    pose_noise_m: float
-    seed: int
-    dt: float
-    #: Largest anchor offset per coordinate of the simulated robot, m (drawn from the
-    #: seed; controllers know the nominal anchors): thesis table 5.1's parameter errors.
-    anchor_error_m: float = 0.0
-    #: noisy_fixed: the target's noise-free point (robot coordinates); None otherwise.
-    nominal_point: np.ndarray | None = None
-    #: Share of the target path's points whose acceleration needs more force than the
-    #: current limits give (the core's path feasibility); NaN for targets without a path.
-    path_infeasible_share: float = float("nan")
-    status: str = "completed"  # completed | terminated | incompatible
-    message: str = ""
-    tracking_error: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    ee_position: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
-    target_position: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
-    current: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
-    tension: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
-    set_speed: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
-    action: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
-    saturated: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), dtype=bool))
-
-    @property
-    def terminated(self) -> bool:
-        return self.status == "terminated"
-
-    def condition_row(self) -> dict[str, Any]:
-        """The columns that identify this run in every table."""
-        return {
-            "controller": self.controller,
-            "robot": self.robot,
-            "n_cables": self.n_cables,
-            "trajectory": self.trajectory,
-            "j_max": self.j_max,
-            "mass_kg": self.mass_kg,
-            "dynamics": self.dynamics,
-            "pose_noise_m": self.pose_noise_m,
-            "anchor_error_m": self.anchor_error_m,
-            "seed": self.seed,
-            "status": self.status,
-        }
-
-    @property
-    def run_id(self) -> str:
-        """A file-name-safe identifier of the run."""
-        trajectory = self.trajectory if self.j_max is None else f"{self.trajectory}{self.j_max}"
-        anchors = f"__ae{self.anchor_error_m:g}" if self.anchor_error_m else ""
-        return (
-            f"{self.controller}__{self.robot}__{trajectory}__m{self.mass_kg:g}__{self.dynamics}"
-            f"__pn{self.pose_noise_m:g}{anchors}__s{self.seed}"
-        )
-
-    def steps_frame(self) -> pd.DataFrame:
-        """Per-step records as a table: time, end-effector and target coordinates, error,
-        and per cable current, tension, applied set speed, action and saturation."""
-        axes = ("x", "z") if self.dof == 2 else ("x", "y", "z")
-        steps = self.tracking_error.size
-        columns: dict[str, Any] = {"step": np.arange(1, steps + 1), "t_s": np.arange(1, steps + 1) * self.dt}
-        columns |= {f"ee_{a}_m": self.ee_position[:, i] for i, a in enumerate(axes)}
-        columns |= {f"target_{a}_m": self.target_position[:, i] for i, a in enumerate(axes)}
-        columns["error_m"] = self.tracking_error
-        for name, values in (
-            ("current_a", self.current),
-            ("tension_n", self.tension),
-            ("set_speed_rps", self.set_speed),
-            ("action", self.action),
-            ("saturated", self.saturated.astype(np.int8)),
-        ):
-            columns |= {f"{name}_{k}": values[:, k] for k in range(self.n_cables)}
-        return pd.DataFrame(columns)
-
-
-@dataclass
-class Evaluation:
-    """What :func:`run_evaluation` produced: the runs, the configuration that produced
-    them (seeds, controllers' settings, robots' full configs) and the suite time."""
-
-    runs: list[Run]
-    config: dict[str, Any]
-    robot_yaml: dict[str, str]
-    elapsed_s: float
-
-    @property
-    def summary(self) -> pd.DataFrame:
-        """One row per run: the condition and the metrics of :mod:`marl.eval.metrics`."""
-        return pd.DataFrame([summarize_run(run) for run in self.runs])
-
-    def write(self, out: str | os.PathLike[str], *, plots: bool = True, step_records: bool = True) -> Path:
-        """Write every artefact to ``out`` (see :func:`marl.eval.artifacts.write_artifacts`)."""
-        from marl.eval.artifacts import write_artifacts
-
-        return write_artifacts(self, Path(out), plots=plots, step_records=step_records)
 
 
 def _as_list(values: Any, what: str) -> list:

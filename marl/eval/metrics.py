@@ -6,12 +6,11 @@ evaluates the robot model.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
-if TYPE_CHECKING:
-    from marl.eval.harness import Run
+from marl.eval.records import Run
 
 __all__ = ["ERROR_THRESHOLD_M", "METRIC_COLUMNS", "summarize_run"]
 

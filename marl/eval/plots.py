@@ -12,7 +12,6 @@ from __future__ import annotations
 import textwrap
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -22,10 +21,8 @@ from matplotlib.lines import Line2D
 from matplotlib.ticker import FuncFormatter
 from scipy.stats import gaussian_kde
 
+from marl.eval.records import Run
 from marl.eval.stats import MARK_LEGEND
-
-if TYPE_CHECKING:
-    from marl.eval.harness import Run
 
 __all__ = ["MIN_SIZE_IN", "overlay_figure", "overlay_plot", "violin_figure", "violin_plot"]
 

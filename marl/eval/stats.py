@@ -18,16 +18,13 @@ next to the baseline's and the mark, so that no table compares on one statistic 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
 from scipy.stats import mannwhitneyu
 
 from marl.eval.metrics import ERROR_THRESHOLD_M
-
-if TYPE_CHECKING:
-    from marl.eval.harness import Run
+from marl.eval.records import Run
 
 __all__ = ["ERROR_STATISTICS", "GROUP_KEYS", "MARK_LEGEND", "compare_to_baseline", "error_statistics", "mark", "side_by_side"]
 

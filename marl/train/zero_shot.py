@@ -33,8 +33,7 @@ from typing import Any
 import pandas as pd
 
 from marl.eval import PIDController, run_evaluation
-from marl.eval.artifacts import markdown_table
-from marl.eval.harness import Evaluation
+from marl.eval.artifacts import Evaluation, markdown_table
 from marl.eval.metrics import ERROR_THRESHOLD_M
 from marl.eval.report import write_report
 from marl.eval.stats import MARK_LEGEND, side_by_side
