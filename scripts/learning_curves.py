@@ -60,6 +60,50 @@ def first_reaching(metrics: pd.DataFrame, bound: float) -> tuple[float, float]:
     return float(hit.iloc[0]["frames"]), float(hit.iloc[0]["wall_s"])
 
 
+def observation_layout(config: dict) -> str:
+    """The observation layout a run trained on (its env overrides; the thesis's by default)."""
+    return ((config.get("env_overrides") or {}).get("observation") or {}).get("layout", "thesis")
+
+
+def group_runs(folders: list[Path], per_run: bool) -> dict[tuple, list[tuple[dict, pd.DataFrame, Path]]]:
+    """Run folders grouped by (algo, reward mode, policy kind, layout[, folder name])."""
+    groups: dict[tuple, list[tuple[dict, pd.DataFrame, Path]]] = defaultdict(list)
+    for folder in folders:
+        run = load_run(folder)
+        if run is not None:
+            config, metrics = run
+            key = (config["algo"], config["reward_mode"], config["policy"], observation_layout(config))
+            groups[(*key, folder.name) if per_run else key].append((config, metrics, folder))
+    if not groups:
+        raise SystemExit("no run folders with metrics.csv and config.yaml")
+    return dict(sorted(groups.items()))
+
+
+def run_row(config: dict, metrics: pd.DataFrame, folder: Path, layout: str, pid: float) -> dict:
+    """One run's line of the table: its best validation and when it reached the PID's error."""
+    val = metrics.dropna(subset=["val_error_mean_m"])
+    frames, wall = first_reaching(metrics, pid)
+    frames_15, wall_15 = first_reaching(metrics, 1.5 * pid)
+    return {
+        "run": folder.name, "algo": config["algo"], "reward_mode": config["reward_mode"], "policy": config["policy"],
+        "layout": layout, "seed": config["seed"],
+        "frames": int(metrics["frames"].max()), "wall_s": round(float(metrics["wall_s"].max())),
+        "best_val_error_m": val[~val["val_terminated"].astype(bool)]["val_error_mean_m"].min(), "pid_val_error_m": pid,
+        "frames_to_pid": frames, "wall_s_to_pid": wall,
+        "frames_to_1.5x_pid": frames_15, "wall_s_to_1.5x_pid": wall_15,
+    }
+
+
+def learning_table(folders: list[Path], per_run: bool = False) -> str:
+    """The markdown table this script writes with ``--table`` (tests/test_docs.py
+    regenerates the committed ones)."""
+    rows = []
+    for (_, _, _, layout, *_), runs in group_runs(folders, per_run).items():
+        pid = pid_validation_error(runs[0][0])
+        rows += [run_row(config, metrics, folder, layout, pid) for config, metrics, folder in runs]
+    return markdown_table(pd.DataFrame(rows))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", nargs="+", type=Path)
@@ -67,43 +111,24 @@ def main() -> None:
     parser.add_argument("--table", type=Path, default=None)
     parser.add_argument("--per-run", action="store_true", help="one curve per run folder instead of per algorithm")
     args = parser.parse_args()
-
-    groups: dict[tuple, list[tuple[dict, pd.DataFrame, Path]]] = defaultdict(list)
-    for folder in args.runs:
-        run = load_run(folder)
-        if run is not None:
-            config, metrics = run
-            key = (config["algo"], config["reward_mode"], config["policy"])
-            groups[(*key, folder.name) if args.per_run else key].append((config, metrics, folder))
-    if not groups:
-        raise SystemExit("no run folders with metrics.csv and config.yaml")
+    groups = group_runs(args.runs, args.per_run)
 
     fig = Figure(figsize=(11, 4.2), layout="constrained")
     ax_err, ax_ret = fig.subplots(1, 2)
     for ax in (ax_err, ax_ret):  # 20 distinct colours: per-run ablations have more than 10 curves
         ax.set_prop_cycle(color=matplotlib.colormaps["tab20"].colors)
-    rows = []
-    for (algo, reward, policy, *name), runs in sorted(groups.items()):
-        label = name[0] if name else f"{algo} {reward}" + (" central" if policy == "central" else "")
+    for (algo, reward, policy, layout, *name), runs in groups.items():
+        kind = " central" if policy == "central" else "" if layout == "thesis" else f" {layout}"
+        label = name[0] if name else f"{algo} {reward}{kind}"
         pid = pid_validation_error(runs[0][0])
         horizon = min(m["frames"].max() for _, m, _ in runs)
         grid = np.linspace(0, horizon, 60)
         curves, returns = [], []
-        for config, metrics, folder in runs:
+        for _, metrics, _ in runs:
             val = metrics.dropna(subset=["val_error_mean_m"])
             curves.append(np.interp(grid, val["frames"], val["val_error_mean_m"], left=np.nan))
             ret = metrics.dropna(subset=["episode_return"])
             returns.append(np.interp(grid, ret["frames"], ret["episode_return"], left=np.nan))
-            frames, wall = first_reaching(metrics, pid)
-            frames_15, wall_15 = first_reaching(metrics, 1.5 * pid)
-            best = val[~val["val_terminated"].astype(bool)]["val_error_mean_m"].min()
-            rows.append({
-                "run": folder.name, "algo": algo, "reward_mode": reward, "policy": policy, "seed": config["seed"],
-                "frames": int(metrics["frames"].max()), "wall_s": round(float(metrics["wall_s"].max())),
-                "best_val_error_m": best, "pid_val_error_m": pid,
-                "frames_to_pid": frames, "wall_s_to_pid": wall,
-                "frames_to_1.5x_pid": frames_15, "wall_s_to_1.5x_pid": wall_15,
-            })
         for ax, data in ((ax_err, np.array(curves)), (ax_ret, np.array(returns))):
             with warnings.catch_warnings():  # grid points before a run's first validation are NaN
                 warnings.simplefilter("ignore", RuntimeWarning)
@@ -120,7 +145,7 @@ def main() -> None:
     fig.legend(handles, labels, loc="outside lower center", ncols=4, fontsize=8)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(args.out, dpi=110)
-    table = markdown_table(pd.DataFrame(rows))
+    table = learning_table(args.runs, args.per_run)
     print(table)
     if args.table:
         args.table.write_text(table + "\n")
