@@ -299,3 +299,12 @@ def test_presets_ship_inside_the_package():
     for algo in ALGORITHMS:
         assert (CONFIG_DIR / f"{algo}.yaml").is_file()
     assert "robust" in PRESETS
+
+
+def test_progress_bar_ends_at_its_total(tmp_path, capsys):
+    """The collector runs whole batches: the bar's total is what it collects, not the
+    requested frames it overshoots (600 requested, 3 batches of 256 collected)."""
+    result = train(smoke("ppo", total_frames=600, frames_per_batch=256), tmp_path / "run", progress=True)
+    assert result.frames == 768
+    last = capsys.readouterr().err.replace("\r", "\n").strip().splitlines()[-1]
+    assert "100%" in last and "768/768" in last, last

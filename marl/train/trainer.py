@@ -319,17 +319,18 @@ def train(config: TrainConfig, out: str | os.PathLike[str], *, resume: bool = Fa
         if remaining > 0:
             # A resumed off-policy run has its buffer back: no second warm-up.
             warmup = config.warmup_frames if algorithm.off_policy and counters["frames"] == 0 else 0
+            # Whole batches (the collector would round up anyway, with a warning).
+            collected = -(-remaining // config.frames_per_batch) * config.frames_per_batch
             collector = Collector(
                 env,
                 algorithm.collection_policy,
                 frames_per_batch=config.frames_per_batch,
-                # Whole batches (the collector would round up anyway, with a warning).
-                total_frames=-(-remaining // config.frames_per_batch) * config.frames_per_batch,
+                total_frames=collected,
                 init_random_frames=warmup or None,
                 auto_register_policy_transforms=False,
             )
             bar = tqdm(
-                total=config.total_frames, initial=counters["frames"], unit="frame", unit_scale=True,
+                total=counters["frames"] + collected, initial=counters["frames"], unit="frame", unit_scale=True,
                 desc=f"train {config.algo}", disable=not progress, file=sys.stderr,
             )
             start = time.perf_counter() - counters["wall_s"]
@@ -355,8 +356,8 @@ def train(config: TrainConfig, out: str | os.PathLike[str], *, resume: bool = Fa
                         counters["best_error_m"] = validation["error_mean_m"]
                         best_path = checkpoint(out / "best.pt", validation)
                 logs.write(row)
-                bar.update(frames)
                 bar.set_postfix(ret=f"{episode_return:.2f}", val=f"{counters['best_error_m']:.4f}m", refresh=False)
+                bar.update(frames)
                 if counters["iteration"] % config.checkpoint_every == 0:
                     logs.sync()
                     _save_resume(out, algorithm, counters)
