@@ -135,3 +135,20 @@ def test_user_errors_are_one_line_without_traceback(tmp_path, capsys):
         assert "weights_only=False" not in err
     with pytest.raises(FileNotFoundError):
         main(["--debug", "transfer", "--policy", str(tmp_path / "mian" / "best.pt")])
+
+
+def test_every_option_has_help_with_its_default():
+    import argparse
+
+    from marl.cli import _parser
+
+    parser = _parser()
+    (commands,) = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    missing = []
+    for name, sub in [("marl", parser), *commands.choices.items()]:
+        for action in sub._actions:
+            if isinstance(action, (argparse._HelpAction, argparse._VersionAction, argparse._SubParsersAction)) or action.required:
+                continue
+            if not action.help or "default" not in action.help:
+                missing.append(f"{name} {action.option_strings[0]}")
+    assert missing == [], f"options without help naming their default: {missing}"
