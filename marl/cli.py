@@ -51,8 +51,6 @@ __all__ = ["main"]
 
 
 def _rollout_command(args: argparse.Namespace) -> int:
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     trajectory = {"kind": args.trajectory}
     if args.trajectory == "spiral":
         trajectory["j_max"] = args.j_max
@@ -61,6 +59,8 @@ def _rollout_command(args: argparse.Namespace) -> int:
         marl.parallel_env(robot=robot, trajectory=trajectory, max_cycles=args.steps, render_mode="rgb_array")
         for robot in args.robots
     ]
+    out = Path(args.out)  # written once every robot and setting is known to be valid
+    out.mkdir(parents=True, exist_ok=True)
     rows = []
     with tqdm(total=sum(env.episode_length for env in envs), desc="rollout", unit="step", disable=args.quiet) as bar:
         for env in envs:
@@ -265,13 +265,17 @@ def _add_evaluate_parsers(commands) -> None:
 def _workspace_command(args: argparse.Namespace) -> int:
     import marl.workspace
 
+    # Every input is checked (robots by building them, resolution, plane and method by the
+    # first map) before anything is written.
+    robots = [marl.Robot(robot) for robot in args.robot]
+    maps = [
+        marl.workspace.analyze(robot, args.resolution, plane=args.plane, method=args.method, progress=not args.quiet)
+        for robot in robots
+    ]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     print(f"{'robot':<14}{'poses':>9}{'feasible':>10}{'no interf.':>12}{'no coll.':>10}{'usable':>8}{'stiffness kN/m (min-median)':>30}")
-    for robot in args.robot:
-        workspace_map = marl.workspace.analyze(
-            robot, args.resolution, plane=args.plane, method=args.method, progress=not args.quiet
-        )
+    for workspace_map in maps:
         stem = out / Path(workspace_map.robot).name
         workspace_map.save(stem.with_suffix(".npz"))
         figure = marl.workspace.plot(workspace_map)

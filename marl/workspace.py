@@ -194,11 +194,15 @@ def analyze(
     if method not in METHODS:
         raise _core.ConfigError(f"`method`: must be one of {METHODS}, got {method!r}")
     plane = _plane(plane)
-    bar, owned = _progress_bar(progress, robot.name)
+    # The bar opens at the core's first report, after it validated the resolution and plane.
+    bars: list = []
     callback = None
-    if bar is not None:
+    if progress not in (False, None):
 
         def callback(done: int, total: int) -> None:
+            if not bars:
+                bars.append(_progress_bar(progress, robot.name))
+            bar = bars[0][0]
             if bar.total != total:
                 bar.reset(total=total)
             bar.update(done - bar.n)
@@ -206,8 +210,9 @@ def analyze(
     try:
         raw = _core.workspace_map(robot._core, float(resolution), plane, method, callback)
     finally:
-        if owned:
-            bar.close()
+        for bar, owned in bars:
+            if owned:
+                bar.close()
     axes = tuple(raw["axes"])
     return WorkspaceMap(
         robot=robot.name,
@@ -224,12 +229,11 @@ def analyze(
 
 
 def _progress_bar(progress: bool | Any, name: str):
+    """(bar, whether this module owns it): a new tqdm bar for True, else the caller's."""
     if progress is True:
         from tqdm import tqdm
 
         return tqdm(desc=f"workspace {name}", unit="pose"), True
-    if progress is False or progress is None:
-        return None, False
     return progress, False
 
 

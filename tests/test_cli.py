@@ -137,6 +137,27 @@ def test_user_errors_are_one_line_without_traceback(tmp_path, capsys):
         main(["--debug", "transfer", "--policy", str(tmp_path / "mian" / "best.pt")])
 
 
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["train", "--preset", "smoke", "--set", "total_frames=-1"],
+        ["train", "--robot", "cdpr5", "--preset", "smoke"],
+        ["transfer", "--policy", "README.md"],
+        ["evaluate", "--robot", "cdpr5"],
+        ["workspace", "--robot", "cdpr4", "cdpr5"],
+        ["workspace", "--robot", "cdpr4", "--resolution", "-1"],
+        ["rollout", "--robots", "cdpr5"],
+    ],
+    ids=lambda argv: " ".join(argv[:3]),
+)
+def test_nothing_is_written_before_the_inputs_are_validated(tmp_path, capsys, argv):
+    out = tmp_path / "out"
+    assert main([*argv, "--out", str(out)]) == 2
+    assert not out.exists(), f"{argv} wrote {out} before failing"
+    captured = capsys.readouterr()
+    assert captured.out == "" and captured.err.count("\n") == 1, captured
+
+
 def test_every_option_has_help_with_its_default():
     import argparse
 

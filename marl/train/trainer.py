@@ -279,7 +279,6 @@ def train(config: TrainConfig, out: str | os.PathLike[str], *, resume: bool = Fa
         raise FileNotFoundError(f"{out} has no complete resume/ state to continue from; start the run without --resume")
     if not resume and (saved_state is not None or (out / "metrics.csv").exists()):
         raise FileExistsError(f"{out} already holds a run; pass resume=True (--resume) to continue it, or choose another folder")
-    out.mkdir(parents=True, exist_ok=True)
     if resume:
         saved = TrainConfig(**yaml.safe_load((out / "config.yaml").read_text()))
         changed = [
@@ -288,11 +287,12 @@ def train(config: TrainConfig, out: str | os.PathLike[str], *, resume: bool = Fa
         ]
         if changed:
             raise ValueError(f"cannot resume {out} with a different configuration (changed: {changed}); only total_frames may grow")
-    (out / "config.yaml").write_text(yaml.safe_dump(config.to_dict(), sort_keys=False))
 
     _seed_everything(config.seed)
-    env = make_training_env(config)
+    env = make_training_env(config)  # validates the robot and its overrides: nothing is written before
     algorithm = make_algorithm(config, env.base_env)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "config.yaml").write_text(yaml.safe_dump(config.to_dict(), sort_keys=False))
     counters = {"iteration": 0, "frames": 0, "wall_s": 0.0, "best_score": math.inf, "best_error_m": math.inf}
     if resume:
         counters = _load_resume(saved_state, algorithm)
