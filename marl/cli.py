@@ -145,6 +145,10 @@ def _train_command(args: argparse.Namespace) -> int:
 
     overrides = parse_overrides(args.set)
     overrides.update(robot=args.robot, reward_mode=args.reward_mode, seed=args.seed, policy=args.policy)
+    if args.collector is not None:
+        overrides.update(collector=args.collector, workers=args.workers or (1 if args.collector == "direct" else 2))
+    elif args.workers is not None:
+        overrides.update(collector="process", workers=args.workers)
     if args.observation is not None:
         overrides = deep_merge(overrides, {"env_overrides": {"observation": {"layout": args.observation}}})
     config = load_config(args.algo, args.preset, overrides)
@@ -188,6 +192,7 @@ def _transfer_command(args: argparse.Namespace) -> int:
 def _add_train_parsers(commands) -> None:
     from marl.train.config import (
         ALGORITHMS,
+        COLLECTORS,
         OBSERVATION_LAYOUTS,
         POLICIES,
         PRESETS,
@@ -208,6 +213,12 @@ def _add_train_parsers(commands) -> None:
         "length); default: the preset's (thesis unless it sets env_overrides.observation.layout)",
     )
     tr.add_argument("--seed", type=int, default=0, help="seed of the networks, the exploration and the training envs (default 0)")
+    tr.add_argument(
+        "--collector", choices=COLLECTORS, default=None,
+        help="direct: the env batch stepped in this process; process: --workers processes, each with its share of "
+        "num_envs (default: the preset's, direct)",
+    )
+    tr.add_argument("--workers", type=int, default=None, help="collection processes of --collector process (default 2 with it, else 1)")
     tr.add_argument("--out", default=None, help="run folder (default runs/<algo>_<preset>_<policy>_<robot>_<reward>_s<seed>)")
     tr.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="override any training setting, e.g. actor_lr=1e-4 env_overrides.mass=1.45 (default: none)")
     tr.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint (default: a new run)")

@@ -218,6 +218,12 @@ def test_configuration_errors_name_the_setting():
         load_config("td3", "fast", {"policy_delay": 0})
     with pytest.raises(ValueError, match="target_noise: must be >= 0"):
         load_config("td3", "fast", {"target_noise": -0.1})
+    with pytest.raises(ValueError, match="collector: choose one of direct, process"):
+        load_config("ppo", "smoke", {"collector": "ray"})
+    with pytest.raises(ValueError, match="workers: the direct collector"):
+        load_config("ppo", "smoke", {"workers": 2})
+    with pytest.raises(ValueError, match=r"num_envs \(16\) must be a multiple of workers \(3\)"):
+        load_config("ppo", "smoke", {"collector": "process", "workers": 3})
 
 
 @pytest.mark.parametrize("algo", ["ddpg", "sac", "ppo"])
@@ -308,3 +314,21 @@ def test_progress_bar_ends_at_its_total(tmp_path, capsys):
     assert result.frames == 768
     last = capsys.readouterr().err.replace("\r", "\n").strip().splitlines()[-1]
     assert "100%" in last and "768/768" in last, last
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+def test_process_collection_trains_reproducibly(tmp_path, algo):
+    """Two worker processes, each stepping half of the envs: the run learns from their
+    frames, and the same seed and worker count give the same run."""
+    config = smoke(algo, collector="process", workers=2)
+    runs = [train(config, tmp_path / f"run{i}", progress=False) for i in range(2)]
+    assert runs[0].frames == runs[1].frames >= config.total_frames
+    logs = [_metrics_without_wall_time(tmp_path / f"run{i}" / "metrics.csv") for i in range(2)]
+    assert logs[0] == logs[1]
+    assert any(row["loss_critic"] not in ("", "nan") and math.isfinite(float(row["loss_critic"])) for row in logs[0])
+
+
+def _metrics_without_wall_time(path):
+    """A metrics.csv without its wall-clock column."""
+    with open(path) as file:
+        return [{k: v for k, v in row.items() if k != "wall_s"} for row in csv.DictReader(file)]

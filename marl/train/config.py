@@ -20,11 +20,14 @@ import yaml
 from marl import _core
 from marl._util import deep_merge
 
-__all__ = ["ALGORITHMS", "CONFIG_DIR", "PRESETS", "TrainConfig", "load_config", "parse_overrides"]
+__all__ = ["ALGORITHMS", "COLLECTORS", "CONFIG_DIR", "PRESETS", "TrainConfig", "load_config", "parse_overrides"]
 
 ALGORITHMS = ("ddpg", "td3", "sac", "ppo")
 PRESETS = ("thesis", "fast", "robust", "smoke")
 POLICIES = ("actuator", "central")
+#: How frames are collected: ``direct``, the batch stepped in the training process;
+#: ``process``, ``workers`` processes each stepping its share of the envs (docs/training.md).
+COLLECTORS = ("direct", "process")
 #: Defaults of `marl transfer` (kept here: importing them must not import torch).
 TRANSFER_ROBOTS = ("cdpr4", "cdpr8", "cdpr8_crossed", "cdpr12")
 TRANSFER_MASSES = (0.5, 1.45, 2.0)
@@ -64,6 +67,10 @@ class TrainConfig:
     # -- collection --
     frames_per_batch: int = 2048
     total_frames: int = 1_000_000
+    #: :data:`COLLECTORS`; ``process`` splits the ``num_envs`` envs over ``workers``
+    #: processes (torchrl's MultiSyncCollector), each a batch of ``num_envs / workers``.
+    collector: str = "direct"
+    workers: int = 1
     # -- networks --
     hidden_units: int = 128
     hidden_layers: int = 2
@@ -145,6 +152,14 @@ class TrainConfig:
                 "residual_gain: a residual policy needs the actuator policy's length-error feature "
                 "(policy: actuator, difference_gain > 0)"
             )
+        if self.collector not in COLLECTORS:
+            raise ValueError(f"collector: choose one of {', '.join(COLLECTORS)}, got {self.collector!r}")
+        if isinstance(self.workers, bool) or not isinstance(self.workers, int) or self.workers < 1:
+            raise ValueError(f"workers: must be a positive integer, got {self.workers!r}")
+        if self.collector == "direct" and self.workers != 1:
+            raise ValueError(f"workers: the direct collector runs in this process (workers 1), got {self.workers}; use collector: process")
+        if self.num_envs % self.workers:
+            raise ValueError(f"num_envs ({self.num_envs}) must be a multiple of workers ({self.workers}): each worker steps an equal share")
         if self.frames_per_batch % self.num_envs:
             raise ValueError(
                 f"frames_per_batch ({self.frames_per_batch}) must be a multiple of num_envs ({self.num_envs}): "

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import functools
 import io
 import math
 import os
@@ -43,7 +44,7 @@ from typing import Any
 import numpy as np
 import torch
 import yaml
-from torchrl.collectors import Collector
+from torchrl.collectors import Collector, MultiSyncCollector
 from torchrl.envs import RewardSum, TransformedEnv
 from tqdm import tqdm
 
@@ -80,19 +81,42 @@ class TrainResult:
     final_checkpoint: Path
 
 
-def make_training_env(config: TrainConfig) -> TransformedEnv:
-    """The batched env of a run, summing each cable's episode return for the logs."""
+def make_training_env(config: TrainConfig, worker: bool = False) -> TransformedEnv:
+    """The batched env of a run, summing each cable's episode return for the logs; with
+    ``worker``, one process worker's share of it, stepped in that worker's thread (the
+    processes are the parallelism; the collector seeds it)."""
     env = CDPREnv(
         config.robot,
-        num_envs=config.num_envs,
+        num_envs=config.num_envs // config.workers if worker else config.num_envs,
         reward_mode=config.reward_mode,
         trajectory=config.training_trajectory,
         max_cycles=config.max_cycles,
         seed=config.seed,
+        num_threads=1 if worker else None,
         return_central_observation=config.policy == "central",
         **config.env_overrides,
     )
     return TransformedEnv(env, RewardSum(in_keys=[(GROUP, "reward")], out_keys=[_EPISODE_RETURN]))
+
+
+def make_collector(config: TrainConfig, env: TransformedEnv, policy: Any, total_frames: int, init_random_frames: int | None):
+    """torchrl's collector for ``config.collector``: ``direct`` steps ``env``; ``process``
+    starts ``config.workers`` processes, each with its share of the envs, seeded from
+    ``config.seed`` in worker order (a run is reproducible for a seed and worker count),
+    and returns their frames concatenated along the env dimension."""
+    common = dict(
+        frames_per_batch=config.frames_per_batch,
+        total_frames=total_frames,
+        init_random_frames=init_random_frames,
+        auto_register_policy_transforms=False,
+    )
+    if config.collector == "direct":
+        return Collector(env, policy, **common)
+    collector = MultiSyncCollector(
+        [functools.partial(make_training_env, config, True)] * config.workers, policy, cat_results=0, use_buffers=True, **common
+    )
+    collector.set_seed(config.seed)
+    return collector
 
 
 def validate_policy(module: torch.nn.Module, config: TrainConfig) -> dict[str, Any]:
@@ -321,14 +345,7 @@ def train(config: TrainConfig, out: str | os.PathLike[str], *, resume: bool = Fa
             warmup = config.warmup_frames if algorithm.off_policy and counters["frames"] == 0 else 0
             # Whole batches (the collector would round up anyway, with a warning).
             collected = -(-remaining // config.frames_per_batch) * config.frames_per_batch
-            collector = Collector(
-                env,
-                algorithm.collection_policy,
-                frames_per_batch=config.frames_per_batch,
-                total_frames=collected,
-                init_random_frames=warmup or None,
-                auto_register_policy_transforms=False,
-            )
+            collector = make_collector(config, env, algorithm.collection_policy, collected, warmup or None)
             bar = tqdm(
                 total=counters["frames"] + collected, initial=counters["frames"], unit="frame", unit_scale=True,
                 desc=f"train {config.algo}", disable=not progress, file=sys.stderr,
