@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import functools
 import os
-from collections.abc import Mapping
+import threading
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
-__all__ = ["atomic_write_text", "deep_merge", "fsync_tree", "in_use_error"]
+__all__ = ["atomic_write_text", "deep_merge", "exclusive", "fsync_tree", "in_use_error"]
 
 
 def deep_merge(base: Mapping[str, Any], update: Mapping[str, Any]) -> dict[str, Any]:
@@ -44,15 +46,38 @@ def atomic_write_text(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-def in_use_error(error: RuntimeError, owner: object) -> Exception:
-    """The exception to raise for ``error`` from a core env or batch call: pyo3 refuses a
-    call on an object another thread is using (its "Already borrowed" error) before the
-    call does anything, which this names; other errors pass through unchanged."""
-    if not str(error).startswith("Already"):
-        return error
+def _in_use(owner: object) -> Exception:
     from marl import EnvStateError
 
     return EnvStateError(
         f"{type(owner).__name__} is being used by another thread: an env or batch steps in one thread "
         "at a time (this call did nothing); give each thread its own"
     )
+
+
+def exclusive(method: Callable) -> Callable:
+    """One call of the decorated methods of an object at a time: a call that finds another
+    thread inside one fails at once with EnvStateError and does nothing. The whole call is
+    covered (the core step and the reads of its outputs after it), which pyo3's own check
+    of each core call alone does not give."""
+
+    @functools.wraps(method)
+    def guarded(self, *args, **kwargs):
+        lock = self.__dict__.setdefault("_exclusive_lock", threading.Lock())  # setdefault is atomic
+        if not lock.acquire(blocking=False):
+            raise _in_use(self)
+        try:
+            return method(self, *args, **kwargs)
+        finally:
+            lock.release()
+
+    return guarded
+
+
+def in_use_error(error: RuntimeError, owner: object) -> Exception:
+    """The exception to raise for ``error`` from a core env or batch call: pyo3 refuses a
+    call on an object another thread is using (its "Already borrowed" error) before the
+    call does anything, which this names; other errors pass through unchanged."""
+    if not str(error).startswith("Already"):
+        return error
+    return _in_use(owner)

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from marl import _core
-from marl._util import in_use_error
+from marl._util import exclusive, in_use_error
 from marl.envs.cdpr import INFO_KEYS, episode_infos
 from marl.envs.spec import EnvSpec, check_positive_integer, check_seed
 from marl.robot import Robot
@@ -135,6 +135,7 @@ class CDPRBatch:
 
     # -- episode --------------------------------------------------------------------
 
+    @exclusive
     def reset(self, seed: int | None = None, *, env_mask: Any = None):
         """Reset every env (or those where ``env_mask``, bool ``(num_envs,)``, is true);
         with a seed, env ``i`` is reseeded with ``env_seed(seed, i)``, without one its RNG
@@ -158,6 +159,7 @@ class CDPRBatch:
                 raise in_use_error(error, self) from None
         return self._out(self._buffers["observation"]), self._out_infos()
 
+    @exclusive
     def step(self, actions: Any):
         """Step every env. Returns ``(observations, rewards, terminated, truncated,
         infos)``: arrays ``(num_envs, n_cables, 6)``, ``(num_envs, n_cables)`` x 3 and a

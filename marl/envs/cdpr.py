@@ -25,7 +25,7 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from marl import _core
-from marl._util import in_use_error
+from marl._util import exclusive, in_use_error
 from marl.envs.spec import EnvSpec, check_integer, check_seed
 from marl.robot import Robot
 
@@ -172,6 +172,7 @@ class CDPRParallelEnv(ParallelEnv):
         """Steps an episode lasts unless terminated early."""
         return self._core.episode_length
 
+    @exclusive
     def reset(self, seed: int | None = None, options: dict | None = None):
         if seed is not None:
             seed = check_seed(seed)
@@ -193,6 +194,7 @@ class CDPRParallelEnv(ParallelEnv):
             self._record(packed)
         return observations, infos
 
+    @exclusive
     def step(self, actions: Mapping[str, Any]):
         if not self.agents:
             raise _core.EnvStateError(

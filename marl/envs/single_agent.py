@@ -19,7 +19,7 @@ import numpy as np
 from gymnasium import spaces
 
 from marl import _core
-from marl._util import in_use_error
+from marl._util import exclusive, in_use_error
 from marl.envs.cdpr import check_infos, episode_infos, make_renderer, record_frame
 from marl.envs.spec import EnvSpec, check_seed
 from marl.robot import Robot
@@ -61,6 +61,7 @@ class CDPRSingleAgentEnv(gymnasium.Env):
         self.action_space = spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float32)
         self._renderer = make_renderer(self.robot, render_mode, self.metadata["render_fps"])
 
+    @exclusive
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         seed = None if seed is None else check_seed(seed)  # before gymnasium's own rule
         super().reset(seed=seed)
@@ -77,6 +78,7 @@ class CDPRSingleAgentEnv(gymnasium.Env):
         }
         return self._core.central_observation(), _info(packed, self._core, self._episode)
 
+    @exclusive
     def step(self, action):
         array = np.asarray(action)
         if array.dtype.kind not in "fiu":
