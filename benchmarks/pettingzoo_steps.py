@@ -38,11 +38,13 @@ def _dict_api(robot: str, actions: np.ndarray) -> float:
 
 def _binding(robot: str, actions: np.ndarray) -> float:
     core = marl._core.Env(marl.Robot(robot)._core, "collaborative", "random", 1000, 0)
+    out = core.buffers()
+    terminated, truncated = out["terminated"], out["truncated"]
     core.reset(0)
     start = time.perf_counter()
     for row in actions:
-        out = core.step(row)
-        if out[5] or out[6]:
+        core.step(row)
+        if terminated or truncated:
             core.reset()
     return len(actions) / (time.perf_counter() - start)
 

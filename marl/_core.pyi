@@ -12,16 +12,6 @@ class InternalError(RuntimeError): ...
 
 def _force_panic() -> None: ...
 
-StepResult = tuple[
-    npt.NDArray[np.float32],  # observation (n, len(Robot.observation_entries))
-    npt.NDArray[np.float64],  # reward (n,)
-    npt.NDArray[np.float64],  # (7, n): cable_length, target_length, current, tension, set_speed, action, saturated
-    npt.NDArray[np.float64],  # (3, dof): ee_position, ee_velocity, target_position
-    float,  # tracking_error
-    bool,  # terminated
-    bool,  # truncated
-]
-
 class Robot:
     def __init__(self, robot: str, overrides: dict[str, Any] | None = None) -> None: ...
     name: str
@@ -57,19 +47,14 @@ class Robot:
     def stiffness(self, position: list[float]) -> float: ...
 
 class Env:
+    """One robot; its outputs are one row of a batch's."""
+
     def __init__(self, robot: Robot, reward_mode: str, trajectory: str, max_cycles: int, seed: int) -> None: ...
-    def reset(self, seed: int | None = None) -> StepResult: ...
-    def step(self, actions: npt.NDArray[np.float64]) -> StepResult: ...
-    def winding_speed(self) -> npt.NDArray[np.float64]: ...
-    def state(self) -> npt.NDArray[np.float32]: ...
-    def central_observation(self) -> npt.NDArray[np.float32]: ...
-    def episode_parameters(self) -> npt.NDArray[np.float64]:
-        """What this episode drew (Robot.episode_parameter_names), set at reset."""
-    def checks(
-        self,
-    ) -> tuple[bool, float, bool, bool, bool, float, list[bool]]:
-        """(interference, min_cable_distance, ee_collision, obstacle_collision,
-        wrench_feasible, capacity_margin, slack per cable) of the last reset/step."""
+    def reset(self, seed: int | None = None) -> None: ...
+    def step(self, actions: npt.NDArray[np.float64]) -> None: ...
+    def buffers(self) -> dict[str, npt.NDArray[Any]]:
+        """Zero-copy views by output name (output_fields()), overwritten in place by every
+        reset/step: one row of Batch.buffers(), without the env axis (scalars 0-d)."""
     steps: int
     episode_length: int
     max_cycles: int
@@ -112,13 +97,14 @@ class Batch:
     def step(self, actions: npt.NDArray[np.float32]) -> None:
         """actions: float32, C-contiguous, (num_envs, n_cables). Releases the GIL."""
     def buffers(self) -> dict[str, npt.NDArray[Any]]:
-        """Zero-copy views, overwritten in place by every reset/step: observation
-        (N, n, 6) f32; reward, cable_length, target_length, current, tension, set_speed,
-        action (N, n) f64; saturated, slack (N, n) bool; ee_position, ee_velocity,
-        target_position (N, dof) f64; tracking_error, min_cable_distance, capacity_margin
-        (N,) f64; interference, ee_collision, obstacle_collision, wrench_feasible,
-        terminated, truncated (N,) bool; central_observation (N, 4 dof + n), state
-        (N, 5 dof + n) f32; episode_parameters (N, len(Robot.episode_parameter_names)) f64."""
+        """Zero-copy views by output name (output_fields()), overwritten in place by every
+        reset/step: observation (N, n, len(Robot.observation_entries)) f32; reward,
+        cable_length, target_length, current, tension, set_speed, action, winding_speed
+        (N, n) f64; saturated, slack (N, n) bool; ee_position, ee_velocity, target_position
+        (N, dof) f64; tracking_error, min_cable_distance, capacity_margin (N,) f64;
+        interference, ee_collision, obstacle_collision, wrench_feasible, terminated,
+        truncated (N,) bool; central_observation (N, 4 dof + n), state (N, 5 dof + n) f32;
+        episode_parameters (N, len(Robot.episode_parameter_names)) f64."""
     def final_buffers(self) -> dict[str, npt.NDArray[Any]] | None:
         """As buffers(), for the step that ended each env's last episode (auto_reset only)."""
     def steps(self) -> npt.NDArray[np.uint64]: ...
@@ -139,6 +125,10 @@ def check_env_options(reward_mode: str, trajectory: str, max_cycles: int) -> Non
 def observation_layouts() -> list[tuple[str, list[str]]]: ...
 def episode_scalar_parameters() -> list[str]: ...
 def central_dims(n: int, dof: int) -> tuple[int, int]: ...
+def output_fields() -> list[dict[str, Any]]:
+    """The core's outputs in table order: name, dtype ("f32", "f64", "bool"), shape
+    ("scalar", "cable", "observation", "point", "central_observation", "state",
+    "episode_parameters"), info (bool: reported among the env APIs' infos), doc."""
 def workspace_map(
     robot: Robot,
     resolution: float,

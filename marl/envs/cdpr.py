@@ -29,18 +29,22 @@ from marl._util import exclusive, in_use_error
 from marl.envs.spec import EnvSpec, check_integer, check_seed
 from marl.robot import Robot
 
-__all__ = ["CDPRParallelEnv", "EPISODE_INFO_KEYS", "INFO_KEYS", "ROBOT_INFO_KEYS", "episode_infos"]
+__all__ = [
+    "CDPRParallelEnv",
+    "EPISODE_INFO_KEYS",
+    "INFO_KEYS",
+    "OUTPUT_FIELDS",
+    "ROBOT_INFO_KEYS",
+    "episode_infos",
+    "info_views",
+]
 
-_EE_INFO_KEYS = ("ee_position", "ee_velocity", "target_position", "tracking_error")
-# The robot-wide checks of docs/model.md §8.
-_CHECK_INFO_KEYS = (
-    "interference",
-    "min_cable_distance",
-    "ee_collision",
-    "obstacle_collision",
-    "wrench_feasible",
-    "capacity_margin",
-)
+#: What a step reports, from the core's one table (rust/cdpr/src/outputs.rs), in its
+#: order: dicts of ``name``, ``dtype``, ``shape`` (``"cable"``: one value per cable,
+#: ``"scalar"``, ``"point"``: dof coordinates, ...), ``info`` (reported among the infos)
+#: and ``doc``. ``_core.Env.buffers()`` and ``_core.Batch.buffers()`` hold one array each.
+OUTPUT_FIELDS: tuple[dict[str, Any], ...] = tuple(_core.output_fields())
+_INFO_FIELDS = tuple(f for f in OUTPUT_FIELDS if f["info"])
 
 #: What an episode drew (docs/model.md §9), as infos set at reset: the robot-wide
 #: parameters (``episode_mass``, ``episode_observation_noise``, ...,
@@ -51,21 +55,17 @@ EPISODE_INFO_KEYS = (*_EPISODE_ROBOT_KEYS, "episode_anchor_offset", "episode_att
 
 #: The infos that are one value per robot (the same in every agent's dict); the other
 #: keys of INFO_KEYS are the agent's own cable's.
-ROBOT_INFO_KEYS = (*_EE_INFO_KEYS, *_CHECK_INFO_KEYS, *_EPISODE_ROBOT_KEYS)
+ROBOT_INFO_KEYS = (*(f["name"] for f in _INFO_FIELDS if f["shape"] != "cable"), *_EPISODE_ROBOT_KEYS)
 
-#: Keys of every agent's info dict (all present from reset on).
-INFO_KEYS = (
-    *_EE_INFO_KEYS,
-    "cable_length",
-    "target_length",
-    "current",
-    "tension",
-    "set_speed",
-    "saturated",
-    "slack",  # per cable, from the checks too
-    *_CHECK_INFO_KEYS,
-    *EPISODE_INFO_KEYS,
-)
+#: Keys of every agent's info dict (all present from reset on): the core's info outputs
+#: (end effector, per-cable measurements, the checks of docs/model.md §8), then the draws.
+INFO_KEYS = (*(f["name"] for f in _INFO_FIELDS), *EPISODE_INFO_KEYS)
+
+
+def info_views(buffers: Mapping[str, np.ndarray]) -> list[tuple[str, np.ndarray, bool]]:
+    """(key, view, per cable) of the core's info outputs among ``buffers``, in INFO_KEYS
+    order."""
+    return [(f["name"], buffers[f["name"]], f["shape"] == "cable") for f in _INFO_FIELDS]
 
 
 def episode_infos(robot: Robot, parameters: np.ndarray) -> dict[str, np.ndarray]:
@@ -125,6 +125,9 @@ class CDPRParallelEnv(ParallelEnv):
         self.reward_mode = spec.reward_mode
         self.render_mode = render_mode
         self._core = spec.core_env(secrets.randbits(64))
+        # Views of the core's outputs, made once: every reset and step refills them in place.
+        self._buffers = self._core.buffers()
+        self._info_views = info_views(self._buffers)
         self.possible_agents: list[str] = self.robot.cable_names
         self.agents: list[str] = []
         self._index = {agent: k for k, agent in enumerate(self.possible_agents)}
@@ -177,21 +180,21 @@ class CDPRParallelEnv(ParallelEnv):
         if seed is not None:
             seed = check_seed(seed)
         try:
-            packed = self._core.reset(seed)
+            self._core.reset(seed)
         except RuntimeError as error:
             raise in_use_error(error, self) from None
         self.agents = self.possible_agents[:]
         self._episode_over = False
-        episode = episode_infos(self.robot, self._core.episode_parameters())
+        episode = episode_infos(self.robot, self._buffers["episode_parameters"].copy())
         # Each agent sees the robot-wide draws and its own cable's offsets.
         self._episode = [
             {key: (value[k] if key not in ROBOT_INFO_KEYS else float(value)) for key, value in episode.items()}
             for k in range(self.robot.n_cables)
         ]
-        observations, _, infos = self._unpack(packed)
+        observations, _, infos = self._unpack()
         if self._renderer is not None:
             self._renderer.reset()
-            self._record(packed)
+            record_frame(self._renderer, self._buffers)
         return observations, infos
 
     @exclusive
@@ -202,18 +205,18 @@ class CDPRParallelEnv(ParallelEnv):
             )
         self._gather(actions)
         try:
-            packed = self._core.step(self._actions)
+            self._core.step(self._actions)
         except RuntimeError as error:
             raise in_use_error(error, self) from None
-        observations, rewards, infos = self._unpack(packed)
-        terminated, truncated = packed[5], packed[6]
+        observations, rewards, infos = self._unpack()
+        terminated, truncated = self._buffers["terminated"].item(), self._buffers["truncated"].item()
         terminations = dict.fromkeys(self.agents, terminated)
         truncations = dict.fromkeys(self.agents, truncated)
         if terminated or truncated:
             self.agents = []
             self._episode_over = True
         if self._renderer is not None:
-            self._record(packed)
+            record_frame(self._renderer, self._buffers)
             if self.render_mode == "human":
                 self._renderer.render()
         return observations, rewards, terminations, truncations, infos
@@ -241,43 +244,30 @@ class CDPRParallelEnv(ParallelEnv):
             bad = [self.possible_agents[k] for k in np.flatnonzero(~np.isfinite(buffer))]
             raise ValueError(f"actions of {bad} are not finite: {buffer[~np.isfinite(buffer)].tolist()}")
 
-    def _unpack(self, packed):
-        obs, reward, cable, ee, tracking_error, _, _ = packed
-        agents = self.possible_agents
-        observations = dict(zip(agents, obs))
-        rewards = dict(zip(agents, reward.tolist()))
-        ee_position, ee_velocity, target_position = ee
-        length, target_length, current, tension, set_speed, _, saturated = cable.tolist()
-        checks, slack = check_infos(self._core)
+    def _unpack(self):
+        """Observations, rewards and infos of the last reset/step, as objects of their own
+        (the buffers are overwritten by the next step)."""
+        b, agents, n = self._buffers, self.possible_agents, self.robot.n_cables
+        observations = dict(zip(agents, b["observation"].copy()))
+        rewards = dict(zip(agents, b["reward"].tolist()))
+        # One column per info key: each cable's own values, or the robot's value for all.
+        columns = [
+            view.tolist() if per_cable else [view.copy() if view.ndim else view.item()] * n
+            for _, view, per_cable in self._info_views
+        ]
+        keys = [key for key, _, _ in self._info_views]
         infos = {
-            agent: {
-                "ee_position": ee_position,
-                "ee_velocity": ee_velocity,
-                "target_position": target_position,
-                "tracking_error": tracking_error,
-                "cable_length": length[k],
-                "target_length": target_length[k],
-                "current": current[k],
-                "tension": tension[k],
-                "set_speed": set_speed[k],
-                "saturated": saturated[k] > 0.5,
-                "slack": slack[k],
-                **checks,
-                **self._episode[k],
-            }
-            for k, agent in enumerate(agents)
+            agent: {**dict(zip(keys, values)), **episode}
+            for agent, values, episode in zip(agents, zip(*columns), self._episode)
         }
         return observations, rewards, infos
 
     def state(self) -> np.ndarray:
         """Centralised state: (X_t, X_t-1, e_t, e_t-1, I_t) of thesis eq. 5.1 plus the
         target position, normalised to [-1, 1], without observation noise."""
-        return self._core.state()
+        return self._buffers["state"].copy()
 
     # -- rendering ------------------------------------------------------------------
-
-    def _record(self, packed) -> None:
-        record_frame(self._renderer, packed)
 
     def render(self):
         if self.render_mode is None:
@@ -301,25 +291,9 @@ def make_renderer(robot: Robot, render_mode: str | None, fps: float):
     return Renderer(robot, render_mode, fps=fps)
 
 
-def record_frame(renderer, packed) -> None:
-    """Hand one step's end-effector, target and tensions to the renderer."""
-    cable, ee = packed[2], packed[3]
-    renderer.record(ee[0], ee[2], cable[3])
-
-
-def check_infos(core: _core.Env) -> tuple[dict[str, Any], list[bool]]:
-    """The checks of the last reset/step (docs/model.md §8): the robot-wide ones as a dict,
-    and ``slack`` per cable. Checks switched off in the config read False / NaN."""
-    interference, distance, ee_collision, obstacle_collision, feasible, margin, slack = core.checks()
-    robot_wide = {
-        "interference": interference,
-        "min_cable_distance": distance,
-        "ee_collision": ee_collision,
-        "obstacle_collision": obstacle_collision,
-        "wrench_feasible": feasible,
-        "capacity_margin": margin,
-    }
-    return robot_wide, slack
+def record_frame(renderer, buffers: Mapping[str, np.ndarray]) -> None:
+    """Hand the last reset/step's end effector, target and tensions to the renderer."""
+    renderer.record(buffers["ee_position"].copy(), buffers["target_position"].copy(), buffers["tension"].copy())
 
 
 def _scalar_action(agent: str, action: Any) -> float:

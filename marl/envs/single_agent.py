@@ -20,7 +20,7 @@ from gymnasium import spaces
 
 from marl import _core
 from marl._util import exclusive, in_use_error
-from marl.envs.cdpr import check_infos, episode_infos, make_renderer, record_frame
+from marl.envs.cdpr import episode_infos, info_views, make_renderer, record_frame
 from marl.envs.spec import EnvSpec, check_seed
 from marl.robot import Robot
 
@@ -55,6 +55,9 @@ class CDPRSingleAgentEnv(gymnasium.Env):
         self.robot = spec.robot
         self.render_mode = render_mode
         self._core = spec.core_env(secrets.randbits(64))
+        # Views of the core's outputs, made once: every reset and step refills them in place.
+        self._buffers = self._core.buffers()
+        self._info_views = info_views(self._buffers)
         n, dof = self.robot.n_cables, self.robot.dof
         obs_dim = _core.central_dims(n, dof)[0]
         self.observation_space = spaces.Box(-1.0, 1.0, shape=(obs_dim,), dtype=np.float32)
@@ -66,17 +69,17 @@ class CDPRSingleAgentEnv(gymnasium.Env):
         seed = None if seed is None else check_seed(seed)  # before gymnasium's own rule
         super().reset(seed=seed)
         try:
-            packed = self._core.reset(seed)
+            self._core.reset(seed)
         except RuntimeError as error:
             raise in_use_error(error, self) from None
         if self._renderer is not None:
             self._renderer.reset()
-            record_frame(self._renderer, packed)
+            record_frame(self._renderer, self._buffers)
         self._episode = {
             key: value.copy() if value.ndim else float(value)
-            for key, value in episode_infos(self.robot, self._core.episode_parameters()).items()
+            for key, value in episode_infos(self.robot, self._buffers["episode_parameters"]).items()
         }
-        return self._core.central_observation(), _info(packed, self._core, self._episode)
+        return self._buffers["central_observation"].copy(), self._info()
 
     @exclusive
     def step(self, action):
@@ -86,15 +89,24 @@ class CDPRSingleAgentEnv(gymnasium.Env):
         if array.shape != self.action_space.shape:
             raise ValueError(f"action must have shape {self.action_space.shape} (one set speed per cable), got {array.shape}")
         try:
-            packed = self._core.step(array.astype(np.float64))
+            self._core.step(array.astype(np.float64))
         except RuntimeError as error:
             raise in_use_error(error, self) from None
+        b = self._buffers
         if self._renderer is not None:
-            record_frame(self._renderer, packed)
+            record_frame(self._renderer, b)
             if self.render_mode == "human":
                 self._renderer.render()
-        reward = float(packed[1][0])  # collaborative: every cable carries the same reward
-        return self._core.central_observation(), reward, packed[5], packed[6], _info(packed, self._core, self._episode)
+        reward = b["reward"][0].item()  # collaborative: every cable carries the same reward
+        observation = b["central_observation"].copy()
+        return observation, reward, b["terminated"].item(), b["truncated"].item(), self._info()
+
+    def _info(self) -> dict[str, Any]:
+        """The core's info outputs as arrays over the cables and robot-wide values, copied
+        out of the buffers, and the episode's draws."""
+        info = {key: view.copy() if view.ndim else view.item() for key, view, _ in self._info_views}
+        info.update(self._episode)
+        return info
 
     def render(self):
         if self.render_mode is None:
@@ -104,26 +116,6 @@ class CDPRSingleAgentEnv(gymnasium.Env):
     def close(self) -> None:
         if self._renderer is not None:
             self._renderer.close()
-
-
-def _info(packed, core: _core.Env, episode: dict[str, Any]) -> dict[str, Any]:
-    _, _, cable, ee, tracking_error, _, _ = packed
-    checks, slack = check_infos(core)
-    return {
-        "ee_position": ee[0],
-        "ee_velocity": ee[1],
-        "target_position": ee[2],
-        "tracking_error": tracking_error,
-        "cable_length": cable[0],
-        "target_length": cable[1],
-        "current": cable[2],
-        "tension": cable[3],
-        "set_speed": cable[4],
-        "saturated": cable[6] > 0.5,
-        "slack": np.array(slack, dtype=bool),
-        **checks,
-        **episode,
-    }
 
 
 def single_agent_env(**kwargs) -> CDPRSingleAgentEnv:

@@ -7,7 +7,7 @@ an :class:`Evaluation` holding the per-step records; :func:`evaluate` does the s
 returns the summary table, writing every artefact when given a folder.
 
 Episodes are stepped through the core (``marl._core.Env``) directly, not the PettingZoo
-dict layer; one env per condition, a batch of one. The controllers already take a batch
+dict layer; one env per condition, a batch of one, read by output name. The controllers already take a batch
 (:class:`marl.eval.ObservationBatch`), so a batched core can replace the loop in
 :func:`_run_episode` without touching them.
 """
@@ -275,41 +275,42 @@ def _episode_cap(robot: Robot, trajectory: str, max_cycles: int | None) -> int:
     return len(path) - 1 if path is not None else _UNBOUNDED_STEPS
 
 
+#: The per-cable outputs a run records each step (besides the end effector's).
+_RECORDED_PER_CABLE = ("current", "tension", "set_speed", "action", "saturated")
+
+
 def _run_episode(controller: Controller, env: _core.Env, run: Run) -> None:
     """One episode of ``controller`` on ``env`` (reset with the run's seed), recorded in
     ``run``."""
     n, dof = run.n_cables, run.dof
     steps = env.episode_length
+    out = env.buffers()  # views, refilled in place by every reset and step
     error = np.empty(steps)
     ee = np.empty((steps, dof))
     target = np.empty((steps, dof))
-    per_cable = {name: np.empty((steps, n)) for name in ("current", "tension", "set_speed", "action", "saturated")}
-    packed = env.reset(run.seed)
+    per_cable = {name: np.empty((steps, n), dtype=out[name].dtype) for name in _RECORDED_PER_CABLE}
+    env.reset(run.seed)
     done = 0
     terminated = False
     while done < steps:
-        observation, _, cable, ee_block, _, _, _ = packed
+        # Copies: a controller may keep what it was given.
         batch = ObservationBatch(
-            observation=observation[None],
-            central_observation=env.central_observation()[None],
-            cable_length=cable[0][None],
-            current=cable[2][None],
-            set_speed=cable[4][None],
-            winding_speed=env.winding_speed()[None],
-            target_position=ee_block[2][None],
+            observation=out["observation"][None].copy(),
+            central_observation=out["central_observation"][None].copy(),
+            cable_length=out["cable_length"][None].copy(),
+            current=out["current"][None].copy(),
+            set_speed=out["set_speed"][None].copy(),
+            winding_speed=out["winding_speed"][None].copy(),
+            target_position=out["target_position"][None].copy(),
         )
-        actions = _checked_actions(controller, controller.act(batch), n)
-        packed = env.step(actions)
-        _, _, cable, ee_block, tracking_error, terminated, truncated = packed
-        error[done] = tracking_error
-        ee[done] = ee_block[0]
-        target[done] = ee_block[2]
-        per_cable["current"][done] = cable[2]
-        per_cable["tension"][done] = cable[3]
-        per_cable["set_speed"][done] = cable[4]
-        per_cable["action"][done] = cable[5]
-        per_cable["saturated"][done] = cable[6]
+        env.step(_checked_actions(controller, controller.act(batch), n))
+        error[done] = out["tracking_error"]
+        ee[done] = out["ee_position"]
+        target[done] = out["target_position"]
+        for name, record in per_cable.items():
+            record[done] = out[name]
         done += 1
+        terminated, truncated = out["terminated"].item(), out["truncated"].item()
         if terminated or truncated:
             break
     run.status = "terminated" if terminated else "completed"
@@ -320,7 +321,7 @@ def _run_episode(controller: Controller, env: _core.Env, run: Run) -> None:
     run.tension = per_cable["tension"][:done]
     run.set_speed = per_cable["set_speed"][:done]
     run.action = per_cable["action"][:done]
-    run.saturated = per_cable["saturated"][:done] > 0.5
+    run.saturated = per_cable["saturated"][:done]
 
 
 def _checked_actions(controller: Controller, actions: Any, n: int) -> np.ndarray:

@@ -34,7 +34,7 @@ fn main() {
     let mut batch = Batch::new(Arc::clone(&robot), options, batch_options, None).expect("batch");
     batch.reset(None).expect("reset");
     let n = robot.n_cables();
-    let hold: Vec<f32> = batch.outputs().cable()[4 * n..5 * n].iter().map(|u| (u / 50.0) as f32).collect();
+    let hold: Vec<f32> = batch.outputs().set_speed()[..n].iter().map(|u| (u / 50.0) as f32).collect();
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     // A few distinct action arrays, prepared before timing.
     let actions: Vec<Vec<f32>> =

@@ -35,9 +35,8 @@ fn main() {
             steps = 0;
             loop {
                 let out = env.outputs();
-                let (lengths, target) = (out.cable_length.clone(), out.target_position);
                 let start = Instant::now();
-                pid.act(&lengths, env.winding_speed(), &target, &mut actions).expect("act");
+                pid.act(out.cable_length, out.winding_speed, &out.target_position, &mut actions).expect("act");
                 let acted = Instant::now();
                 let out = env.step(&actions).expect("step");
                 step += acted.elapsed().as_secs_f64();

@@ -2,9 +2,9 @@
 //!
 //! A [`Batch`] holds `num_envs` [`EnvState`]s that share one robot and one set of
 //! options, and writes their outputs into structure-of-arrays buffers allocated once
-//! ([`BatchOutputs`]: observations `[num_envs, n, obs_dim]`, rewards `[num_envs, n]`, ...;
-//! quantities of one shape and type share a buffer, named by the `*_FIELDS` lists),
-//! so that a binding can hand them out as arrays without copying. A step validates every
+//! ([`BatchOutputs`], one buffer per field of [`crate::outputs`]: observations
+//! `[num_envs, n, obs_dim]`, rewards `[num_envs, n]`, ...), so that a binding can hand
+//! them out as arrays without copying. A step validates every
 //! action first (a bad one rejects the whole call and advances no env), then steps the
 //! envs in parallel with rayon through the same [`EnvState::step`] the single
 //! [`crate::Env`] uses; nothing is allocated per step.
@@ -31,21 +31,10 @@ use std::sync::{Arc, OnceLock};
 
 use rayon::prelude::*;
 
-use crate::env::{central_observation_dim, check_actions, state_dim, EnvOptions, EnvState, Outputs, OutputsMut};
+use crate::env::{check_actions, EnvOptions, EnvState};
 use crate::error::{BatchError, ConfigError, EnvError};
-use crate::randomize::parameter_dim;
-use crate::robot::{Robot, Vec3};
-
-/// Per-cable quantities in the `cable` buffer, in this order (each `[num_envs, n]`).
-pub const CABLE_FIELDS: [&str; 6] = ["cable_length", "target_length", "current", "tension", "set_speed", "action"];
-/// Per-cable flags in the `cable_flags` buffer, in this order (each `[num_envs, n]`).
-pub const CABLE_FLAG_FIELDS: [&str; 2] = ["saturated", "slack"];
-/// 3D vectors in the `ee` buffer, in this order (each `[num_envs, 3]`, x, y, z).
-pub const EE_FIELDS: [&str; 3] = ["ee_position", "ee_velocity", "target_position"];
-/// Per-env check flags in the `check_flags` buffer, in this order (each `[num_envs]`).
-pub const CHECK_FLAG_FIELDS: [&str; 4] = ["interference", "ee_collision", "obstacle_collision", "wrench_feasible"];
-/// Per-env check values in the `check_values` buffer, in this order (each `[num_envs]`).
-pub const CHECK_VALUE_FIELDS: [&str; 2] = ["min_cable_distance", "capacity_margin"];
+use crate::outputs::{BatchOutputs, OutputDims, OutputsMut};
+use crate::robot::Robot;
 
 /// Fewest envs one rayon task steps: below this, splitting costs more than it saves.
 const MIN_ENVS_PER_TASK: usize = 8;
@@ -73,294 +62,6 @@ pub struct BatchOptions {
     pub auto_reset: bool,
     /// Threads of a pool of the batch's own; `None` uses rayon's global pool.
     pub num_threads: Option<usize>,
-}
-
-/// The outputs of every env of a batch, structure of arrays, env-major: env `i`'s entries
-/// are row `i` of every buffer. Field meanings and units are those of [`crate::Outputs`].
-#[derive(Debug, Clone, PartialEq)]
-pub struct BatchOutputs {
-    n_cables: usize,
-    dof: usize,
-    /// Entries of one agent's observation.
-    obs_dim: usize,
-    /// `[num_envs, n, obs_dim]`.
-    observation: Vec<f32>,
-    /// `[num_envs, n]`.
-    reward: Vec<f64>,
-    /// `[num_envs, CABLE_FIELDS.len(), n]`.
-    cable: Vec<f64>,
-    /// `[num_envs, CABLE_FLAG_FIELDS.len(), n]`.
-    cable_flags: Vec<bool>,
-    /// `[num_envs, EE_FIELDS.len(), 3]`.
-    ee: Vec<f64>,
-    /// `[num_envs]`.
-    tracking_error: Vec<f64>,
-    /// `[num_envs, CHECK_FLAG_FIELDS.len()]`.
-    check_flags: Vec<bool>,
-    /// `[num_envs, CHECK_VALUE_FIELDS.len()]`.
-    check_values: Vec<f64>,
-    /// `[num_envs]`.
-    terminated: Vec<bool>,
-    truncated: Vec<bool>,
-    /// `[num_envs, 4 dof + n]`.
-    central_observation: Vec<f32>,
-    /// `[num_envs, 5 dof + n]`.
-    state: Vec<f32>,
-    /// `[num_envs, parameter_dim(n, dof)]`.
-    episode_parameters: Vec<f64>,
-}
-
-impl BatchOutputs {
-    fn new(num_envs: usize, n: usize, dof: usize, obs_dim: usize) -> Self {
-        Self {
-            n_cables: n,
-            dof,
-            obs_dim,
-            observation: vec![0.0; num_envs * n * obs_dim],
-            reward: vec![0.0; num_envs * n],
-            cable: vec![0.0; num_envs * CABLE_FIELDS.len() * n],
-            cable_flags: vec![false; num_envs * CABLE_FLAG_FIELDS.len() * n],
-            ee: vec![0.0; num_envs * EE_FIELDS.len() * 3],
-            tracking_error: vec![0.0; num_envs],
-            check_flags: vec![false; num_envs * CHECK_FLAG_FIELDS.len()],
-            check_values: vec![0.0; num_envs * CHECK_VALUE_FIELDS.len()],
-            terminated: vec![false; num_envs],
-            truncated: vec![false; num_envs],
-            central_observation: vec![0.0; num_envs * central_observation_dim(n, dof)],
-            state: vec![0.0; num_envs * state_dim(n, dof)],
-            episode_parameters: vec![0.0; num_envs * parameter_dim(n, dof)],
-        }
-    }
-
-    pub fn num_envs(&self) -> usize {
-        self.tracking_error.len()
-    }
-
-    pub fn observation(&self) -> &[f32] {
-        &self.observation
-    }
-    /// Entries of one agent's observation (the robot's observation layout).
-    pub fn obs_dim(&self) -> usize {
-        self.obs_dim
-    }
-    pub fn reward(&self) -> &[f64] {
-        &self.reward
-    }
-    pub fn cable(&self) -> &[f64] {
-        &self.cable
-    }
-    pub fn cable_flags(&self) -> &[bool] {
-        &self.cable_flags
-    }
-    pub fn ee(&self) -> &[f64] {
-        &self.ee
-    }
-    pub fn tracking_error(&self) -> &[f64] {
-        &self.tracking_error
-    }
-    pub fn check_flags(&self) -> &[bool] {
-        &self.check_flags
-    }
-    pub fn check_values(&self) -> &[f64] {
-        &self.check_values
-    }
-    pub fn terminated(&self) -> &[bool] {
-        &self.terminated
-    }
-    pub fn truncated(&self) -> &[bool] {
-        &self.truncated
-    }
-    pub fn central_observation(&self) -> &[f32] {
-        &self.central_observation
-    }
-    pub fn state(&self) -> &[f32] {
-        &self.state
-    }
-    pub fn episode_parameters(&self) -> &[f64] {
-        &self.episode_parameters
-    }
-    /// Entries of one env's episode parameters.
-    pub fn parameter_dim(&self) -> usize {
-        parameter_dim(self.n_cables, self.dof)
-    }
-
-    fn central_dim(&self) -> usize {
-        central_observation_dim(self.n_cables, self.dof)
-    }
-
-    fn state_dim(&self) -> usize {
-        state_dim(self.n_cables, self.dof)
-    }
-
-    /// A copy of env `i`'s outputs (for inspection and tests; stepping never copies).
-    pub fn env_outputs(&self, i: usize) -> Outputs {
-        let n = self.n_cables;
-        let rows = |v: &[f64], len: usize| v[i * len..(i + 1) * len].to_vec();
-        // Field order of CABLE_FIELDS, CABLE_FLAG_FIELDS, EE_FIELDS and CHECK_*_FIELDS.
-        let cable = |j: usize| self.cable[(i * CABLE_FIELDS.len() + j) * n..][..n].to_vec();
-        let cable_flags = |j: usize| self.cable_flags[(i * CABLE_FLAG_FIELDS.len() + j) * n..][..n].to_vec();
-        let ee = |j: usize| Vec3::from_column_slice(&self.ee[(i * EE_FIELDS.len() + j) * 3..][..3]);
-        let check_flag = |j: usize| self.check_flags[i * CHECK_FLAG_FIELDS.len() + j];
-        let check_value = |j: usize| self.check_values[i * CHECK_VALUE_FIELDS.len() + j];
-        let (c, s) = (self.central_dim(), self.state_dim());
-        Outputs {
-            observation: self.observation[i * n * self.obs_dim..(i + 1) * n * self.obs_dim].to_vec(),
-            reward: rows(&self.reward, n),
-            cable_length: cable(0),
-            target_length: cable(1),
-            current: cable(2),
-            tension: cable(3),
-            set_speed: cable(4),
-            action: cable(5),
-            saturated: cable_flags(0),
-            slack: cable_flags(1),
-            ee_position: ee(0),
-            ee_velocity: ee(1),
-            target_position: ee(2),
-            tracking_error: self.tracking_error[i],
-            interference: check_flag(0),
-            ee_collision: check_flag(1),
-            obstacle_collision: check_flag(2),
-            wrench_feasible: check_flag(3),
-            min_cable_distance: check_value(0),
-            capacity_margin: check_value(1),
-            terminated: self.terminated[i],
-            truncated: self.truncated[i],
-            central_observation: self.central_observation[i * c..(i + 1) * c].to_vec(),
-            state: self.state[i * s..(i + 1) * s].to_vec(),
-            episode_parameters: rows(&self.episode_parameters, self.parameter_dim()),
-        }
-    }
-
-    /// Env `i`'s rows as one [`OutputsMut`].
-    pub fn env_mut(&mut self, i: usize) -> OutputsMut<'_> {
-        let n = self.n_cables;
-        let (c, s) = (self.central_dim(), self.state_dim());
-        let cable = CABLE_FIELDS.len() * n;
-        let cable_flags = CABLE_FLAG_FIELDS.len() * n;
-        let ee = EE_FIELDS.len() * 3;
-        let (flags, values) = (CHECK_FLAG_FIELDS.len(), CHECK_VALUE_FIELDS.len());
-        let p = self.parameter_dim();
-        outputs_from_rows(
-            n,
-            (
-                &mut self.observation[i * n * self.obs_dim..(i + 1) * n * self.obs_dim],
-                &mut self.reward[i * n..(i + 1) * n],
-                &mut self.cable[i * cable..(i + 1) * cable],
-                &mut self.cable_flags[i * cable_flags..(i + 1) * cable_flags],
-                &mut self.ee[i * ee..(i + 1) * ee],
-                &mut self.tracking_error[i],
-                &mut self.check_flags[i * flags..(i + 1) * flags],
-                (
-                    &mut self.check_values[i * values..(i + 1) * values],
-                    &mut self.episode_parameters[i * p..(i + 1) * p],
-                ),
-                &mut self.terminated[i],
-                &mut self.truncated[i],
-                &mut self.central_observation[i * c..(i + 1) * c],
-                &mut self.state[i * s..(i + 1) * s],
-            ),
-        )
-    }
-
-    /// Every env's rows as [`OutputsMut`], as a parallel iterator in env order.
-    pub fn par_envs_mut(&mut self) -> impl IndexedParallelIterator<Item = OutputsMut<'_>> {
-        let n = self.n_cables;
-        let (c, s, p) = (self.central_dim(), self.state_dim(), self.parameter_dim());
-        (
-            self.observation.par_chunks_mut(n * self.obs_dim),
-            self.reward.par_chunks_mut(n),
-            self.cable.par_chunks_mut(CABLE_FIELDS.len() * n),
-            self.cable_flags.par_chunks_mut(CABLE_FLAG_FIELDS.len() * n),
-            self.ee.par_chunks_mut(EE_FIELDS.len() * 3),
-            self.tracking_error.par_iter_mut(),
-            self.check_flags.par_chunks_mut(CHECK_FLAG_FIELDS.len()),
-            (self.check_values.par_chunks_mut(CHECK_VALUE_FIELDS.len()), self.episode_parameters.par_chunks_mut(p)),
-            self.terminated.par_iter_mut(),
-            self.truncated.par_iter_mut(),
-            self.central_observation.par_chunks_mut(c),
-            self.state.par_chunks_mut(s),
-        )
-            .into_par_iter()
-            .map(move |rows| outputs_from_rows(n, rows))
-    }
-}
-
-/// One env's rows of every batch buffer, in [`BatchOutputs`] field order. (rayon zips
-/// at most 12 iterators: a new output joins the buffer of its shape and type, or a
-/// nested tuple.)
-type Rows<'a> = (
-    &'a mut [f32],
-    &'a mut [f64],
-    &'a mut [f64],
-    &'a mut [bool],
-    &'a mut [f64],
-    &'a mut f64,
-    &'a mut [bool],
-    (&'a mut [f64], &'a mut [f64]),
-    &'a mut bool,
-    &'a mut bool,
-    &'a mut [f32],
-    &'a mut [f32],
-);
-
-/// Split one env's rows of the batch buffers into the fields of an [`OutputsMut`].
-fn outputs_from_rows(n: usize, rows: Rows<'_>) -> OutputsMut<'_> {
-    let (
-        observation,
-        reward,
-        cable,
-        cable_flags,
-        ee,
-        tracking_error,
-        check_flags,
-        (check_values, episode_parameters),
-        terminated,
-        truncated,
-        central_observation,
-        state,
-    ) = rows;
-    let mut cable = cable.chunks_exact_mut(n);
-    let mut next = || cable.next().expect("cable rows match CABLE_FIELDS");
-    let (cable_length, target_length, current, tension, set_speed, action) =
-        (next(), next(), next(), next(), next(), next());
-    let (saturated, slack) = cable_flags.split_at_mut(n); // CABLE_FLAG_FIELDS order
-    let mut ee = ee.chunks_exact_mut(3);
-    let mut next = || ee.next().expect("ee rows match EE_FIELDS");
-    let (ee_position, ee_velocity, target_position) = (next(), next(), next());
-    let [interference, ee_collision, obstacle_collision, wrench_feasible] = check_flags else {
-        unreachable!("check_flags rows match CHECK_FLAG_FIELDS")
-    };
-    let [min_cable_distance, capacity_margin] = check_values else {
-        unreachable!("check_values rows match CHECK_VALUE_FIELDS")
-    };
-    OutputsMut {
-        observation,
-        reward,
-        cable_length,
-        target_length,
-        current,
-        tension,
-        set_speed,
-        action,
-        saturated,
-        slack,
-        ee_position,
-        ee_velocity,
-        target_position,
-        tracking_error,
-        interference,
-        min_cable_distance,
-        ee_collision,
-        obstacle_collision,
-        wrench_feasible,
-        capacity_margin,
-        terminated,
-        truncated,
-        central_observation,
-        state,
-        episode_parameters,
-    }
 }
 
 /// `num_envs` robots of one configuration, stepped together.
@@ -409,10 +110,10 @@ impl Batch {
                 env
             })
             .collect();
-        let (n, dof, obs) = (robot.n_cables(), robot.dof, robot.config.observation.layout.dim());
+        let dims = OutputDims::of(&robot);
         Ok(Self {
-            outputs: BatchOutputs::new(batch.num_envs, n, dof, obs),
-            final_outputs: batch.auto_reset.then(|| BatchOutputs::new(batch.num_envs, n, dof, obs)),
+            outputs: BatchOutputs::new(batch.num_envs, dims),
+            final_outputs: batch.auto_reset.then(|| BatchOutputs::new(batch.num_envs, dims)),
             envs,
             pool,
             pool_pid: std::process::id(),
@@ -548,15 +249,15 @@ impl Batch {
         match final_outputs {
             Some(finals) => run(pool, || {
                 envs.par_iter_mut()
-                    .zip(outputs.par_envs_mut())
-                    .zip(finals.par_envs_mut())
+                    .zip(outputs.par_rows_mut())
+                    .zip(finals.par_rows_mut())
                     .enumerate()
                     .with_min_len(MIN_ENVS_PER_TASK)
                     .try_for_each(|(i, ((env, out), last))| f(i, env, out, Some(last)))
             }),
             None => run(pool, || {
                 envs.par_iter_mut()
-                    .zip(outputs.par_envs_mut())
+                    .zip(outputs.par_rows_mut())
                     .enumerate()
                     .with_min_len(MIN_ENVS_PER_TASK)
                     .try_for_each(|(i, (env, out))| f(i, env, out, None))

@@ -24,171 +24,14 @@ use crate::dynamics::{integrate_ideal, winding_speeds, EeState};
 use crate::elastic::{self, integrate_elastic, WinchState};
 use crate::error::{ConfigError, EnvError};
 use crate::kinematics::cable_lengths;
-use crate::randomize::{parameter_dim, EpisodeDraw, TRAJECTORY_COMPONENT};
+use crate::outputs::{BatchOutputs, OutputDims, OutputsMut, OutputsRef};
+use crate::randomize::{EpisodeDraw, TRAJECTORY_COMPONENT};
 use crate::reward::{self, RewardInputs, RewardMode, RewardScales};
 use crate::robot::{project, Robot, Vec3};
 use crate::statics::tension_distribution;
 use crate::trajectory::{Trajectory, TrajectoryKind};
 
-/// Everything one step reports. Per-cable vectors have one entry per cable.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Outputs {
-    /// n x obs_dim (the robot's [`crate::config::ObservationLayout`]), row-major,
-    /// normalised to [-1, 1] (eq. 5.2), noise included.
-    pub observation: Vec<f32>,
-    pub reward: Vec<f64>,
-    /// Cable lengths L_k, m.
-    pub cable_length: Vec<f64>,
-    /// IK of the current target, m.
-    pub target_length: Vec<f64>,
-    /// Measured motor currents, A.
-    pub current: Vec<f64>,
-    /// Cable tensions, N.
-    pub tension: Vec<f64>,
-    /// Set speed the motor received over the last step (after saturation), rps.
-    pub set_speed: Vec<f64>,
-    /// The agent's action after clipping to [-1, 1].
-    pub action: Vec<f64>,
-    /// Whether the current limits changed the agent's command.
-    pub saturated: Vec<bool>,
-    /// Whether the cable is slack (zero tension) at the end of the step.
-    pub slack: Vec<bool>,
-    pub ee_position: Vec3,
-    pub ee_velocity: Vec3,
-    pub target_position: Vec3,
-    /// |X_target - X|, m.
-    pub tracking_error: f64,
-    /// The checks at the end of the step (model.md §8; a check switched off in the
-    /// config reads false, or NaN for a number): two cables interfere.
-    pub interference: bool,
-    /// Smallest centre-line distance between two tested cables, m.
-    pub min_cable_distance: f64,
-    /// A cable crosses the end-effector body, or the body left the frame.
-    pub ee_collision: bool,
-    /// A cable or the end effector touches an obstacle.
-    pub obstacle_collision: bool,
-    /// Tensions within the limits hold the pose (and the required wrench).
-    pub wrench_feasible: bool,
-    /// Capacity margin, N (negative: infeasible).
-    pub capacity_margin: f64,
-    pub terminated: bool,
-    pub truncated: bool,
-    /// Conventional centralised observation (eq. 5.1): X_t, X_t-1, e_t, e_t-1, I_t.
-    pub central_observation: Vec<f32>,
-    /// Centralised state: eq. 5.1 plus the target position, noise-free.
-    pub state: Vec<f32>,
-    /// What this episode drew (domain randomisation, the mixture's component), in the
-    /// order of [`crate::randomize::parameter_names`]; the nominal values when nothing is
-    /// drawn. Written at reset.
-    pub episode_parameters: Vec<f64>,
-}
-
-impl Outputs {
-    fn new(n: usize, dof: usize, obs_dim: usize) -> Self {
-        Self {
-            observation: vec![0.0; n * obs_dim],
-            reward: vec![0.0; n],
-            cable_length: vec![0.0; n],
-            target_length: vec![0.0; n],
-            current: vec![0.0; n],
-            tension: vec![0.0; n],
-            set_speed: vec![0.0; n],
-            action: vec![0.0; n],
-            saturated: vec![false; n],
-            slack: vec![false; n],
-            ee_position: Vec3::zeros(),
-            ee_velocity: Vec3::zeros(),
-            target_position: Vec3::zeros(),
-            tracking_error: 0.0,
-            interference: false,
-            min_cable_distance: f64::NAN,
-            ee_collision: false,
-            obstacle_collision: false,
-            wrench_feasible: false,
-            capacity_margin: f64::NAN,
-            terminated: false,
-            truncated: false,
-            central_observation: vec![0.0; central_observation_dim(n, dof)],
-            state: vec![0.0; state_dim(n, dof)],
-            episode_parameters: vec![0.0; parameter_dim(n, dof)],
-        }
-    }
-}
-
-/// Length of the centralised observation of eq. 5.1.
-pub fn central_observation_dim(n: usize, dof: usize) -> usize {
-    4 * dof + n
-}
-
-/// Length of the centralised state (eq. 5.1 plus the target).
-pub fn state_dim(n: usize, dof: usize) -> usize {
-    5 * dof + n
-}
-
-/// One env's output buffers as mutable slices: the single [`Env`] points them at its
-/// [`Outputs`], a [`crate::batch::Batch`] at env i's rows of its structure-of-arrays
-/// buffers. Per-cable slices have n entries, 3D vectors 3 (x, y, z; y = 0 for planar robots).
-/// The step only writes these (it never reads back an earlier step's outputs), so whatever
-/// a caller does with the buffers between steps cannot change the physics.
-#[derive(Debug)]
-pub struct OutputsMut<'a> {
-    pub observation: &'a mut [f32],
-    pub reward: &'a mut [f64],
-    pub cable_length: &'a mut [f64],
-    pub target_length: &'a mut [f64],
-    pub current: &'a mut [f64],
-    pub tension: &'a mut [f64],
-    pub set_speed: &'a mut [f64],
-    pub action: &'a mut [f64],
-    pub saturated: &'a mut [bool],
-    pub slack: &'a mut [bool],
-    pub ee_position: &'a mut [f64],
-    pub ee_velocity: &'a mut [f64],
-    pub target_position: &'a mut [f64],
-    pub tracking_error: &'a mut f64,
-    pub interference: &'a mut bool,
-    pub min_cable_distance: &'a mut f64,
-    pub ee_collision: &'a mut bool,
-    pub obstacle_collision: &'a mut bool,
-    pub wrench_feasible: &'a mut bool,
-    pub capacity_margin: &'a mut f64,
-    pub terminated: &'a mut bool,
-    pub truncated: &'a mut bool,
-    pub central_observation: &'a mut [f32],
-    pub state: &'a mut [f32],
-    pub episode_parameters: &'a mut [f64],
-}
-
 impl OutputsMut<'_> {
-    /// Copy every output of `other` (same robot) into `self`.
-    pub fn copy_from(&mut self, other: &OutputsMut<'_>) {
-        self.observation.copy_from_slice(other.observation);
-        self.reward.copy_from_slice(other.reward);
-        self.cable_length.copy_from_slice(other.cable_length);
-        self.target_length.copy_from_slice(other.target_length);
-        self.current.copy_from_slice(other.current);
-        self.tension.copy_from_slice(other.tension);
-        self.set_speed.copy_from_slice(other.set_speed);
-        self.action.copy_from_slice(other.action);
-        self.saturated.copy_from_slice(other.saturated);
-        self.slack.copy_from_slice(other.slack);
-        self.ee_position.copy_from_slice(other.ee_position);
-        self.ee_velocity.copy_from_slice(other.ee_velocity);
-        self.target_position.copy_from_slice(other.target_position);
-        *self.tracking_error = *other.tracking_error;
-        *self.interference = *other.interference;
-        *self.min_cable_distance = *other.min_cable_distance;
-        *self.ee_collision = *other.ee_collision;
-        *self.obstacle_collision = *other.obstacle_collision;
-        *self.wrench_feasible = *other.wrench_feasible;
-        *self.capacity_margin = *other.capacity_margin;
-        *self.terminated = *other.terminated;
-        *self.truncated = *other.truncated;
-        self.central_observation.copy_from_slice(other.central_observation);
-        self.state.copy_from_slice(other.state);
-        self.episode_parameters.copy_from_slice(other.episode_parameters);
-    }
-
     /// Whether the episode ended at this step.
     #[inline]
     pub fn done(&self) -> bool {
@@ -205,39 +48,6 @@ impl OutputsMut<'_> {
         *self.obstacle_collision = c.obstacle_collision;
         *self.wrench_feasible = w.feasible;
         *self.capacity_margin = w.capacity_margin;
-    }
-}
-
-impl Outputs {
-    /// Mutable slices over these outputs, for [`EnvState::reset`] and [`EnvState::step`].
-    pub fn view_mut(&mut self) -> OutputsMut<'_> {
-        OutputsMut {
-            observation: &mut self.observation,
-            reward: &mut self.reward,
-            cable_length: &mut self.cable_length,
-            target_length: &mut self.target_length,
-            current: &mut self.current,
-            tension: &mut self.tension,
-            set_speed: &mut self.set_speed,
-            action: &mut self.action,
-            saturated: &mut self.saturated,
-            slack: &mut self.slack,
-            ee_position: self.ee_position.as_mut_slice(),
-            ee_velocity: self.ee_velocity.as_mut_slice(),
-            target_position: self.target_position.as_mut_slice(),
-            tracking_error: &mut self.tracking_error,
-            interference: &mut self.interference,
-            min_cable_distance: &mut self.min_cable_distance,
-            ee_collision: &mut self.ee_collision,
-            obstacle_collision: &mut self.obstacle_collision,
-            wrench_feasible: &mut self.wrench_feasible,
-            capacity_margin: &mut self.capacity_margin,
-            terminated: &mut self.terminated,
-            truncated: &mut self.truncated,
-            central_observation: &mut self.central_observation,
-            state: &mut self.state,
-            episode_parameters: &mut self.episode_parameters,
-        }
     }
 }
 
@@ -346,6 +156,8 @@ pub struct EnvState {
     length_history: Vec<[f64; 4]>,
     /// Per cable: L_target,t-1 (the anticipation layout's last entry).
     previous_target_length: Vec<f64>,
+    /// Measured winding speeds of time t (the `winding_speed` output; the next step
+    /// saturates with these, never with what a caller may have written to the output).
     winding: Vec<f64>,
     applied_normalised: Vec<f64>,
     /// Drum speeds and rest lengths of the elastic model; `None` for the ideal one.
@@ -454,12 +266,6 @@ impl EnvState {
     /// Control steps taken in this episode.
     pub fn steps(&self) -> usize {
         self.steps
-    }
-
-    /// Measured winding speeds of time t, rps (positive when reeling in): the v_k of
-    /// i_k = K_motor (u_k - v_k) that the next step's saturation uses (the PID reads them).
-    pub fn winding_speed(&self) -> &[f64] {
-        &self.winding
     }
 
     pub fn phase(&self) -> Phase {
@@ -650,6 +456,7 @@ impl EnvState {
             out.slack[k] = raw <= 0.0;
             self.cable_error[k] = (out.target_length[k] - out.cable_length[k]).abs();
         }
+        out.winding_speed.copy_from_slice(&self.winding);
         self.position_error = (self.target - self.ee.position).norm();
         out.ee_position.copy_from_slice(self.ee.position.as_slice());
         out.ee_velocity.copy_from_slice(self.ee.velocity.as_slice());
@@ -740,20 +547,20 @@ impl EnvState {
 }
 
 /// One simulated robot following one trajectory: an [`EnvState`] with its own robot,
-/// options and output buffers.
+/// options and outputs, a batch of one (the binding views them as a batch's row).
 #[derive(Debug, Clone)]
 pub struct Env {
     robot: Arc<Robot>,
     options: EnvOptions,
     state: EnvState,
-    out: Outputs,
+    out: BatchOutputs,
 }
 
 impl Env {
     /// Build an env; fails where [`EnvState::new`] fails.
     pub fn new(robot: Arc<Robot>, options: EnvOptions, config_dir: Option<&Path>) -> Result<Self, EnvError> {
         let state = EnvState::new(&robot, &options, config_dir)?;
-        let out = Outputs::new(robot.n_cables(), robot.dof, robot.config.observation.layout.dim());
+        let out = BatchOutputs::new(1, OutputDims::of(&robot));
         Ok(Self { robot, options, state, out })
     }
 
@@ -770,18 +577,18 @@ impl Env {
     }
 
     /// Outputs of the last `reset` or `step`.
-    pub fn outputs(&self) -> &Outputs {
+    pub fn outputs(&self) -> OutputsRef<'_> {
+        self.out.env(0)
+    }
+
+    /// The same outputs as buffers of one env (allocated once, in `new`).
+    pub fn buffers(&self) -> &BatchOutputs {
         &self.out
     }
 
     /// Control steps taken in this episode.
     pub fn steps(&self) -> usize {
         self.state.steps()
-    }
-
-    /// Measured winding speeds of time t, rps (see [`EnvState::winding_speed`]).
-    pub fn winding_speed(&self) -> &[f64] {
-        self.state.winding_speed()
     }
 
     /// Steps an episode lasts at most: `max_cycles`, or less for a shorter path.
@@ -796,18 +603,18 @@ impl Env {
     }
 
     /// Start an episode (see [`EnvState::reset`]).
-    pub fn reset(&mut self, seed: Option<u64>) -> Result<&Outputs, EnvError> {
-        self.state.reset(&self.robot, seed, &mut self.out.view_mut())?;
-        Ok(&self.out)
+    pub fn reset(&mut self, seed: Option<u64>) -> Result<OutputsRef<'_>, EnvError> {
+        self.state.reset(&self.robot, seed, &mut self.out.env_mut(0))?;
+        Ok(self.outputs())
     }
 
     /// Apply one normalised action per cable (values outside [-1, 1] are clipped; NaN or
     /// infinite values are rejected) and advance one control step.
-    pub fn step(&mut self, actions: &[f64]) -> Result<&Outputs, EnvError> {
+    pub fn step(&mut self, actions: &[f64]) -> Result<OutputsRef<'_>, EnvError> {
         self.state.check_running()?;
         check_actions(self.robot.n_cables(), actions)?;
-        self.state.step(&self.robot, &self.options, actions, &mut self.out.view_mut());
-        Ok(&self.out)
+        self.state.step(&self.robot, &self.options, actions, &mut self.out.env_mut(0));
+        Ok(self.outputs())
     }
 }
 

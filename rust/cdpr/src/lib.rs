@@ -9,8 +9,9 @@
 //!
 //! Module map: [`config`] (schema, validation) -> [`robot`] (validated geometry) ->
 //! [`kinematics`], [`actuator`], [`dynamics`] (ideal) and [`elastic`], [`statics`] ->
-//! [`trajectory`], [`reward`], [`randomize`] (per-episode physical parameters) -> [`env`] (one robot) -> [`batch`] (many robots stepped
-//! in parallel); [`control`] is the PID baseline that drives an env from its
+//! [`trajectory`], [`reward`], [`randomize`] (per-episode physical parameters) ->
+//! [`outputs`] (the one table of what a step reports, and its buffers) -> [`env`] (one
+//! robot) -> [`batch`] (many robots stepped in parallel); [`control`] is the PID baseline that drives an env from its
 //! measurements. The pose checks: [`collision`] (parry3d), [`feasibility`] (wrench
 //! feasibility, capacity margin), both run per step by [`checks`], and mapped over a grid
 //! by [`workspace`]. [`shipped`] holds the robot configs compiled into the library.
@@ -27,6 +28,7 @@ pub mod env;
 pub mod error;
 pub mod feasibility;
 pub mod kinematics;
+pub mod outputs;
 pub mod randomize;
 pub mod reward;
 pub mod robot;
@@ -35,11 +37,12 @@ pub mod statics;
 pub mod trajectory;
 pub mod workspace;
 
-pub use batch::{Batch, BatchOptions, BatchOutputs};
+pub use batch::{Batch, BatchOptions};
 pub use config::{ObservationLayout, RobotConfig};
 pub use control::{PidConfig, PidController};
-pub use env::{Env, EnvOptions, EnvState, Outputs, OutputsMut};
+pub use env::{Env, EnvOptions, EnvState};
 pub use error::{BatchError, ConfigError, EnvError};
+pub use outputs::{BatchOutputs, OutputsMut, OutputsRef, OUTPUT_FIELDS};
 pub use reward::RewardMode;
 pub use robot::{Robot, Vec3};
 pub use trajectory::TrajectoryKind;

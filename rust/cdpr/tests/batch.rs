@@ -7,7 +7,7 @@ use std::sync::Arc;
 
 use cdpr::batch::env_seed;
 use cdpr::{
-    Batch, BatchError, BatchOptions, Env, EnvError, EnvOptions, ObservationLayout, Outputs, RewardMode, Robot,
+    Batch, BatchError, BatchOptions, Env, EnvError, EnvOptions, ObservationLayout, OutputsRef, RewardMode, Robot,
     TrajectoryKind,
 };
 use common::{arc_robot, rng};
@@ -22,7 +22,7 @@ fn batch(robot: &Arc<Robot>, options: EnvOptions, num_envs: usize, auto_reset: b
 }
 
 /// Near-hold actions with noise, so that episodes run and differ between envs.
-fn actions(robot: &Robot, out: &Outputs, noise: &mut impl Rng) -> Vec<f64> {
+fn actions(robot: &Robot, out: OutputsRef<'_>, noise: &mut impl Rng) -> Vec<f64> {
     out.set_speed.iter().map(|u| u / robot.config.motor.speed_limit + noise.random_range(-0.05..0.05)).collect()
 }
 
@@ -49,7 +49,7 @@ fn each_env_of_a_batch_matches_a_single_env() {
             .collect();
         b.reset(None).unwrap();
         for (i, single) in singles.iter_mut().enumerate() {
-            assert_eq!(b.outputs().env_outputs(i), *single.reset(None).unwrap(), "{name}: reset of env {i}");
+            assert_eq!(b.outputs().env(i), single.reset(None).unwrap(), "{name}: reset of env {i}");
         }
         let mut noise = rng(5);
         let mut ends = 0;
@@ -58,18 +58,17 @@ fn each_env_of_a_batch_matches_a_single_env() {
                 singles.iter().flat_map(|e| actions(&robot, e.outputs(), &mut noise)).map(|a| a as f32).collect();
             b.step(&flat).unwrap();
             for (i, single) in singles.iter_mut().enumerate() {
-                let expected = single
-                    .step(&flat[i * n..(i + 1) * n].iter().map(|&a| a as f64).collect::<Vec<_>>())
-                    .unwrap()
-                    .clone();
-                let got = b.outputs().env_outputs(i);
+                single.step(&flat[i * n..(i + 1) * n].iter().map(|&a| a as f64).collect::<Vec<_>>()).unwrap();
+                let stepped = single.buffers().clone();
+                let expected = stepped.env(0);
+                let got = b.outputs().env(i);
                 if expected.terminated || expected.truncated {
                     ends += 1;
-                    let last = b.final_outputs().unwrap().env_outputs(i);
+                    let last = b.final_outputs().unwrap().env(i);
                     assert_eq!(last, expected, "{name}: final outputs of env {i} at step {step}");
                     // The main rows hold the new episode, with this step's reward and flags.
-                    let mut fresh = single.reset(None).unwrap().clone();
-                    fresh.reward = expected.reward.clone();
+                    let mut fresh = single.reset(None).unwrap();
+                    fresh.reward = expected.reward;
                     (fresh.terminated, fresh.truncated) = (expected.terminated, expected.truncated);
                     assert_eq!(got, fresh, "{name}: env {i} after its auto-reset at step {step}");
                 } else {
@@ -107,7 +106,7 @@ fn a_batch_is_reproducible_across_thread_counts() {
     assert_eq!(serial, run(Some(3)));
     // Different envs of one batch follow different random targets.
     let last = serial.last().unwrap();
-    let (a, b) = (last.env_outputs(0), last.env_outputs(1));
+    let (a, b) = (last.env(0), last.env(1));
     assert_ne!(a.target_position, b.target_position);
 }
 
@@ -170,17 +169,16 @@ fn without_auto_reset_ended_envs_wait_for_a_partial_reset() {
     let mut b = batch(&robot, options(RewardMode::Collaborative, TrajectoryKind::Random, 5, 1), num_envs, false, None);
     assert!(b.final_outputs().is_none());
     b.reset(None).unwrap();
-    let hold: Vec<f32> =
-        (0..num_envs).flat_map(|i| b.outputs().env_outputs(i).set_speed).map(|u| (u / 50.0) as f32).collect();
+    let hold: Vec<f32> = (0..num_envs).flat_map(|i| b.outputs().env(i).set_speed).map(|u| (u / 50.0) as f32).collect();
     for _ in 0..5 {
         b.step(&hold).unwrap();
     }
     assert!(b.outputs().truncated().iter().all(|&t| t));
     assert_eq!(b.step(&hold).unwrap_err(), BatchError::env(0, EnvError::EpisodeOver));
-    let kept = b.outputs().env_outputs(1);
+    let kept = b.outputs().clone();
     let mask = [true, false, true, true];
     b.reset_envs(&mask, None).unwrap();
-    assert_eq!(b.outputs().env_outputs(1), kept, "an env outside the mask keeps its outputs");
+    assert_eq!(b.outputs().env(1), kept.env(1), "an env outside the mask keeps its outputs");
     assert_eq!(b.step(&hold).unwrap_err(), BatchError::env(1, EnvError::EpisodeOver));
     b.reset_envs(&[false, true, false, false], None).unwrap();
     b.step(&hold).unwrap();
@@ -189,6 +187,6 @@ fn without_auto_reset_ended_envs_wait_for_a_partial_reset() {
     b.reset_envs(&[false, false, true, false], Some(42)).unwrap();
     let mut single =
         Env::new(robot.clone(), options(RewardMode::Collaborative, TrajectoryKind::Random, 5, 0), None).unwrap();
-    assert_eq!(b.outputs().env_outputs(2), *single.reset(Some(env_seed(42, 2))).unwrap());
+    assert_eq!(b.outputs().env(2), single.reset(Some(env_seed(42, 2))).unwrap());
     assert_eq!(b.outputs().observation().len(), num_envs * 4 * ObservationLayout::Thesis.dim());
 }

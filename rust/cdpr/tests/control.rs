@@ -36,8 +36,8 @@ fn episode(robot: &Arc<Robot>, controller: &mut PidController, trajectory: Traje
     let mut actions = vec![0.0; robot.n_cables()];
     let mut errors = Vec::new();
     loop {
-        let out = env.outputs().clone();
-        controller.act(&out.cable_length, env.winding_speed(), &out.target_position, &mut actions).expect("act");
+        let out = env.outputs();
+        controller.act(out.cable_length, out.winding_speed, &out.target_position, &mut actions).expect("act");
         for (k, i) in controller.commanded_current().iter().enumerate() {
             assert!((i_min..=i_max).contains(i), "step {}: cable {k} commanded {i} A", errors.len());
         }
@@ -87,8 +87,8 @@ fn a_pose_bias_moves_the_end_effector_by_minus_the_bias() {
     env.reset(Some(0)).expect("reset");
     let mut actions = vec![0.0; 4];
     for _ in 0..800 {
-        let out = env.outputs().clone();
-        controller.act(&out.cable_length, env.winding_speed(), &out.target_position, &mut actions).expect("act");
+        let out = env.outputs();
+        controller.act(out.cable_length, out.winding_speed, &out.target_position, &mut actions).expect("act");
         env.step(&actions).expect("step");
     }
     let out = env.outputs();
@@ -104,13 +104,13 @@ fn pose_noise_is_seeded_and_reaches_the_estimate() {
     let env = env(&robot, TrajectoryKind::Cardioid);
     let mut env = env;
     env.reset(Some(0)).expect("reset");
-    let out = env.outputs().clone();
+    let out = env.outputs();
     let mut estimates = Vec::new();
     for seed in [1, 1, 2] {
         let mut controller = pid(&robot, Some("pose_noise_std: 0.01"));
         controller.reset(Some(seed));
         let mut actions = vec![0.0; 8];
-        controller.act(&out.cable_length, env.winding_speed(), &out.target_position, &mut actions).expect("act");
+        controller.act(out.cable_length, out.winding_speed, &out.target_position, &mut actions).expect("act");
         estimates.push(controller.pose_estimate());
     }
     assert_eq!(estimates[0], estimates[1], "same seed, same noise");

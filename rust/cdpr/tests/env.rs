@@ -4,7 +4,7 @@ mod common;
 
 use std::sync::Arc;
 
-use cdpr::{Env, EnvError, EnvOptions, ObservationLayout, Outputs, RewardMode, Robot, TrajectoryKind};
+use cdpr::{Env, EnvError, EnvOptions, ObservationLayout, OutputsRef, RewardMode, Robot, TrajectoryKind};
 use common::{arc_robot, rng, ROBOTS};
 use rand::Rng;
 
@@ -24,11 +24,11 @@ struct Controller {
 }
 
 impl Controller {
-    fn new(reset: &Outputs) -> Self {
-        Self { hold: reset.set_speed.clone(), previous_target: reset.target_length.clone() }
+    fn new(reset: OutputsRef<'_>) -> Self {
+        Self { hold: reset.set_speed.to_vec(), previous_target: reset.target_length.to_vec() }
     }
 
-    fn actions(&mut self, robot: &Robot, out: &Outputs) -> Vec<f64> {
+    fn actions(&mut self, robot: &Robot, out: OutputsRef<'_>) -> Vec<f64> {
         let beta = robot.rps_per_mps;
         let dt = robot.config.dt;
         let a: Vec<f64> = (0..robot.n_cables())
@@ -38,7 +38,7 @@ impl Controller {
                 u / robot.config.motor.speed_limit
             })
             .collect();
-        self.previous_target.clone_from(&out.target_length);
+        self.previous_target.copy_from_slice(out.target_length);
         a
     }
 }
@@ -61,9 +61,9 @@ fn same_seed_and_actions_give_identical_outputs() {
             for x in &mut actions {
                 *x += perturbation.random_range(-0.02..0.02);
             }
-            let oa = a.step(&actions).unwrap().clone();
+            let oa = a.step(&actions).unwrap();
             let ob = b.step(&actions).unwrap();
-            assert_eq!(&oa, ob, "{name}: outputs differ at step {step}");
+            assert_eq!(oa, ob, "{name}: outputs differ at step {step}");
             if oa.terminated || oa.truncated {
                 ends += 1;
                 assert_eq!(a.reset(None).unwrap(), b.reset(None).unwrap());
@@ -80,12 +80,13 @@ fn same_seed_and_actions_give_identical_outputs() {
 fn reset_with_the_same_seed_replays_the_episode() {
     let robot = arc_robot("cdpr4", None);
     let mut e = env(&robot, TrajectoryKind::Random, 1000, 0);
-    let run = |e: &mut Env| -> Vec<Outputs> {
+    let run = |e: &mut Env| -> Vec<cdpr::BatchOutputs> {
         let mut controller = Controller::new(e.reset(Some(7)).unwrap());
         (0..100)
             .map(|_| {
                 let actions = controller.actions(&robot, e.outputs());
-                e.step(&actions).unwrap().clone()
+                e.step(&actions).unwrap();
+                e.buffers().clone()
             })
             .collect()
     };
@@ -124,11 +125,11 @@ fn observation_noise_is_bounded_and_separate() {
     let mut differs = false;
     for _ in 0..100 {
         let actions = controller.actions(&clean, b.outputs());
-        let oa = a.step(&actions).unwrap().clone();
+        let oa = a.step(&actions).unwrap();
         let ob = b.step(&actions).unwrap();
         assert_eq!(oa.target_position, ob.target_position);
         assert_eq!(oa.ee_position, ob.ee_position);
-        for (x, y) in oa.observation.iter().zip(&ob.observation) {
+        for (x, y) in oa.observation.iter().zip(ob.observation) {
             // f32 storage adds ~6e-8 of rounding on values of size <= 1.
             assert!((x - y).abs() as f64 <= trunc + 1e-6, "noise {} beyond truncation {trunc}", x - y);
             differs |= x != y;
@@ -149,9 +150,9 @@ fn anticipation_layout_appends_the_previous_target_length() {
         let n = thesis.n_cables();
         let (mut a, mut b) =
             (env(&thesis, TrajectoryKind::Spiral, 1000, 3), env(&anticipation, TrajectoryKind::Spiral, 1000, 3));
-        let (mut out_a, mut out_b) = (a.reset(None).unwrap().clone(), b.reset(None).unwrap().clone());
+        let (mut out_a, mut out_b) = (a.reset(None).unwrap(), b.reset(None).unwrap());
         let mut previous_target: Vec<f32> = (0..n).map(|k| out_b.observation[k * 7 + 4]).collect();
-        let mut controller = Controller::new(&out_a);
+        let mut controller = Controller::new(out_a);
         for step in 0..200 {
             assert_eq!(out_b.observation.len(), n * 7);
             for (k, previous) in previous_target.iter().enumerate() {
@@ -160,9 +161,9 @@ fn anticipation_layout_appends_the_previous_target_length() {
                 assert_eq!(row_b[6], *previous, "{name} step {step} cable {k}");
             }
             previous_target = (0..n).map(|k| out_b.observation[k * 7 + 4]).collect();
-            let actions = controller.actions(&thesis, &out_a);
-            out_a = a.step(&actions).unwrap().clone();
-            out_b = b.step(&actions).unwrap().clone();
+            let actions = controller.actions(&thesis, out_a);
+            out_a = a.step(&actions).unwrap();
+            out_b = b.step(&actions).unwrap();
         }
     }
 }
@@ -175,12 +176,12 @@ fn outputs_have_the_documented_shapes_and_ranges() {
         let n = robot.n_cables();
         let dof = robot.dof;
         let mut e = env(&robot, TrajectoryKind::Spiral, 1000, 0);
-        let out = e.reset(None).unwrap().clone();
+        let out = e.reset(None).unwrap();
         let obs_dim = ObservationLayout::Thesis.dim();
         assert_eq!(robot.config.observation.layout, ObservationLayout::Thesis, "{name}: the default layout");
         assert_eq!(out.observation.len(), n * obs_dim);
-        assert_eq!(out.central_observation.len(), cdpr::env::central_observation_dim(n, dof));
-        assert_eq!(out.state.len(), cdpr::env::state_dim(n, dof));
+        assert_eq!(out.central_observation.len(), cdpr::outputs::central_observation_dim(n, dof));
+        assert_eq!(out.state.len(), cdpr::outputs::state_dim(n, dof));
         // At reset the length history is the current length, repeated.
         for k in 0..n {
             let row = &out.observation[k * obs_dim..(k + 1) * obs_dim];
@@ -190,11 +191,11 @@ fn outputs_have_the_documented_shapes_and_ranges() {
         let [i_min, i_max] = robot.config.motor.current_limits;
         assert!(out.current.iter().all(|i| *i >= i_min - 1e-9 && *i <= i_max + 1e-9), "{name}: {:?}", out.current);
         assert!(out.reward.iter().all(|r| *r == 0.0));
-        let mut controller = Controller::new(&out);
+        let mut controller = Controller::new(out);
         for _ in 0..20 {
             let actions = controller.actions(&robot, e.outputs());
             let out = e.step(&actions).unwrap();
-            for v in out.observation.iter().chain(&out.central_observation).chain(&out.state) {
+            for v in out.observation.iter().chain(out.central_observation).chain(out.state) {
                 assert!((-1.0..=1.0).contains(v), "{name}: observation entry {v}");
             }
             assert_eq!(out.reward.len(), n);
@@ -262,9 +263,9 @@ fn out_of_range_actions_are_clipped() {
     let wild = [7.0, -3.0, 1.5, -1.0001, 0.3, -0.2, 1e9, -1e9];
     let clipped = [1.0, -1.0, 1.0, -1.0, 0.3, -0.2, 1.0, -1.0];
     for _ in 0..3 {
-        let oa = a.step(&wild).unwrap().clone();
+        let oa = a.step(&wild).unwrap();
         let ob = b.step(&clipped).unwrap();
-        assert_eq!(&oa, ob);
+        assert_eq!(oa, ob);
         assert_eq!(oa.action, clipped.to_vec());
     }
 }
@@ -359,11 +360,11 @@ fn termination_penalty_applies_once_on_the_terminating_step() {
         b.reset(None).unwrap();
         let mut steps = 0;
         loop {
-            let ra = a.step(&[-1.0; 4]).unwrap().clone();
+            let ra = a.step(&[-1.0; 4]).unwrap();
             let rb = b.step(&[-1.0; 4]).unwrap();
             steps += 1;
             assert_eq!(ra.terminated, rb.terminated);
-            for (x, y) in ra.reward.iter().zip(&rb.reward) {
+            for (x, y) in ra.reward.iter().zip(rb.reward) {
                 let expected = if ra.terminated { x - 250.0 } else { *x };
                 assert_eq!(*y, expected, "{mode:?}, step {steps}");
             }

@@ -128,7 +128,7 @@ proptest! {
         let mut env = Env::new(robot.clone(), options(TrajectoryKind::Random), None).unwrap();
         env.reset(None).unwrap();
         for step in 0..30 {
-            let out = env.step(&actions[step * 12..step * 12 + n]).unwrap().clone();
+            let out = env.step(&actions[step * 12..step * 12 + n]).unwrap();
             prop_assert!(out.observation.iter().all(|o| o.is_finite() && o.abs() <= 1.0));
             prop_assert!(out.reward.iter().all(|r| r.is_finite()));
             // Saturation holds the current within its limits at the speed of time t; the

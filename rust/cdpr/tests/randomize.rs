@@ -132,15 +132,15 @@ fn each_batch_env_matches_a_single_env_under_env_seed() {
         )
         .unwrap();
         batch.reset(Some(11)).unwrap();
-        let dim = batch.outputs().parameter_dim();
+        let dim = cdpr::outputs::Shape::EpisodeParameters.width(&batch.outputs().dims());
         for i in 0..4 {
             let mut single = env(&robot, TrajectoryKind::Random, 0);
             single.reset(Some(env_seed(11, i))).unwrap();
             assert_eq!(
                 &batch.outputs().episode_parameters()[i * dim..(i + 1) * dim],
-                &single.outputs().episode_parameters[..]
+                single.outputs().episode_parameters
             );
-            assert_eq!(batch.outputs().env_outputs(i), *single.outputs(), "{name} env {i}");
+            assert_eq!(batch.outputs().env(i), single.outputs(), "{name} env {i}");
         }
         assert_eq!(dim, SCALAR_PARAMETERS.len() + 2 * robot.n_cables() * robot.dof);
     }

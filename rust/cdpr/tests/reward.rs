@@ -333,7 +333,7 @@ fn env_rollout_rewards_lie_in_range() {
             for _ in 0..150 {
                 let actions: Vec<f64> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
                 let out = env.step(&actions).unwrap();
-                for r in &out.reward {
+                for r in out.reward {
                     assert!(*r >= -scale - EPS && *r <= EPS, "{name} {mode:?}: reward {r}");
                     lo = lo.min(*r);
                 }

@@ -8,12 +8,12 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use cdpr::batch::{env_seed, CABLE_FIELDS, CABLE_FLAG_FIELDS, CHECK_FLAG_FIELDS, CHECK_VALUE_FIELDS, EE_FIELDS};
+use cdpr::batch::env_seed;
 use cdpr::checks::CheckReport;
 use cdpr::collision::CollisionModel;
 use cdpr::control::{ControlError, DEFAULT_PID_YAML};
-use cdpr::env::{central_observation_dim, state_dim};
 use cdpr::feasibility::{self, feasible_by_lp, ForceBox, WrenchModel};
+use cdpr::outputs::{central_observation_dim, state_dim, FieldData, OUTPUT_FIELDS};
 use cdpr::robot::{to_coords, Aabb};
 use cdpr::workspace::{self, FeasibilityMethod, Grid, AXIS_NAMES};
 use cdpr::{
@@ -463,54 +463,10 @@ impl PyRobot {
     }
 }
 
-type StepResult<'py> = (
-    Bound<'py, PyArray2<f32>>,
-    Bound<'py, PyArray1<f64>>,
-    Bound<'py, PyArray2<f64>>,
-    Bound<'py, PyArray2<f64>>,
-    f64,
-    bool,
-    bool,
-);
-
-/// One robot following one trajectory (see `cdpr::env`).
+/// One robot following one trajectory (see `cdpr::env`): its outputs are a batch's row.
 #[pyclass(name = "Env", module = "marl._core")]
 struct PyEnv {
     inner: Env,
-}
-
-impl PyEnv {
-    /// Fresh arrays of the last outputs: observation (n, 6) f32, reward (n,),
-    /// cable block (7, n) = [cable_length, target_length, current, tension, set_speed,
-    /// action, saturated], ee block (3, dof) = [ee_position, ee_velocity,
-    /// target_position], tracking_error, terminated, truncated.
-    fn pack<'py>(&self, py: Python<'py>) -> StepResult<'py> {
-        let out = self.inner.outputs();
-        let dof = self.inner.robot().dof;
-        let n = out.reward.len();
-        let obs_dim = out.observation.len() / n;
-        let obs = Array2::from_shape_vec((n, obs_dim), out.observation.clone()).expect("shape matches data");
-        let mut cable = Vec::with_capacity(7 * n);
-        for v in [&out.cable_length, &out.target_length, &out.current, &out.tension, &out.set_speed, &out.action] {
-            cable.extend_from_slice(v);
-        }
-        cable.extend(out.saturated.iter().map(|&s| if s { 1.0 } else { 0.0 }));
-        let cable = Array2::from_shape_vec((7, n), cable).expect("shape matches data");
-        let mut ee = Vec::with_capacity(3 * dof);
-        for v in [&out.ee_position, &out.ee_velocity, &out.target_position] {
-            ee.extend(to_coords(v, dof));
-        }
-        let ee = Array2::from_shape_vec((3, dof), ee).expect("shape matches data");
-        (
-            obs.into_pyarray(py),
-            PyArray1::from_slice(py, &out.reward),
-            cable.into_pyarray(py),
-            ee.into_pyarray(py),
-            out.tracking_error,
-            out.terminated,
-            out.truncated,
-        )
-    }
 }
 
 #[pymethods]
@@ -526,55 +482,25 @@ impl PyEnv {
     }
 
     #[pyo3(signature = (seed=None))]
-    fn reset<'py>(&mut self, py: Python<'py>, seed: Option<u64>) -> PyResult<StepResult<'py>> {
-        guard(|| {
-            self.inner.reset(seed).map_err(env_err)?;
-            Ok(self.pack(py))
-        })
+    fn reset(&mut self, seed: Option<u64>) -> PyResult<()> {
+        guard(|| self.inner.reset(seed).map(|_| ()).map_err(env_err))
     }
 
     /// Step with one normalised action per cable (float64, shape (n,)).
-    fn step<'py>(&mut self, py: Python<'py>, actions: PyReadonlyArray1<'py, f64>) -> PyResult<StepResult<'py>> {
+    fn step(&mut self, py: Python<'_>, actions: PyReadonlyArray1<'_, f64>) -> PyResult<()> {
         guard(|| {
             let actions = actions.as_slice()?;
             let inner = &mut self.inner;
-            py.detach(|| inner.step(actions).map(|_| ())).map_err(env_err)?;
-            Ok(self.pack(py))
+            py.detach(|| inner.step(actions).map(|_| ())).map_err(env_err)
         })
     }
 
-    /// Measured winding speeds of time t, rps (positive when reeling in).
-    fn winding_speed<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        PyArray1::from_slice(py, self.inner.winding_speed())
+    /// Zero-copy numpy views of the outputs, by name, shaped as one row of
+    /// `Batch.buffers()`; overwritten in place by every reset and step.
+    fn buffers<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyDict>> {
+        guard(|| output_views(slf.as_any(), slf.borrow().inner.buffers(), false))
     }
 
-    /// The checks of the last reset/step: (interference, min_cable_distance, ee_collision,
-    /// obstacle_collision, wrench_feasible, capacity_margin, slack: list of n bools).
-    fn checks(&self) -> (bool, f64, bool, bool, bool, f64, Vec<bool>) {
-        let out = self.inner.outputs();
-        (
-            out.interference,
-            out.min_cable_distance,
-            out.ee_collision,
-            out.obstacle_collision,
-            out.wrench_feasible,
-            out.capacity_margin,
-            out.slack.clone(),
-        )
-    }
-
-    /// Centralised state (eq. 5.1 plus the target), float32, noise-free.
-    fn state<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
-        PyArray1::from_slice(py, &self.inner.outputs().state)
-    }
-    /// Conventional centralised observation (eq. 5.1), float32, with observation noise.
-    fn central_observation<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
-        PyArray1::from_slice(py, &self.inner.outputs().central_observation)
-    }
-    /// What this episode drew, in the order of `Robot.episode_parameter_names`.
-    fn episode_parameters<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        PyArray1::from_slice(py, &self.inner.outputs().episode_parameters)
-    }
     #[getter]
     fn steps(&self) -> usize {
         self.inner.steps()
@@ -703,7 +629,7 @@ fn default_pid_yaml() -> &'static str {
 /// kept alive by `owner`.
 ///
 /// SAFETY (for callers): `data` must be a buffer of `owner` that is never reallocated
-/// while `owner` lives (the batch's buffers are allocated once, in `Batch::new`).
+/// while `owner` lives (the outputs are allocated once, in `Batch::new` and `Env::new`).
 unsafe fn view<'py, T: Element>(
     owner: &Bound<'py, PyAny>,
     data: &[T],
@@ -715,53 +641,31 @@ unsafe fn view<'py, T: Element>(
     Ok(unsafe { PyArrayDyn::borrow_from_array(&array, owner.clone()) })
 }
 
-/// Zero-copy views of every buffer of `outputs` (owned by `owner`), by output name.
+/// Zero-copy views of every buffer of `outputs` (owned by `owner`), by output name:
+/// `[num_envs, ...]`, or one env's row without the env axis (`env_axis` false, the
+/// single env).
 fn output_views<'py>(
     owner: &Bound<'py, PyAny>,
     outputs: &BatchOutputs,
-    n: usize,
-    dof: usize,
+    env_axis: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let py = owner.py();
-    let envs = outputs.num_envs();
-    let dict = PyDict::new(py);
-    let per_env = |len: usize| [envs, len];
-    let obs_dim = outputs.obs_dim();
-    // SAFETY: every slice below is a buffer of the batch `owner` holds (see `view`).
-    unsafe {
-        dict.set_item(
-            "observation",
-            view(owner, outputs.observation(), &[envs, n, obs_dim], &[n * obs_dim, obs_dim, 1])?,
-        )?;
-        dict.set_item("reward", view(owner, outputs.reward(), &per_env(n), &[n, 1])?)?;
-        let cable_row = CABLE_FIELDS.len() * n;
-        for (j, name) in CABLE_FIELDS.iter().enumerate() {
-            dict.set_item(*name, view(owner, &outputs.cable()[j * n..], &per_env(n), &[cable_row, 1])?)?;
+    let dict = PyDict::new(owner.py());
+    let dims = outputs.dims();
+    for (field, data) in outputs.fields() {
+        let (mut shape, mut strides) = field.shape.view(&dims);
+        if env_axis {
+            shape.insert(0, outputs.num_envs());
+            strides.insert(0, field.shape.width(&dims));
         }
-        let flags_row = CABLE_FLAG_FIELDS.len() * n;
-        for (j, name) in CABLE_FLAG_FIELDS.iter().enumerate() {
-            dict.set_item(*name, view(owner, &outputs.cable_flags()[j * n..], &per_env(n), &[flags_row, 1])?)?;
-        }
-        // 3D vectors are stored as x, y, z; planar robots show x and z (stride 2).
-        let axis_stride = if dof == 2 { 2 } else { 1 };
-        let ee_row = EE_FIELDS.len() * 3;
-        for (j, name) in EE_FIELDS.iter().enumerate() {
-            dict.set_item(*name, view(owner, &outputs.ee()[j * 3..], &per_env(dof), &[ee_row, axis_stride])?)?;
-        }
-        dict.set_item("tracking_error", view(owner, outputs.tracking_error(), &[envs], &[1])?)?;
-        for (j, name) in CHECK_FLAG_FIELDS.iter().enumerate() {
-            dict.set_item(*name, view(owner, &outputs.check_flags()[j..], &[envs], &[CHECK_FLAG_FIELDS.len()])?)?;
-        }
-        for (j, name) in CHECK_VALUE_FIELDS.iter().enumerate() {
-            dict.set_item(*name, view(owner, &outputs.check_values()[j..], &[envs], &[CHECK_VALUE_FIELDS.len()])?)?;
-        }
-        dict.set_item("terminated", view(owner, outputs.terminated(), &[envs], &[1])?)?;
-        dict.set_item("truncated", view(owner, outputs.truncated(), &[envs], &[1])?)?;
-        let (c, s) = (central_observation_dim(n, dof), state_dim(n, dof));
-        dict.set_item("central_observation", view(owner, outputs.central_observation(), &per_env(c), &[c, 1])?)?;
-        dict.set_item("state", view(owner, outputs.state(), &per_env(s), &[s, 1])?)?;
-        let p = outputs.parameter_dim();
-        dict.set_item("episode_parameters", view(owner, outputs.episode_parameters(), &per_env(p), &[p, 1])?)?;
+        // SAFETY: every buffer is one the batch or env `owner` holds (see `view`).
+        let array = unsafe {
+            match data {
+                FieldData::F32(d) => view(owner, d, &shape, &strides)?.into_any(),
+                FieldData::F64(d) => view(owner, d, &shape, &strides)?.into_any(),
+                FieldData::Bool(d) => view(owner, d, &shape, &strides)?.into_any(),
+            }
+        };
+        dict.set_item(field.name, array)?;
     }
     Ok(dict)
 }
@@ -836,11 +740,7 @@ impl PyBatch {
     /// Zero-copy numpy views of the output buffers, by name; overwritten in place by
     /// every reset and step.
     fn buffers<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyDict>> {
-        guard(|| {
-            let this = slf.borrow();
-            let robot = this.inner.robot();
-            output_views(slf.as_any(), this.inner.outputs(), robot.n_cables(), robot.dof)
-        })
+        guard(|| output_views(slf.as_any(), slf.borrow().inner.outputs(), true))
     }
 
     /// Zero-copy views of the final outputs of the envs' last episodes (auto_reset
@@ -848,8 +748,7 @@ impl PyBatch {
     fn final_buffers<'py>(slf: &Bound<'py, Self>) -> PyResult<Option<Bound<'py, PyDict>>> {
         guard(|| {
             let this = slf.borrow();
-            let robot = this.inner.robot();
-            this.inner.final_outputs().map(|f| output_views(slf.as_any(), f, robot.n_cables(), robot.dof)).transpose()
+            this.inner.final_outputs().map(|f| output_views(slf.as_any(), f, true)).transpose()
         })
     }
 
@@ -1048,8 +947,28 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(episode_scalar_parameters, m)?)?;
     m.add_function(wrap_pyfunction!(synthesize_insect_csv, m)?)?;
     m.add_function(wrap_pyfunction!(central_dims, m)?)?;
+    m.add_function(wrap_pyfunction!(output_fields, m)?)?;
     m.add_function(wrap_pyfunction!(workspace_map, m)?)?;
     Ok(())
+}
+
+/// The core's outputs in table order (`cdpr::outputs`): name, dtype, shape (`scalar`,
+/// `cable`, `point`, ...), whether the envs report it among the infos, and its doc.
+#[pyfunction]
+fn output_fields(py: Python<'_>) -> PyResult<Vec<Bound<'_, PyDict>>> {
+    OUTPUT_FIELDS
+        .iter()
+        .map(|field| {
+            let dict = PyDict::new(py);
+            dict.set_item("name", field.name)?;
+            dict.set_item("dtype", field.dtype)?;
+            dict.set_item("shape", field.shape.name())?;
+            dict.set_item("info", field.info)?;
+            let doc: Vec<&str> = field.doc.lines().map(str::trim).collect();
+            dict.set_item("doc", doc.join(" "))?;
+            Ok(dict)
+        })
+        .collect()
 }
 
 /// (central observation length, state length) for n cables and dof.
