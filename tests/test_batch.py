@@ -251,3 +251,68 @@ def test_batches_step_in_a_forked_child():
         warnings.simplefilter("ignore", DeprecationWarning)  # Python >= 3.12 warns about fork with threads
         with multiprocessing.get_context("fork").Pool(1) as pool:
             assert pool.apply_async(_step_a_fresh_batch).get(timeout=120) == expected
+
+
+_SHAPES = {"scalar": (), "cable": ("n",), "point": ("dof",), "observation": ("n", "obs")}
+
+
+def test_the_core_env_is_a_row_of_the_batch_for_every_output_field(robot_name):
+    """Every field of the core's table has a view in _core.Env.buffers() and
+    _core.Batch.buffers() (env axis first), of its dtype and shape; a single env seeded
+    env_seed(s, 0) fills them exactly as row 0 of a batch seeded s, winding speeds included."""
+    from marl import _core
+    from marl.envs.cdpr import OUTPUT_FIELDS
+
+    robot = marl.Robot(robot_name)
+    n, dof, obs = robot.n_cables, robot.dof, len(robot.observation_entries)
+    sizes = {"n": n, "dof": dof, "obs": obs}
+    sizes.update(zip(("central_observation", "state"), _core.central_dims(n, dof)))
+    sizes["episode_parameters"] = len(robot.episode_parameter_names)
+    env = _core.Env(robot._core, "collaborative", "spiral", 1000, marl.env_seed(9, 0))
+    batch = _core.Batch(robot._core, "collaborative", "spiral", 1000, 9, 2)
+    single, rows = env.buffers(), batch.buffers()
+    names = [f["name"] for f in OUTPUT_FIELDS]
+    assert list(single) == list(rows) == names
+    assert {"winding_speed", "cable_length", "target_position", "action"} <= set(names)
+    for field in OUTPUT_FIELDS:
+        shape = tuple(sizes[s] for s in _SHAPES.get(field["shape"], (field["shape"],)))
+        dtype = {"f32": np.float32, "f64": np.float64, "bool": np.bool_}[field["dtype"]]
+        assert single[field["name"]].shape == shape and single[field["name"]].dtype == dtype, field
+        assert rows[field["name"]].shape == (2, *shape) and rows[field["name"]].dtype == dtype, field
+    env.reset()
+    batch.reset()
+    hold = single["set_speed"] / robot.speed_limit  # the static hold the reset starts in
+    moved = False
+    for step in range(40):
+        actions = (hold + 0.05 * np.sin(step + np.arange(n))).astype(np.float32)
+        env.step(actions.astype(np.float64))
+        batch.step(np.stack([actions, actions]))
+        for name in names:
+            assert np.array_equal(single[name], rows[name][0], equal_nan=True), f"{name} at step {step}"
+        moved |= bool(np.abs(single["winding_speed"]).max() > 1e-6)
+    assert moved, "the cables should wind"
+
+
+def test_info_keys_come_from_the_core_field_table():
+    """Python lists no output: the info keys are the core's info fields, in table order,
+    then the episode's draws; the robot-wide ones are those not per cable."""
+    from marl.envs.cdpr import EPISODE_INFO_KEYS, OUTPUT_FIELDS
+
+    info_fields = [f for f in OUTPUT_FIELDS if f["info"]]
+    assert INFO_KEYS == (*(f["name"] for f in info_fields), *EPISODE_INFO_KEYS)
+    assert {f["name"] for f in info_fields if f["shape"] != "cable"} <= set(ROBOT_INFO_KEYS)
+    assert not {f["name"] for f in info_fields if f["shape"] == "cable"} & set(ROBOT_INFO_KEYS)
+    assert all(f["doc"] and f["dtype"] in ("f32", "f64", "bool") for f in OUTPUT_FIELDS)
+
+
+def test_core_env_views_are_zero_copy():
+    from marl import _core
+
+    robot = marl.Robot("cdpr4")
+    env = _core.Env(robot._core, "collaborative", "random", 1000, 0)
+    views = env.buffers()
+    env.reset()
+    before = views["cable_length"].copy()
+    env.step(np.full(4, 0.3))
+    assert not np.array_equal(before, views["cable_length"]), "the view shows the new step"
+    assert np.shares_memory(views["state"], env.buffers()["state"])
