@@ -1,6 +1,6 @@
 //! What a step reports, declared once (docs/architecture.md, "Outputs").
 //!
-//! The [`output_fields!`] table below is the only list of outputs. From it come: one
+//! The `output_fields!` table below is the only list of outputs. From it come: one
 //! env's mutable row ([`OutputsMut`], what [`crate::env::EnvState`] writes), its read-only
 //! row ([`OutputsRef`]), the structure-of-arrays buffers of any number of envs
 //! ([`BatchOutputs`], one buffer per field, env-major, allocated once: the single
