@@ -97,14 +97,12 @@ class Batch:
     def step(self, actions: npt.NDArray[np.float32]) -> None:
         """actions: float32, C-contiguous, (num_envs, n_cables). Releases the GIL."""
     def buffers(self) -> dict[str, npt.NDArray[Any]]:
-        """Zero-copy views by output name (output_fields()), overwritten in place by every
-        reset/step: observation (N, n, len(Robot.observation_entries)) f32; reward,
-        cable_length, target_length, current, tension, set_speed, action, winding_speed
-        (N, n) f64; saturated, slack (N, n) bool; ee_position, ee_velocity, target_position
-        (N, dof) f64; tracking_error, min_cable_distance, capacity_margin (N,) f64;
-        interference, ee_collision, obstacle_collision, wrench_feasible, terminated,
-        truncated (N,) bool; central_observation (N, 4 dof + n), state (N, 5 dof + n) f32;
-        episode_parameters (N, len(Robot.episode_parameter_names)) f64."""
+        """Zero-copy views by output name (one per output_fields() entry, in its order),
+        overwritten in place by every reset/step: (N, *shape) of the field's dtype, where
+        shape is () for "scalar", (n,) for "cable", (n, len(Robot.observation_entries))
+        for "observation", (dof,) for "point", (4 dof + n,) for "central_observation",
+        (5 dof + n,) for "state", (len(Robot.episode_parameter_names),) for
+        "episode_parameters"."""
     def final_buffers(self) -> dict[str, npt.NDArray[Any]] | None:
         """As buffers(), for the step that ended each env's last episode (auto_reset only)."""
     def steps(self) -> npt.NDArray[np.uint64]: ...

@@ -24,7 +24,7 @@ import numpy as np
 
 from marl import _core
 from marl._util import exclusive, in_use_error
-from marl.envs.cdpr import INFO_KEYS, episode_infos
+from marl.envs.cdpr import episode_infos, info_views
 from marl.envs.spec import EnvSpec, check_positive_integer, check_seed
 from marl.robot import Robot
 
@@ -215,7 +215,7 @@ class CDPRBatch:
 def _infos(buffers: dict[str, np.ndarray], robot: Robot) -> dict[str, Any]:
     """The parallel env's info keys, as arrays over the envs (per-cable keys (num_envs,
     n_cables), vectors (num_envs, dof), the other robot-wide values (num_envs,))."""
-    infos = {key: buffers[key] for key in INFO_KEYS if key in buffers}
+    infos = {key: view for key, view, _ in info_views(buffers)}
     infos.update(episode_infos(robot, buffers["episode_parameters"]))
     return infos
 

@@ -127,7 +127,14 @@ class CDPRParallelEnv(ParallelEnv):
         self._core = spec.core_env(secrets.randbits(64))
         # Views of the core's outputs, made once: every reset and step refills them in place.
         self._buffers = self._core.buffers()
-        self._info_views = info_views(self._buffers)
+        views = info_views(self._buffers)
+        self._cable_keys = [key for key, _, per_cable in views if per_cable]
+        self._cable_views = [view for _, view, per_cable in views if per_cable]
+        self._robot_keys = [key for key, _, per_cable in views if not per_cable]
+        self._robot_views = [view for _, view, per_cable in views if not per_cable]
+        # Every agent's info dict is a copy of this one (INFO_KEYS order; updating keeps it)
+        # with its own cable's values written in.
+        self._info_template: dict[str, Any] = dict.fromkeys(INFO_KEYS)
         self.possible_agents: list[str] = self.robot.cable_names
         self.agents: list[str] = []
         self._index = {agent: k for k, agent in enumerate(self.possible_agents)}
@@ -187,8 +194,9 @@ class CDPRParallelEnv(ParallelEnv):
         self._episode_over = False
         episode = episode_infos(self.robot, self._buffers["episode_parameters"].copy())
         # Each agent sees the robot-wide draws and its own cable's offsets.
+        self._info_template.update((key, float(value)) for key, value in episode.items() if key in ROBOT_INFO_KEYS)
         self._episode = [
-            {key: (value[k] if key not in ROBOT_INFO_KEYS else float(value)) for key, value in episode.items()}
+            {key: value[k] for key, value in episode.items() if key not in ROBOT_INFO_KEYS}
             for k in range(self.robot.n_cables)
         ]
         observations, _, infos = self._unpack()
@@ -247,19 +255,18 @@ class CDPRParallelEnv(ParallelEnv):
     def _unpack(self):
         """Observations, rewards and infos of the last reset/step, as objects of their own
         (the buffers are overwritten by the next step)."""
-        b, agents, n = self._buffers, self.possible_agents, self.robot.n_cables
+        b, agents = self._buffers, self.possible_agents
         observations = dict(zip(agents, b["observation"].copy()))
         rewards = dict(zip(agents, b["reward"].tolist()))
-        # One column per info key: each cable's own values, or the robot's value for all.
-        columns = [
-            view.tolist() if per_cable else [view.copy() if view.ndim else view.item()] * n
-            for _, view, per_cable in self._info_views
-        ]
-        keys = [key for key, _, _ in self._info_views]
-        infos = {
-            agent: {**dict(zip(keys, values)), **episode}
-            for agent, values, episode in zip(agents, zip(*columns), self._episode)
-        }
+        template = self._info_template
+        template.update(zip(self._robot_keys, [v.copy() if v.ndim else v.item() for v in self._robot_views]))
+        cable_keys = self._cable_keys
+        infos = {}
+        for agent, values, episode in zip(agents, zip(*[v.tolist() for v in self._cable_views]), self._episode):
+            info = template.copy()
+            info.update(zip(cable_keys, values))
+            info.update(episode)
+            infos[agent] = info
         return observations, rewards, infos
 
     def state(self) -> np.ndarray:

@@ -57,7 +57,11 @@ class CDPRSingleAgentEnv(gymnasium.Env):
         self._core = spec.core_env(secrets.randbits(64))
         # Views of the core's outputs, made once: every reset and step refills them in place.
         self._buffers = self._core.buffers()
-        self._info_views = info_views(self._buffers)
+        views = info_views(self._buffers)
+        self._array_infos = [(key, view) for key, view, _ in views if view.ndim]
+        self._scalar_infos = [(key, view) for key, view, _ in views if not view.ndim]
+        # The info dict's key order (INFO_KEYS'); every step fills a copy.
+        self._info_template: dict[str, Any] = dict.fromkeys(key for key, _, _ in views)
         n, dof = self.robot.n_cables, self.robot.dof
         obs_dim = _core.central_dims(n, dof)[0]
         self.observation_space = spaces.Box(-1.0, 1.0, shape=(obs_dim,), dtype=np.float32)
@@ -75,10 +79,10 @@ class CDPRSingleAgentEnv(gymnasium.Env):
         if self._renderer is not None:
             self._renderer.reset()
             record_frame(self._renderer, self._buffers)
-        self._episode = {
-            key: value.copy() if value.ndim else float(value)
+        self._info_template.update(
+            (key, value.copy() if value.ndim else float(value))
             for key, value in episode_infos(self.robot, self._buffers["episode_parameters"]).items()
-        }
+        )
         return self._buffers["central_observation"].copy(), self._info()
 
     @exclusive
@@ -97,15 +101,16 @@ class CDPRSingleAgentEnv(gymnasium.Env):
             record_frame(self._renderer, b)
             if self.render_mode == "human":
                 self._renderer.render()
-        reward = b["reward"][0].item()  # collaborative: every cable carries the same reward
+        reward = b["reward"].item(0)  # collaborative: every cable carries the same reward
         observation = b["central_observation"].copy()
         return observation, reward, b["terminated"].item(), b["truncated"].item(), self._info()
 
     def _info(self) -> dict[str, Any]:
         """The core's info outputs as arrays over the cables and robot-wide values, copied
         out of the buffers, and the episode's draws."""
-        info = {key: view.copy() if view.ndim else view.item() for key, view, _ in self._info_views}
-        info.update(self._episode)
+        info = self._info_template.copy()
+        info.update([(key, view.copy()) for key, view in self._array_infos])
+        info.update([(key, view.item()) for key, view in self._scalar_infos])
         return info
 
     def render(self):
