@@ -253,6 +253,17 @@ macro_rules! output_fields {
                 }
             }
 
+            /// Env `i`'s rows as one [`OutputsMut`].
+            pub fn env_mut(&mut self, i: usize) -> OutputsMut<'_> {
+                let d = self.dims;
+                OutputsMut {
+                    $( $name: {
+                        let w = Shape::$shape.width(&d);
+                        as_row!($shape, &mut self.$name[i * w..(i + 1) * w])
+                    }, )+
+                }
+            }
+
             /// Every env's rows, as a splittable (serial or rayon) iterator of [`OutputsMut`].
             pub fn rows_mut(&mut self) -> RowsMut<'_> {
                 RowsMut { dims: self.dims, len: self.num_envs, $( $name: &mut self.$name, )+ }
@@ -280,14 +291,31 @@ macro_rules! output_fields {
                 )
             }
 
-            /// The one row these rows hold.
-            fn into_row(self) -> OutputsMut<'a> {
-                debug_assert_eq!(self.len, 1);
-                OutputsMut { $( $name: as_row!($shape, self.$name), )+ }
+            /// Take the first row off (there is one).
+            fn pop_front(&mut self) -> OutputsMut<'a> {
+                let d = self.dims;
+                self.len -= 1;
+                OutputsMut {
+                    $( $name: {
+                        let (row, rest) = std::mem::take(&mut self.$name).split_at_mut(Shape::$shape.width(&d));
+                        self.$name = rest;
+                        as_row!($shape, row)
+                    }, )+
+                }
             }
 
-            fn take(&mut self) -> Self {
-                std::mem::replace(self, RowsMut { dims: self.dims, len: 0, $( $name: &mut [], )+ })
+            /// Take the last row off (there is one).
+            fn pop_back(&mut self) -> OutputsMut<'a> {
+                let d = self.dims;
+                self.len -= 1;
+                OutputsMut {
+                    $( $name: {
+                        let rows = std::mem::take(&mut self.$name);
+                        let (rest, row) = rows.split_at_mut(rows.len() - Shape::$shape.width(&d));
+                        self.$name = rest;
+                        as_row!($shape, row)
+                    }, )+
+                }
             }
         }
     };
@@ -362,11 +390,6 @@ impl BatchOutputs {
         self.dims
     }
 
-    /// Env `i`'s rows as one [`OutputsMut`].
-    pub fn env_mut(&mut self, i: usize) -> OutputsMut<'_> {
-        self.rows_mut().split_at(i).1.split_at(1).0.into_row()
-    }
-
     /// Every env's rows as [`OutputsMut`], as a parallel iterator in env order.
     pub fn par_rows_mut(&mut self) -> ParRowsMut<'_> {
         ParRowsMut(self.rows_mut())
@@ -377,12 +400,7 @@ impl<'a> Iterator for RowsMut<'a> {
     type Item = OutputsMut<'a>;
 
     fn next(&mut self) -> Option<Self::Item> {
-        if self.len == 0 {
-            return None;
-        }
-        let (row, rest) = self.take().split_at(1);
-        *self = rest;
-        Some(row.into_row())
+        (self.len > 0).then(|| self.pop_front())
     }
 
     fn size_hint(&self) -> (usize, Option<usize>) {
@@ -392,13 +410,7 @@ impl<'a> Iterator for RowsMut<'a> {
 
 impl DoubleEndedIterator for RowsMut<'_> {
     fn next_back(&mut self) -> Option<Self::Item> {
-        if self.len == 0 {
-            return None;
-        }
-        let keep = self.len - 1;
-        let (rest, row) = self.take().split_at(keep);
-        *self = rest;
-        Some(row.into_row())
+        (self.len > 0).then(|| self.pop_back())
     }
 }
 
