@@ -632,12 +632,13 @@ fn default_pid_yaml() -> &'static str {
 /// while `owner` lives (the outputs are allocated once, in `Batch::new` and `Env::new`).
 unsafe fn view<'py, T: Element>(
     owner: &Bound<'py, PyAny>,
+    name: &str,
     data: &[T],
     shape: &[usize],
     strides: &[usize],
 ) -> PyResult<Bound<'py, PyArrayDyn<T>>> {
     let array = ArrayView::from_shape(IxDyn(shape).strides(IxDyn(strides)), data)
-        .map_err(|e| PyRuntimeError::new_err(format!("batch buffer view {shape:?}: {e}")))?;
+        .map_err(|e| PyRuntimeError::new_err(format!("output `{name}`: cannot view its buffer as {shape:?}: {e}")))?;
     Ok(unsafe { PyArrayDyn::borrow_from_array(&array, owner.clone()) })
 }
 
@@ -660,9 +661,9 @@ fn output_views<'py>(
         // SAFETY: every buffer is one the batch or env `owner` holds (see `view`).
         let array = unsafe {
             match data {
-                FieldData::F32(d) => view(owner, d, &shape, &strides)?.into_any(),
-                FieldData::F64(d) => view(owner, d, &shape, &strides)?.into_any(),
-                FieldData::Bool(d) => view(owner, d, &shape, &strides)?.into_any(),
+                FieldData::F32(d) => view(owner, field.name, d, &shape, &strides)?.into_any(),
+                FieldData::F64(d) => view(owner, field.name, d, &shape, &strides)?.into_any(),
+                FieldData::Bool(d) => view(owner, field.name, d, &shape, &strides)?.into_any(),
             }
         };
         dict.set_item(field.name, array)?;
