@@ -94,11 +94,11 @@ def run_row(config: dict, metrics: pd.DataFrame, folder: Path, layout: str, pid:
     }
 
 
-def learning_table(folders: list[Path], per_run: bool = False) -> str:
-    """The markdown table this script writes with ``--table`` (tests/test_docs.py
-    regenerates the committed ones)."""
+def learning_table(groups: dict[tuple, list[tuple[dict, pd.DataFrame, Path]]]) -> str:
+    """The markdown table this script writes with ``--table``, from :func:`group_runs`
+    (tests/test_docs.py regenerates the committed ones)."""
     rows = []
-    for (_, _, _, layout, *_), runs in group_runs(folders, per_run).items():
+    for (_, _, _, layout, *_), runs in groups.items():
         pid = pid_validation_error(runs[0][0])
         rows += [run_row(config, metrics, folder, layout, pid) for config, metrics, folder in runs]
     return markdown_table(pd.DataFrame(rows))
@@ -145,7 +145,7 @@ def main() -> None:
     fig.legend(handles, labels, loc="outside lower center", ncols=4, fontsize=8)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(args.out, dpi=110)
-    table = learning_table(args.runs, args.per_run)
+    table = learning_table(groups)
     print(table)
     if args.table:
         args.table.write_text(table + "\n")

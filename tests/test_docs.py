@@ -36,42 +36,26 @@ def test_readme_batch_example_runs(capsys):
     assert printed[1] == "torch.Size([256, 50, 4, 1])"
 
 
-def _learning_curve_commands():
-    """The learning-curve tables docs/results.md generates from committed run records:
-    (command line, run folders, per_run, the --table file)."""
-    text = (ROOT / "docs" / "results.md").read_text()
-    found = []
-    for line in re.findall(r"^python scripts/learning_curves\.py .*$", text, flags=re.MULTILINE):
-        words = line.split()
-        patterns = [w for w in words[2:] if w.startswith("docs/results/training_runs/")]
-        if not patterns:
-            continue  # made from run folders that are not committed
-        folders = sorted({p for pattern in patterns for p in ROOT.glob(pattern) if p.is_dir()})
-        found.append((line, folders, "--per-run" in words, ROOT / words[words.index("--table") + 1]))
-    return text, found
+def _script(name):
+    import importlib.util
 
-
-def _table_after(text: str, line: str) -> str:
-    """The first markdown table after ``line`` in ``text``."""
-    rest = text[text.index(line) :]
-    start = rest.index("\n|") + 1
-    end = rest.find("\n\n", start)
-    return rest[start : end if end >= 0 else None].strip()
+    spec = importlib.util.spec_from_file_location(name, ROOT / "scripts" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def test_learning_curve_tables_are_what_their_commands_write():
     """Numbers cannot drift from their commands: each table in docs/results.md that
     scripts/learning_curves.py writes from docs/results/training_runs is regenerated and
     compared, with its --table file and with the text of the page."""
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("learning_curves", ROOT / "scripts" / "learning_curves.py")
-    script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(script)
-    text, commands = _learning_curve_commands()
+    script, pages = _script("learning_curves"), _script("regenerate_learning_tables")
+    text = (ROOT / "docs" / "results.md").read_text()
+    commands = pages.commands(text)
     assert len(commands) >= 3
     for line, folders, per_run, table_file in commands:
         assert folders, f"{line}: no run folders"
-        table = script.learning_table(folders, per_run)
+        table = script.learning_table(script.group_runs(folders, per_run))
         assert table_file.read_text().strip() == table, f"{table_file} differs from what `{line}` writes"
-        assert _table_after(text, line) == table, f"docs/results.md's table after `{line}` differs from what it writes"
+        start, end = pages.table_span(text, line)
+        assert text[start:end].strip() == table, f"docs/results.md's table after `{line}` differs from what it writes"
