@@ -194,15 +194,20 @@ def analyze(
     if method not in METHODS:
         raise _core.ConfigError(f"`method`: must be one of {METHODS}, got {method!r}")
     plane = _plane(plane)
-    # The bar opens at the core's first report, after it validated the resolution and plane.
-    bars: list = []
+    # A bar of this module's own opens at the core's first report, after the core
+    # validated the resolution and plane; a caller's bar (any other ``progress``) is used as is.
+    owned = progress is True
+    shown = progress is not False and progress is not None  # identity: a tqdm bar compares oddly
+    bar = progress if shown and not owned else None
     callback = None
-    if progress not in (False, None):
+    if shown:
 
         def callback(done: int, total: int) -> None:
-            if not bars:
-                bars.append(_progress_bar(progress, robot.name))
-            bar = bars[0][0]
+            nonlocal bar
+            if bar is None:
+                from tqdm import tqdm
+
+                bar = tqdm(desc=f"workspace {robot.name}", unit="pose")
             if bar.total != total:
                 bar.reset(total=total)
             bar.update(done - bar.n)
@@ -210,9 +215,8 @@ def analyze(
     try:
         raw = _core.workspace_map(robot._core, float(resolution), plane, method, callback)
     finally:
-        for bar, owned in bars:
-            if owned:
-                bar.close()
+        if owned and bar is not None:
+            bar.close()
     axes = tuple(raw["axes"])
     return WorkspaceMap(
         robot=robot.name,
@@ -226,15 +230,6 @@ def analyze(
         robot_axes=("x", "z") if robot.dof == 2 else ("x", "y", "z"),
         **{name: raw[name] for name in _QUANTITIES},
     )
-
-
-def _progress_bar(progress: bool | Any, name: str):
-    """(bar, whether this module owns it): a new tqdm bar for True, else the caller's."""
-    if progress is True:
-        from tqdm import tqdm
-
-        return tqdm(desc=f"workspace {name}", unit="pose"), True
-    return progress, False
 
 
 def wrench_feasible(

@@ -144,3 +144,15 @@ def test_workspace_command_writes_maps(tmp_path, capsys):
 def test_workspace_command_bad_robot(tmp_path, capsys):
     assert main(["workspace", "--robot", "cdpr5", "--out", str(tmp_path), "--quiet"]) == 2
     assert 'unknown robot "cdpr5"' in capsys.readouterr().err
+
+
+def test_a_callers_progress_bar_is_updated_and_left_open():
+    import io
+
+    from tqdm import tqdm
+
+    bar = tqdm(file=io.StringIO())
+    workspace_map = marl.workspace.analyze("cdpr4", resolution=0.2, progress=bar)
+    assert bar.total == bar.n == int(workspace_map.summary()["points"])
+    assert not bar.disable  # the caller closes it
+    bar.close()
