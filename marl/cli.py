@@ -146,7 +146,8 @@ def _train_command(args: argparse.Namespace) -> int:
     overrides = parse_overrides(args.set)
     overrides.update(robot=args.robot, reward_mode=args.reward_mode, seed=args.seed, policy=args.policy)
     if args.collector is not None:
-        overrides.update(collector=args.collector, workers=args.workers or (1 if args.collector == "direct" else 2))
+        default_workers = 1 if args.collector == "direct" else 2
+        overrides.update(collector=args.collector, workers=default_workers if args.workers is None else args.workers)
     elif args.workers is not None:
         overrides.update(collector="process", workers=args.workers)
     if args.observation is not None:

@@ -142,6 +142,7 @@ def test_user_errors_are_one_line_without_traceback(tmp_path, capsys):
     [
         ["train", "--preset", "smoke", "--set", "total_frames=-1"],
         ["train", "--robot", "cdpr5", "--preset", "smoke"],
+        ["train", "--preset", "smoke", "--collector", "process", "--workers", "0"],
         ["transfer", "--policy", "README.md"],
         ["evaluate", "--robot", "cdpr5"],
         ["workspace", "--robot", "cdpr4", "cdpr5"],
