@@ -25,7 +25,7 @@ import numpy as np
 from marl import _core
 from marl._util import exclusive, in_use_error
 from marl.envs.cdpr import episode_infos, info_views
-from marl.envs.spec import EnvSpec, check_positive_integer, check_seed
+from marl.envs.spec import EnvSpec, check_seed
 from marl.robot import Robot
 
 __all__ = ["CDPRBatch", "env_seed", "make_batch"]
@@ -83,12 +83,12 @@ class CDPRBatch:
         spec = EnvSpec.build(robot, reward_mode, trajectory, max_cycles, overrides)
         self.robot = spec.robot
         self.reward_mode = spec.reward_mode
-        self.num_envs = check_positive_integer("num_envs", num_envs)
         self.n_cables = self.robot.n_cables
         self.possible_agents: list[str] = self.robot.cable_names
         self.copy = bool(copy)
         batch_seed = secrets.randbits(64) if seed is None else seed
-        self._core = spec.core_batch(batch_seed, self.num_envs, auto_reset, num_threads)
+        self._core = spec.core_batch(batch_seed, num_envs, auto_reset, num_threads)  # checks num_envs
+        self.num_envs = self._core.num_envs
         # Views of the core's buffers, made once: every step refills them in place.
         self._buffers = self._core.buffers()
         self._infos = _infos(self._buffers, self.robot)
