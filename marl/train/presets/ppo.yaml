@@ -1,7 +1,8 @@
 # PPO for the shared actuator-level policy (marl train --algo ppo).
 # thesis: table 4.3 (the thesis collected 10 episodes per epoch and trained 4 iterations).
-# fast: tuned for a 2-core machine (docs/results.md shows the runs behind it).
-# robust: fast, three times as long, on the anticipation layout, with domain randomisation
+# fast: tuned for a 2-core machine (docs/results.md shows the runs behind it), on the
+#   anticipation layout.
+# robust: fast, three times as long, with domain randomisation
 #   and a training-trajectory mix (docs/robustness.md, thesis table 5.1).
 # smoke: a few thousand frames, for tests and CI.
 algo: ppo
@@ -39,6 +40,10 @@ presets:
     init_log_std: -2.0
     gamma: 0.95
     env_overrides:                # the training env of the fast presets (docs/training.md)
+      # The anticipation layout (L_target,t-1 appended), as in every fast preset: PPO
+      # reaches 0.5-1.2 cm on validation with it against 1.6-2.3 cm on the thesis layout
+      # (docs/results.md); --observation thesis trains the thesis-layout policy.
+      observation: {layout: anticipation}
       reward: {termination_penalty: 200.0, alpha: [1.0, 0.0, 0.001, 0.05]}
       trajectories: {random: {max_acceleration: 10.0, acceleration_std: 5.0, max_speed: 3.0}}
     validation_j_max: 12
