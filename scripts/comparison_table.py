@@ -1,13 +1,16 @@
 """Controllers side by side from `marl evaluate` result folders: per robot and path,
-median, mean and p95 tracking error (cm), mean current (A), the share of commands the
-current limits changed (%), smoothness (rps) and the status (``terminated``: ended
-early), one row per controller; the statistics docs/results.md compares on.
+median, mean, p95 and largest tracking error (cm), the share of steps over 5 cm (%), the
+Mann-Whitney mark against the PID (from the folder's ``mann_whitney.csv``; legend:
+marl.eval.stats.MARK_LEGEND), mean current (A), the share of commands the current limits
+changed (%), smoothness (rps) and the status (``terminated``: ended early), one row per
+controller; the statistics docs/results.md compares on.
 
     python scripts/comparison_table.py results/issue10
     python scripts/comparison_table.py results/robustness_shipped/cables --pool-seeds
 
 ``--pool-seeds``: one row per robot, path and controller, each statistic the mean over
-the seeds' runs, and the status the number of runs that ended early out of all.
+the seeds' runs, and the status the number of runs that ended early out of all (the
+Mann-Whitney test pools the seeds' per-step errors already).
 """
 
 from __future__ import annotations
@@ -21,9 +24,22 @@ from marl.eval.artifacts import markdown_table
 
 COLUMNS = {
     "robot": "robot", "trajectory": "path", "controller": "controller", "status": "status",
-    "error_median_cm": "median cm", "error_mean_cm": "mean cm", "error_p95_cm": "p95 cm",
-    "current_mean_a": "current A", "saturation_pct": "saturated %", "smoothness_rps": "smoothness rps",
+    "error_median_cm": "median cm", "error_mean_cm": "mean cm", "error_p95_cm": "p95 cm", "error_max_cm": "max cm",
+    "over_5cm_pct": "over 5 cm %", "mark": "vs PID", "current_mean_a": "current A", "saturation_pct": "saturated %", "smoothness_rps": "smoothness rps",
 }
+
+
+#: The columns of ``mann_whitney.csv`` that name one comparison (seeds pooled).
+MARK_KEYS = ["robot", "trajectory", "j_max", "mass_kg", "dynamics", "pose_noise_m", "anchor_error_m", "controller"]
+
+
+def _marks(folder: Path) -> pd.DataFrame:
+    """The Mann-Whitney mark of every controller against the PID in ``folder``; the PID's
+    own rows (and folders without the file) get an empty mark."""
+    path = folder / "mann_whitney.csv"
+    if not path.exists():
+        return pd.DataFrame(columns=[*MARK_KEYS, "mark"])
+    return pd.read_csv(path)[[*MARK_KEYS, "mark"]]
 
 
 def main() -> None:
@@ -36,6 +52,7 @@ def main() -> None:
     for folder in args.results:
         frame = pd.read_csv(folder / "summary.csv")
         # A `recorded` track is named by its folder (scripts/evaluate_unseen_tracks.py).
+        frame = frame.merge(_marks(folder), on=MARK_KEYS, how="left").fillna({"mark": ""})
         frame.loc[frame["trajectory"] == "recorded", "trajectory"] = folder.name
         frames.append(frame)
     summary = pd.concat(frames, ignore_index=True)
@@ -44,13 +61,16 @@ def main() -> None:
         summary = summary[summary["robot"].isin(args.robots)]
     if args.pool_seeds:
         keys = ["robot", "trajectory", "controller"]
-        stats = ["error_median_m", "error_mean_m", "error_p95_m", "current_mean_a", "saturation_share", "smoothness_rps"]
+        stats = ["error_median_m", "error_mean_m", "error_p95_m", "error_max_m", "error_over_5cm_share", "current_mean_a", "saturation_share", "smoothness_rps"]
         grouped = summary.groupby(keys, sort=False)
         pooled = grouped[stats].mean()
         ended = grouped["terminated"].agg(lambda t: f"{int(t.sum())}/{len(t)} ended early")
-        summary = pooled.assign(status=ended).reset_index()
-    for stat in ("median", "mean", "p95"):
+        # One mark per condition (the test pools the seeds); the seeds' rows repeat it.
+        marks = grouped["mark"].first()
+        summary = pooled.assign(status=ended, mark=marks).reset_index()
+    for stat in ("median", "mean", "p95", "max"):
         summary[f"error_{stat}_cm"] = (100 * summary[f"error_{stat}_m"]).round(2)
+    summary["over_5cm_pct"] = (100 * summary["error_over_5cm_share"]).round(1)
     summary["current_mean_a"] = summary["current_mean_a"].round(2)
     summary["saturation_pct"] = (100 * summary["saturation_share"]).round(1)
     summary["smoothness_rps"] = summary["smoothness_rps"].round(2)
