@@ -42,24 +42,29 @@ def _marks(folder: Path) -> pd.DataFrame:
     return pd.read_csv(path)[[*MARK_KEYS, "mark"]]
 
 
-def main() -> None:
+def parser() -> argparse.ArgumentParser:
+    """The command line (scripts/regenerate_tables.py parses the page's commands with it)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("results", nargs="+", type=Path, help="folders holding summary.csv")
     parser.add_argument("--pool-seeds", action="store_true", help="one row per robot, path and controller (means over seeds)")
     parser.add_argument("--robots", nargs="+", default=None, help="only these robots")
-    args = parser.parse_args()
+    return parser
+
+
+def comparison_table(folders: list[Path], pool_seeds: bool = False, robots: list[str] | None = None) -> str:
+    """The markdown table of ``folders`` (see the module docs)."""
     frames = []
-    for folder in args.results:
+    for folder in folders:
         frame = pd.read_csv(folder / "summary.csv")
-        # A `recorded` track is named by its folder (scripts/evaluate_unseen_tracks.py).
         frame = frame.merge(_marks(folder), on=MARK_KEYS, how="left").fillna({"mark": ""})
+        # A `recorded` track is named by its folder (scripts/evaluate_unseen_tracks.py).
         frame.loc[frame["trajectory"] == "recorded", "trajectory"] = folder.name
         frames.append(frame)
     summary = pd.concat(frames, ignore_index=True)
     summary = summary[summary["status"] != "incompatible"].copy()
-    if args.robots:
-        summary = summary[summary["robot"].isin(args.robots)]
-    if args.pool_seeds:
+    if robots:
+        summary = summary[summary["robot"].isin(robots)]
+    if pool_seeds:
         keys = ["robot", "trajectory", "controller"]
         stats = ["error_median_m", "error_mean_m", "error_p95_m", "error_max_m", "error_over_5cm_share", "current_mean_a", "saturation_share", "smoothness_rps"]
         grouped = summary.groupby(keys, sort=False)
@@ -76,7 +81,12 @@ def main() -> None:
     summary["smoothness_rps"] = summary["smoothness_rps"].round(2)
     order = {name: i for i, name in enumerate(dict.fromkeys(summary["robot"]))}
     summary = summary.sort_values(["robot", "trajectory"], key=lambda c: c.map(order) if c.name == "robot" else c, kind="stable")
-    print(markdown_table(summary[list(COLUMNS)].rename(columns=COLUMNS)))
+    return markdown_table(summary[list(COLUMNS)].rename(columns=COLUMNS))
+
+
+def main() -> None:
+    args = parser().parse_args()
+    print(comparison_table(args.results, args.pool_seeds, args.robots))
 
 
 if __name__ == "__main__":

@@ -94,14 +94,37 @@ def run_row(config: dict, metrics: pd.DataFrame, folder: Path, layout: str, pid:
     }
 
 
-def learning_table(groups: dict[tuple, list[tuple[dict, pd.DataFrame, Path]]]) -> str:
+def learning_table(groups: dict[tuple, list[tuple[dict, pd.DataFrame, Path]]], summary: bool = False) -> str:
     """The markdown table this script writes with ``--table``, from :func:`group_runs`
-    (tests/test_docs.py regenerates the committed ones)."""
+    (tests/test_docs.py regenerates the committed ones): one row per run, or with
+    ``summary`` one row per group (:func:`summary_row`)."""
     rows = []
     for (_, _, _, layout, *_), runs in groups.items():
         pid = pid_validation_error(runs[0][0])
-        rows += [run_row(config, metrics, folder, layout, pid) for config, metrics, folder in runs]
+        run_rows = [run_row(config, metrics, folder, layout, pid) for config, metrics, folder in runs]
+        rows += [summary_row(run_rows)] if summary else run_rows
     return markdown_table(pd.DataFrame(rows))
+
+
+def summary_row(runs: list[dict]) -> dict:
+    """One group's line: its seeds' best validation errors, how many came within the
+    issue's 1.2x of the PID's error, and the median and range of the wall time to the
+    PID's error (runs that never reached it count as not reached: the median is then
+    only given when more than half of them did)."""
+    first = runs[0]
+    best = sorted(r["best_val_error_m"] for r in runs)
+    walls = sorted(r["wall_s_to_pid"] for r in runs if r["wall_s_to_pid"] == r["wall_s_to_pid"])
+    reached = len(walls) > len(runs) / 2
+    return {
+        "algo": first["algo"], "reward_mode": first["reward_mode"], "policy": first["policy"], "layout": first["layout"],
+        "seeds": len(runs), "frames": max(r["frames"] for r in runs),
+        "best_val_error_cm": ", ".join(f"{100 * b:.2f}" for b in best),
+        "within_1.2x_pid": f"{sum(b <= 1.2 * first['pid_val_error_m'] for b in best)}/{len(runs)}",
+        "pid_val_error_cm": round(100 * first["pid_val_error_m"], 2),
+        "median_wall_s_to_pid": round(float(np.median(walls + [np.inf] * (len(runs) - len(walls))))) if reached else "-",
+        "wall_s_to_pid_range": f"{walls[0]:.0f}-{walls[-1]:.0f}" if walls else "-",
+        "reached_pid": f"{len(walls)}/{len(runs)}",
+    }
 
 
 def main() -> None:
@@ -110,6 +133,7 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=Path("learning_curves.png"))
     parser.add_argument("--table", type=Path, default=None)
     parser.add_argument("--per-run", action="store_true", help="one curve per run folder instead of per algorithm")
+    parser.add_argument("--summary", action="store_true", help="the table has one row per group (seeds summarised) instead of one per run")
     args = parser.parse_args()
     groups = group_runs(args.runs, args.per_run)
 
@@ -145,7 +169,7 @@ def main() -> None:
     fig.legend(handles, labels, loc="outside lower center", ncols=4, fontsize=8)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(args.out, dpi=110)
-    table = learning_table(groups)
+    table = learning_table(groups, args.summary)
     print(table)
     if args.table:
         args.table.write_text(table + "\n")

@@ -49,13 +49,26 @@ def test_learning_curve_tables_are_what_their_commands_write():
     """Numbers cannot drift from their commands: each table in docs/results.md that
     scripts/learning_curves.py writes from docs/results/training_runs is regenerated and
     compared, with its --table file and with the text of the page."""
-    script, pages = _script("learning_curves"), _script("regenerate_learning_tables")
+    script, pages = _script("learning_curves"), _script("regenerate_tables")
     text = (ROOT / "docs" / "results.md").read_text()
     commands = pages.commands(text)
     assert len(commands) >= 3
-    for line, folders, per_run, table_file in commands:
+    for line, folders, per_run, summary, table_file in commands:
         assert folders, f"{line}: no run folders"
-        table = script.learning_table(script.group_runs(folders, per_run))
+        table = script.learning_table(script.group_runs(folders, per_run), summary)
         assert table_file.read_text().strip() == table, f"{table_file} differs from what `{line}` writes"
         start, end = pages.table_span(text, line)
         assert text[start:end].strip() == table, f"docs/results.md's table after `{line}` differs from what it writes"
+
+
+def test_comparison_tables_are_what_their_commands_print():
+    """The same for the controller comparisons: each table of docs/results.md after a
+    `scripts/comparison_table.py docs/results/evaluations/...` command is what that command
+    prints from the committed evaluation summaries."""
+    pages = _script("regenerate_tables")
+    text = (ROOT / "docs" / "results.md").read_text()
+    commands = pages.comparison_commands(text)
+    assert commands, "docs/results.md has no comparison table made from docs/results/evaluations"
+    for line, arguments in commands:
+        start, end = pages.table_span(text, line)
+        assert text[start:end].strip() == pages.comparison_table(arguments), f"docs/results.md's table after `{line}` differs from what it prints"
