@@ -30,11 +30,13 @@ use std::path::Path;
 use std::sync::{Arc, OnceLock};
 
 use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
 
-use crate::env::{check_actions, EnvOptions, EnvState};
+use crate::env::{check_actions, EnvOptions, EnvState, EnvStateSnapshot};
 use crate::error::{BatchError, ConfigError, EnvError};
 use crate::outputs::{BatchOutputs, OutputDims, OutputsMut};
 use crate::robot::Robot;
+use crate::snapshot::{self, Setup, SnapshotError};
 
 /// Fewest envs one rayon task steps: below this, splitting costs more than it saves.
 const MIN_ENVS_PER_TASK: usize = 8;
@@ -62,6 +64,17 @@ pub struct BatchOptions {
     pub auto_reset: bool,
     /// Threads of a pool of the batch's own; `None` uses rayon's global pool.
     pub num_threads: Option<usize>,
+}
+
+/// The snapshot of a [`Batch`] (its thread pool is not state: a restored batch keeps its own).
+#[derive(Serialize, Deserialize)]
+struct BatchSnapshot {
+    setup: Setup,
+    max_cycles: usize,
+    auto_reset: bool,
+    envs: Vec<EnvStateSnapshot>,
+    outputs: BatchOutputs,
+    final_outputs: Option<BatchOutputs>,
 }
 
 /// `num_envs` robots of one configuration, stepped together.
@@ -221,6 +234,69 @@ impl Batch {
             }
         })?;
         Ok(&self.outputs)
+    }
+
+    /// Everything this batch carries between steps, as bytes ([`crate::snapshot`]).
+    pub fn save_state(&self) -> Result<Vec<u8>, SnapshotError> {
+        snapshot::encode(&BatchSnapshot {
+            setup: Setup::of(&self.robot, &self.options)?,
+            max_cycles: self.options.max_cycles,
+            auto_reset: self.batch.auto_reset,
+            envs: self.envs.iter().map(EnvState::snapshot).collect::<Result<_, _>>()?,
+            outputs: self.outputs.clone(),
+            final_outputs: self.final_outputs.clone(),
+        })
+    }
+
+    /// Continue from a [`save_state`](Self::save_state) of a batch of as many envs of the
+    /// same robot, reward mode, trajectory, `max_cycles` and `auto_reset`: every env then
+    /// steps exactly as the saved one would. Fails, changing nothing, otherwise.
+    pub fn restore_state(&mut self, bytes: &[u8]) -> Result<(), SnapshotError> {
+        let saved: BatchSnapshot = snapshot::decode(bytes)?;
+        Setup::of(&self.robot, &self.options)?.check(&saved.setup)?;
+        let mismatch = |what: &str, saved: String, here: String| {
+            SnapshotError::Mismatch(format!("it was saved with {what} {saved}, this batch has {here}"))
+        };
+        if saved.envs.len() != self.num_envs() {
+            return Err(mismatch("num_envs", saved.envs.len().to_string(), self.num_envs().to_string()));
+        }
+        if saved.max_cycles != self.options.max_cycles {
+            return Err(mismatch("max_cycles", saved.max_cycles.to_string(), self.options.max_cycles.to_string()));
+        }
+        if saved.auto_reset != self.batch.auto_reset {
+            return Err(mismatch("auto_reset", saved.auto_reset.to_string(), self.batch.auto_reset.to_string()));
+        }
+        if let Some(problem) = self.outputs.shape_mismatch(&saved.outputs) {
+            return Err(SnapshotError::Mismatch(problem));
+        }
+        if let (Some(finals), Some(saved_finals)) = (&self.final_outputs, &saved.final_outputs) {
+            if let Some(problem) = finals.shape_mismatch(saved_finals) {
+                return Err(SnapshotError::Mismatch(problem));
+            }
+        }
+        if self.final_outputs.is_some() != saved.final_outputs.is_some() {
+            return Err(SnapshotError::Corrupted("final outputs present without auto_reset, or missing".into()));
+        }
+        let envs = self
+            .envs
+            .iter()
+            .zip(saved.envs)
+            .enumerate()
+            .map(|(i, (env, state))| {
+                env.restored(&self.robot, state).map_err(|e| match e {
+                    SnapshotError::Mismatch(m) => SnapshotError::Mismatch(format!("env {i}: {m}")),
+                    SnapshotError::Corrupted(m) => SnapshotError::Corrupted(format!("env {i}: {m}")),
+                    other => other,
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        // Everything is checked: nothing below fails.
+        self.envs = envs;
+        self.outputs.assign(&saved.outputs).map_err(SnapshotError::Mismatch)?;
+        if let (Some(finals), Some(saved_finals)) = (&mut self.final_outputs, &saved.final_outputs) {
+            finals.assign(saved_finals).map_err(SnapshotError::Mismatch)?;
+        }
+        Ok(())
     }
 
     /// Call `f(i, env, outputs, final_outputs)` for every env `i`, on the batch's threads

@@ -14,11 +14,13 @@
 //! over the cables and one 3x3 solve per sub-step (the convergence test in
 //! `tests/dynamics.rs` measures its error).
 
+use serde::{Deserialize, Serialize};
+
 use crate::kinematics::{cable_direction, MIN_CABLE_LENGTH};
 use crate::robot::{Robot, Vec3};
 
 /// Position and velocity of the end-effector centre.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct EeState {
     pub position: Vec3,
     pub velocity: Vec3,

@@ -16,6 +16,7 @@ use rand::Rng;
 use rand_chacha::rand_core::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
+use serde::{Deserialize, Serialize};
 
 use crate::actuator::{current, saturate};
 use crate::checks::{CheckReport, StepChecks};
@@ -25,11 +26,12 @@ use crate::elastic::{self, integrate_elastic, WinchState};
 use crate::error::{ConfigError, EnvError};
 use crate::kinematics::cable_lengths;
 use crate::outputs::{BatchOutputs, OutputDims, OutputsMut, OutputsRef};
-use crate::randomize::{EpisodeDraw, TRAJECTORY_COMPONENT};
+use crate::randomize::{DrawSnapshot, EpisodeDraw, TRAJECTORY_COMPONENT};
 use crate::reward::{self, RewardInputs, RewardMode, RewardScales};
 use crate::robot::{project, Robot, Vec3};
+use crate::snapshot::{self, check_len, Setup, SnapshotError};
 use crate::statics::tension_distribution;
-use crate::trajectory::{Trajectory, TrajectoryKind};
+use crate::trajectory::{Trajectory, TrajectoryKind, TrajectoryState};
 
 impl OutputsMut<'_> {
     /// Whether the episode ended at this step.
@@ -52,7 +54,7 @@ impl OutputsMut<'_> {
 }
 
 /// Where an env is in its episode.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Phase {
     NotReset,
     Running,
@@ -546,6 +548,175 @@ impl EnvState {
     }
 }
 
+/// What an [`EnvState`] carries that its robot and options do not determine (the
+/// snapshot of [`crate::snapshot`]): its fields are [`EnvState`]'s, less what is rebuilt
+/// from the robot (the trajectory's paths, the checks, the winches' scratch).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub(crate) struct EnvStateSnapshot {
+    trajectory: TrajectoryState,
+    target_rng: ChaCha8Rng,
+    noise_rng: ChaCha8Rng,
+    randomize_rng: ChaCha8Rng,
+    draw: DrawSnapshot,
+    pose_noise: Vec3,
+    previous_pose_noise: Vec3,
+    ee: EeState,
+    target: Vec3,
+    position_error: f64,
+    previous_position: Vec3,
+    previous_error: Vec3,
+    previous_position_error: f64,
+    previous_cable_error: Vec<f64>,
+    cable_error: Vec<f64>,
+    length_history: Vec<[f64; 4]>,
+    previous_target_length: Vec<f64>,
+    winding: Vec<f64>,
+    applied_normalised: Vec<f64>,
+    /// The elastic model's drum speeds and rest lengths.
+    winch: Option<(Vec<f64>, Vec<f64>)>,
+    raw_tension: Vec<f64>,
+    substeps: usize,
+    steps: usize,
+    phase: Phase,
+    continue_from: Option<Vec3>,
+}
+
+impl EnvState {
+    /// This env's state as a snapshot.
+    pub(crate) fn snapshot(&self) -> Result<EnvStateSnapshot, SnapshotError> {
+        // Destructured, so that a new field does not compile until it is saved (or rebuilt).
+        let Self {
+            trajectory,
+            target_rng,
+            noise_rng,
+            randomize_rng,
+            draw,
+            pose_noise,
+            previous_pose_noise,
+            ee,
+            target,
+            position_error,
+            previous_position,
+            previous_error,
+            previous_position_error,
+            previous_cable_error,
+            cable_error,
+            length_history,
+            previous_target_length,
+            winding,
+            applied_normalised,
+            winch,
+            raw_tension,
+            substeps,
+            checks: _,
+            steps,
+            phase,
+            continue_from,
+        } = self;
+        Ok(EnvStateSnapshot {
+            trajectory: trajectory.state(),
+            target_rng: target_rng.clone(),
+            noise_rng: noise_rng.clone(),
+            randomize_rng: randomize_rng.clone(),
+            draw: draw.snapshot()?,
+            pose_noise: *pose_noise,
+            previous_pose_noise: *previous_pose_noise,
+            ee: *ee,
+            target: *target,
+            position_error: *position_error,
+            previous_position: *previous_position,
+            previous_error: *previous_error,
+            previous_position_error: *previous_position_error,
+            previous_cable_error: previous_cable_error.clone(),
+            cable_error: cable_error.clone(),
+            length_history: length_history.clone(),
+            previous_target_length: previous_target_length.clone(),
+            winding: winding.clone(),
+            applied_normalised: applied_normalised.clone(),
+            winch: winch.as_ref().map(|w| (w.angular_speed.clone(), w.rest_length.clone())),
+            raw_tension: raw_tension.clone(),
+            substeps: *substeps,
+            steps: *steps,
+            phase: *phase,
+            continue_from: *continue_from,
+        })
+    }
+
+    /// A copy of this env (built from `robot` and the options the snapshot was taken
+    /// with) in the state of `saved`.
+    pub(crate) fn restored(&self, robot: &Robot, saved: EnvStateSnapshot) -> Result<Self, SnapshotError> {
+        let n = robot.n_cables();
+        for (what, len) in [
+            ("previous_cable_error", saved.previous_cable_error.len()),
+            ("cable_error", saved.cable_error.len()),
+            ("length_history", saved.length_history.len()),
+            ("previous_target_length", saved.previous_target_length.len()),
+            ("winding", saved.winding.len()),
+            ("applied_normalised", saved.applied_normalised.len()),
+            ("raw_tension", saved.raw_tension.len()),
+        ] {
+            check_len(what, len, n)?;
+        }
+        let most = crate::config::bounds::SUBSTEPS;
+        if !(1..=most).contains(&saved.substeps) {
+            return Err(SnapshotError::Corrupted(format!("{} sub-steps, outside [1, {most}]", saved.substeps)));
+        }
+        let mut trajectory = self.trajectory.clone();
+        trajectory.set_state(saved.trajectory).map_err(SnapshotError::Mismatch)?;
+        let draw = EpisodeDraw::restore(robot, saved.draw)?;
+        let checks = StepChecks::new(draw.physical.as_deref().unwrap_or(robot))
+            .map_err(|e| SnapshotError::Mismatch(format!("the episode's robot: {e}")))?;
+        let winch = match (&self.winch, saved.winch) {
+            (None, None) => None,
+            (Some(template), Some((angular_speed, rest_length))) => {
+                check_len("winch angular_speed", angular_speed.len(), n)?;
+                check_len("winch rest_length", rest_length.len(), n)?;
+                let mut winch = template.clone(); // its scratch, sized for this robot
+                (winch.angular_speed, winch.rest_length) = (angular_speed, rest_length);
+                Some(winch)
+            }
+            _ => return Err(SnapshotError::Mismatch("it was saved with the other dynamics model".into())),
+        };
+        Ok(Self {
+            trajectory,
+            target_rng: saved.target_rng,
+            noise_rng: saved.noise_rng,
+            randomize_rng: saved.randomize_rng,
+            draw,
+            pose_noise: saved.pose_noise,
+            previous_pose_noise: saved.previous_pose_noise,
+            ee: saved.ee,
+            target: saved.target,
+            position_error: saved.position_error,
+            previous_position: saved.previous_position,
+            previous_error: saved.previous_error,
+            previous_position_error: saved.previous_position_error,
+            previous_cable_error: saved.previous_cable_error,
+            cable_error: saved.cable_error,
+            length_history: saved.length_history,
+            previous_target_length: saved.previous_target_length,
+            winding: saved.winding,
+            applied_normalised: saved.applied_normalised,
+            winch,
+            raw_tension: saved.raw_tension,
+            substeps: saved.substeps,
+            checks,
+            steps: saved.steps,
+            phase: saved.phase,
+            continue_from: saved.continue_from,
+        })
+    }
+}
+
+/// The snapshot of an [`Env`].
+#[derive(Serialize, Deserialize)]
+struct EnvSnapshot {
+    setup: Setup,
+    max_cycles: usize,
+    state: EnvStateSnapshot,
+    outputs: BatchOutputs,
+}
+
 /// One simulated robot following one trajectory: an [`EnvState`] with its own robot,
 /// options and outputs, a batch of one (the binding views them as a batch's row).
 #[derive(Debug, Clone)]
@@ -606,6 +777,31 @@ impl Env {
     pub fn reset(&mut self, seed: Option<u64>) -> Result<OutputsRef<'_>, EnvError> {
         self.state.reset(&self.robot, seed, &mut self.out.env_mut(0))?;
         Ok(self.outputs())
+    }
+
+    /// Everything this env carries between steps, as bytes ([`crate::snapshot`]).
+    pub fn save_state(&self) -> Result<Vec<u8>, SnapshotError> {
+        snapshot::encode(&EnvSnapshot {
+            setup: Setup::of(&self.robot, &self.options)?,
+            max_cycles: self.options.max_cycles,
+            state: self.state.snapshot()?,
+            outputs: self.out.clone(),
+        })
+    }
+
+    /// Continue from a [`save_state`](Self::save_state) of an env of the same robot,
+    /// reward mode and trajectory: the env then steps exactly as the saved one would.
+    /// Fails, changing nothing, for a snapshot of another env, version or a damaged one.
+    pub fn restore_state(&mut self, bytes: &[u8]) -> Result<(), SnapshotError> {
+        let saved: EnvSnapshot = snapshot::decode(bytes)?;
+        Setup::of(&self.robot, &self.options)?.check(&saved.setup)?;
+        check_max_cycles(saved.max_cycles).map_err(|e| SnapshotError::Corrupted(e.to_string()))?;
+        if let Some(mismatch) = self.out.shape_mismatch(&saved.outputs) {
+            return Err(SnapshotError::Mismatch(mismatch));
+        }
+        self.state = self.state.restored(&self.robot, saved.state)?;
+        self.options.max_cycles = saved.max_cycles;
+        self.out.assign(&saved.outputs).map_err(SnapshotError::Mismatch)
     }
 
     /// Apply one normalised action per cable (values outside [-1, 1] are clipped; NaN or

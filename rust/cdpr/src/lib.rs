@@ -14,7 +14,8 @@
 //! robot) -> [`batch`] (many robots stepped in parallel); [`control`] is the PID baseline that drives an env from its
 //! measurements. The pose checks: [`collision`] (parry3d), [`feasibility`] (wrench
 //! feasibility, capacity margin), both run per step by [`checks`], and mapped over a grid
-//! by [`workspace`]. [`shipped`] holds the robot configs compiled into the library.
+//! by [`workspace`]. [`shipped`] holds the robot configs compiled into the library;
+//! [`snapshot`] saves and restores the state of envs and batches (pickling, copies).
 
 pub mod actuator;
 pub mod batch;
@@ -33,6 +34,7 @@ pub mod randomize;
 pub mod reward;
 pub mod robot;
 pub mod shipped;
+pub mod snapshot;
 pub mod statics;
 pub mod trajectory;
 pub mod workspace;
@@ -45,4 +47,5 @@ pub use error::{BatchError, ConfigError, EnvError};
 pub use outputs::{BatchOutputs, OutputsMut, OutputsRef, OUTPUT_FIELDS};
 pub use reward::RewardMode;
 pub use robot::{Robot, Vec3};
+pub use snapshot::SnapshotError;
 pub use trajectory::TrajectoryKind;

@@ -11,6 +11,7 @@
 
 use rayon::iter::plumbing::{bridge, Consumer, Producer, ProducerCallback, UnindexedConsumer};
 use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
 
 use crate::randomize::parameter_dim;
 use crate::robot::{Robot, Vec3};
@@ -26,7 +27,7 @@ pub fn state_dim(n: usize, dof: usize) -> usize {
 }
 
 /// The sizes of one robot that every output's shape follows from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct OutputDims {
     pub n_cables: usize,
     pub dof: usize,
@@ -218,7 +219,7 @@ macro_rules! output_fields {
 
         /// The outputs of `num_envs` envs of one robot, structure of arrays, env-major:
         /// one buffer per field, env `i`'s entries are row `i` of every buffer.
-        #[derive(Debug, Clone, PartialEq)]
+        #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
         pub struct BatchOutputs {
             dims: OutputDims,
             num_envs: usize,
@@ -262,6 +263,33 @@ macro_rules! output_fields {
                         as_row!($shape, &mut self.$name[i * w..(i + 1) * w])
                     }, )+
                 }
+            }
+
+            /// Why `other` cannot be [`assign`](Self::assign)ed to `self` (another shape), if it cannot.
+            pub fn shape_mismatch(&self, other: &BatchOutputs) -> Option<String> {
+                if (self.dims, self.num_envs) != (other.dims, other.num_envs) {
+                    return Some(format!(
+                        "outputs of {} envs of {:?}, expected {} of {:?}",
+                        other.num_envs, other.dims, self.num_envs, self.dims
+                    ));
+                }
+                $( if other.$name.len() != self.$name.len() {
+                    return Some(format!(
+                        "output `{}` has {} values, expected {}",
+                        stringify!($name), other.$name.len(), self.$name.len()
+                    ));
+                } )+
+                None
+            }
+
+            /// Overwrite every buffer with `other`'s, in place (views of the buffers stay
+            /// valid); fails, changing nothing, where [`shape_mismatch`](Self::shape_mismatch) does.
+            pub fn assign(&mut self, other: &BatchOutputs) -> Result<(), String> {
+                if let Some(mismatch) = self.shape_mismatch(other) {
+                    return Err(mismatch);
+                }
+                $( self.$name.copy_from_slice(&other.$name); )+
+                Ok(())
             }
 
             /// Every env's rows, as a splittable (serial or rayon) iterator of [`OutputsMut`].

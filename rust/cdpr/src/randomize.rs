@@ -12,9 +12,11 @@ use std::sync::Arc;
 
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
 
 use crate::config::{RandomizeConfig, RobotConfig};
 use crate::robot::Robot;
+use crate::snapshot::{self, SnapshotError};
 
 /// The per-env entries of the episode parameters, in order, before the per-cable offsets.
 pub const SCALAR_PARAMETERS: [&str; 9] = [
@@ -167,6 +169,78 @@ impl EpisodeDraw {
             }
         }
     }
+}
+
+/// An [`EpisodeDraw`] in a snapshot: the physical robot as its config's YAML.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub(crate) struct DrawSnapshot {
+    physical: Option<String>,
+    noise_std: f64,
+    noise_truncation: f64,
+    pose_error: f64,
+    parameters: Vec<f64>,
+}
+
+impl EpisodeDraw {
+    pub(crate) fn snapshot(&self) -> Result<DrawSnapshot, SnapshotError> {
+        let Self { physical, noise_std, noise_truncation, pose_error, parameters } = self;
+        Ok(DrawSnapshot {
+            physical: physical.as_ref().map(|robot| snapshot::config_yaml(&robot.config)).transpose()?,
+            noise_std: *noise_std,
+            noise_truncation: *noise_truncation,
+            pose_error: *pose_error,
+            parameters: parameters.clone(),
+        })
+    }
+
+    /// The draw of `saved`, an episode of `nominal`.
+    pub(crate) fn restore(nominal: &Robot, saved: DrawSnapshot) -> Result<Self, SnapshotError> {
+        let (n, dof) = (nominal.n_cables(), nominal.dof);
+        snapshot::check_len("episode parameters", saved.parameters.len(), parameter_dim(n, dof))?;
+        let physical = match saved.physical {
+            None => None,
+            Some(yaml) => {
+                let config: RobotConfig = serde_norway::from_str(&yaml)
+                    .map_err(|e| SnapshotError::Corrupted(format!("the episode's robot: {e}")))?;
+                if !is_draw_of(&nominal.config, &config) {
+                    return Err(SnapshotError::Mismatch(format!(
+                        "the episode's robot differs from robot {:?} in more than what `randomize` draws",
+                        nominal.config.name
+                    )));
+                }
+                Some(Arc::new(Robot::from_drawn(config)))
+            }
+        };
+        Ok(Self {
+            physical,
+            noise_std: saved.noise_std,
+            noise_truncation: saved.noise_truncation,
+            pose_error: saved.pose_error,
+            parameters: saved.parameters,
+        })
+    }
+}
+
+/// Whether `drawn` is `nominal` with only what [`EpisodeDraw::draw`] changes changed
+/// (so a restored episode robot belongs to its env's robot and has its shape).
+fn is_draw_of(nominal: &RobotConfig, drawn: &RobotConfig) -> bool {
+    if drawn.cables.len() != nominal.cables.len() {
+        return false;
+    }
+    let mut expected = nominal.clone();
+    expected.mass = drawn.mass;
+    expected.motor.torque_constant = drawn.motor.torque_constant;
+    expected.motor.speed_gain = drawn.motor.speed_gain;
+    expected.elastic.cable_stiffness = drawn.elastic.cable_stiffness;
+    expected.elastic.cable_damping = drawn.elastic.cable_damping;
+    expected.elastic.motor_inertia = drawn.elastic.motor_inertia;
+    for (cable, drawn_cable) in expected.cables.iter_mut().zip(&drawn.cables) {
+        if drawn_cable.anchor.len() == cable.anchor.len() && drawn_cable.attachment.len() == cable.attachment.len() {
+            cable.anchor.clone_from(&drawn_cable.anchor);
+            cable.attachment.clone_from(&drawn_cable.attachment);
+        }
+    }
+    expected == *drawn
 }
 
 /// Index of `trajectory_component` in the episode parameters.

@@ -11,6 +11,7 @@ use rand::Rng;
 use rand_chacha::rand_core::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
+use serde::{Deserialize, Serialize};
 
 use crate::config::{bounds, Placement, RandomTrajectoryConfig, RecordedConfig, TrajectoriesConfig, TRAJECTORY_NAMES};
 use crate::error::ConfigError;
@@ -105,6 +106,17 @@ enum Mode {
         weights: Arc<[f64]>,
         active: usize,
     },
+}
+
+/// Where a trajectory is: the part of [`Mode`] that changes as it runs (a snapshot's;
+/// the rest is rebuilt from the robot).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub(crate) enum TrajectoryState {
+    Random { position: Vec3, velocity: Vec3 },
+    Path { index: usize },
+    NoisyFixed { step: usize, target: Vec3 },
+    Hold { target: Vec3 },
+    Mixture { active: usize, components: Vec<TrajectoryState> },
 }
 
 /// A target generator bound to one robot's target box and control period.
@@ -355,6 +367,59 @@ impl Trajectory {
             }
             Mode::Mixture { components, active, .. } => components[*active].reset(start, rng),
         }
+    }
+
+    /// Where this trajectory is (see [`TrajectoryState`]).
+    pub(crate) fn state(&self) -> TrajectoryState {
+        match &self.mode {
+            Mode::Random { position, velocity, .. } => {
+                TrajectoryState::Random { position: *position, velocity: *velocity }
+            }
+            Mode::Path { index, .. } => TrajectoryState::Path { index: *index },
+            Mode::NoisyFixed { step, target, .. } => TrajectoryState::NoisyFixed { step: *step, target: *target },
+            Mode::Hold { target, .. } => TrajectoryState::Hold { target: *target },
+            Mode::Mixture { components, active, .. } => TrajectoryState::Mixture {
+                active: *active,
+                components: components.iter().map(Trajectory::state).collect(),
+            },
+        }
+    }
+
+    /// Move this trajectory to `state`, taken from one of the same kind and robot;
+    /// the error says what does not fit (nothing is left half-set that matters: callers
+    /// restore into a copy).
+    pub(crate) fn set_state(&mut self, state: TrajectoryState) -> Result<(), String> {
+        let kind = self.kind.name();
+        match (&mut self.mode, state) {
+            (Mode::Random { position, velocity, .. }, TrajectoryState::Random { position: p, velocity: v }) => {
+                (*position, *velocity) = (p, v);
+            }
+            (Mode::Path { points, index }, TrajectoryState::Path { index: i }) => {
+                if i >= points.len() {
+                    return Err(format!("{kind} path index {i} is past its {} points", points.len()));
+                }
+                *index = i;
+            }
+            (Mode::NoisyFixed { step, target, .. }, TrajectoryState::NoisyFixed { step: s, target: t }) => {
+                (*step, *target) = (s, t);
+            }
+            (Mode::Hold { target, .. }, TrajectoryState::Hold { target: t }) => *target = t,
+            (Mode::Mixture { components, active, .. }, TrajectoryState::Mixture { active: a, components: saved }) => {
+                if a >= components.len() || saved.len() != components.len() {
+                    return Err(format!(
+                        "mixture of {} components, the snapshot has {} (active {a})",
+                        components.len(),
+                        saved.len()
+                    ));
+                }
+                for (component, state) in components.iter_mut().zip(saved) {
+                    component.set_state(state)?;
+                }
+                *active = a;
+            }
+            _ => return Err(format!("the env follows a {kind} trajectory, the snapshot's is of another kind")),
+        }
+        Ok(())
     }
 
     /// The target for the next control step.
