@@ -9,7 +9,7 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
-__all__ = ["atomic_write_text", "deep_merge", "exclusive", "fsync_tree", "in_use_error"]
+__all__ = ["CoreViews", "atomic_write_text", "deep_merge", "exclusive", "fsync_tree", "in_use_error"]
 
 
 def deep_merge(base: Mapping[str, Any], update: Mapping[str, Any]) -> dict[str, Any]:
@@ -81,3 +81,25 @@ def in_use_error(error: RuntimeError, owner: object) -> Exception:
     if not str(error).startswith("Already"):
         return error
     return _in_use(owner)
+
+
+class CoreViews:
+    """Pickling and copying (``copy.deepcopy``, cloudpickle) of a Python env over a core
+    env or batch. The core object pickles itself (its constructor's arguments and its
+    state, ``cdpr::snapshot``); the attributes derived from it, named in ``_derived``
+    (views of its buffers, a renderer), are left out and rebuilt by ``_bind``, and the lock
+    of :func:`exclusive` is a new one. Everything else is pickled as it is."""
+
+    _derived: tuple[str, ...] = ()
+
+    def _bind(self) -> None:
+        """Make the attributes named in ``_derived`` from the core object."""
+        raise NotImplementedError
+
+    def __getstate__(self) -> dict[str, Any]:
+        left_out = {*self._derived, "_exclusive_lock"}
+        return {key: value for key, value in self.__dict__.items() if key not in left_out}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._bind()

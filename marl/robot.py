@@ -41,7 +41,18 @@ class Robot:
     """
 
     def __init__(self, robot: str | os.PathLike[str] = "cdpr4", **overrides: Any) -> None:
-        self._core = _core.Robot(os.fspath(robot), overrides or None)
+        self._bind(_core.Robot(os.fspath(robot), overrides or None))
+
+    # Pickled as the core robot alone (its validated config); the arrays are read back from it.
+    def __getstate__(self) -> dict[str, Any]:
+        return {"_core": self._core}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self._bind(state["_core"])
+
+    def _bind(self, core: _core.Robot) -> None:
+        """Present ``core``'s numbers as attributes."""
+        self._core = core
         config = self._core.config()
         motor = config["motor"]
         observation = config["observation"]

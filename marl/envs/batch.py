@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from marl import _core
-from marl._util import exclusive, in_use_error
+from marl._util import CoreViews, exclusive, in_use_error
 from marl.envs.cdpr import episode_infos, info_views
 from marl.envs.spec import EnvSpec, check_seed
 from marl.robot import Robot
@@ -37,7 +37,7 @@ def env_seed(seed: int, index: int) -> int:
     return _core.env_seed(check_seed(seed), int(index))
 
 
-class CDPRBatch:
+class CDPRBatch(CoreViews):
     """``num_envs`` cable robots of one configuration, stepped together.
 
     Args:
@@ -65,6 +65,10 @@ class CDPRBatch:
 
     Thread safety: do not read the returned arrays from another thread while ``step`` runs
     (it releases the GIL and writes them in place).
+
+    Pickle, cloudpickle and ``copy.deepcopy`` copy the batch with its full state (every
+    env's RNG streams included): a copy continues exactly as the original would
+    (docs/scaling.md). The arrays a copy returns view the copy's own buffers.
     """
 
     def __init__(
@@ -89,17 +93,21 @@ class CDPRBatch:
         batch_seed = secrets.randbits(64) if seed is None else seed
         self._core = spec.core_batch(batch_seed, num_envs, auto_reset, num_threads)  # checks num_envs
         self.num_envs = self._core.num_envs
+        self._action_shape = (self.num_envs, self.n_cables)
+        self._bind()
+
+    _derived = ("_buffers", "_infos", "_terminated", "_truncated")
+
+    def _bind(self) -> None:
         # Views of the core's buffers, made once: every step refills them in place.
         self._buffers = self._core.buffers()
         self._infos = _infos(self._buffers, self.robot)
-        shape = (self.num_envs, self.n_cables)
-        self._terminated = np.broadcast_to(self._buffers["terminated"][:, None], shape)
-        self._truncated = np.broadcast_to(self._buffers["truncated"][:, None], shape)
+        self._terminated = np.broadcast_to(self._buffers["terminated"][:, None], self._action_shape)
+        self._truncated = np.broadcast_to(self._buffers["truncated"][:, None], self._action_shape)
         final = self._core.final_buffers()
         if final is not None:
             self._infos["final_observation"] = final["observation"]
             self._infos["final_info"] = _infos(final, self.robot)
-        self._action_shape = shape
 
     # -- properties -----------------------------------------------------------------
 

@@ -25,7 +25,7 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from marl import _core
-from marl._util import exclusive, in_use_error
+from marl._util import CoreViews, exclusive, in_use_error
 from marl.envs.spec import EnvSpec, check_integer, check_seed
 from marl.robot import Robot
 
@@ -81,7 +81,7 @@ def episode_infos(robot: Robot, parameters: np.ndarray) -> dict[str, np.ndarray]
     return infos
 
 
-class CDPRParallelEnv(ParallelEnv):
+class CDPRParallelEnv(CoreViews, ParallelEnv):
     """A cable-driven parallel robot as a PettingZoo ``ParallelEnv``.
 
     Args:
@@ -100,6 +100,10 @@ class CDPRParallelEnv(ParallelEnv):
 
     Actions outside [-1, 1] are clipped; NaN or infinite actions raise ValueError.
     ``reset(options=...)`` accepts and ignores options (none are defined yet).
+
+    Pickle, cloudpickle and ``copy.deepcopy`` copy the env with its full state (RNG
+    streams included): a copy continues exactly as the original would (docs/scaling.md).
+    A renderer's frames are not copied.
     """
 
     metadata = {
@@ -125,13 +129,7 @@ class CDPRParallelEnv(ParallelEnv):
         self.reward_mode = spec.reward_mode
         self.render_mode = render_mode
         self._core = spec.core_env(secrets.randbits(64))
-        # Views of the core's outputs, made once: every reset and step refills them in place.
-        self._buffers = self._core.buffers()
-        views = info_views(self._buffers)
-        self._cable_keys = [key for key, _, per_cable in views if per_cable]
-        self._cable_views = [view for _, view, per_cable in views if per_cable]
-        self._robot_keys = [key for key, _, per_cable in views if not per_cable]
-        self._robot_views = [view for _, view, per_cable in views if not per_cable]
+        self._bind()
         # Every agent's info dict is a copy of this one (INFO_KEYS order; updating keeps it)
         # with its own cable's values written in.
         self._info_template: dict[str, Any] = dict.fromkeys(INFO_KEYS)
@@ -148,7 +146,18 @@ class CDPRParallelEnv(ParallelEnv):
         self.state_space = spaces.Box(-1.0, 1.0, shape=(state_dim,), dtype=np.float32)
         self._actions = np.zeros(self.robot.n_cables, dtype=np.float64)
         self._episode_over = False
-        self._renderer = make_renderer(self.robot, render_mode, self.metadata["render_fps"])
+
+    _derived = ("_buffers", "_cable_keys", "_cable_views", "_robot_keys", "_robot_views", "_renderer")
+
+    def _bind(self) -> None:
+        # Views of the core's outputs, made once: every reset and step refills them in place.
+        self._buffers = self._core.buffers()
+        views = info_views(self._buffers)
+        self._cable_keys = [key for key, _, per_cable in views if per_cable]
+        self._cable_views = [view for _, view, per_cable in views if per_cable]
+        self._robot_keys = [key for key, _, per_cable in views if not per_cable]
+        self._robot_views = [view for _, view, per_cable in views if not per_cable]
+        self._renderer = make_renderer(self.robot, self.render_mode, self.metadata["render_fps"])
 
     # -- spaces ---------------------------------------------------------------------
 

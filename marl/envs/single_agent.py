@@ -19,7 +19,7 @@ import numpy as np
 from gymnasium import spaces
 
 from marl import _core
-from marl._util import exclusive, in_use_error
+from marl._util import CoreViews, exclusive, in_use_error
 from marl.envs.cdpr import episode_infos, info_views, make_renderer, record_frame
 from marl.envs.spec import EnvSpec, check_seed
 from marl.robot import Robot
@@ -27,7 +27,7 @@ from marl.robot import Robot
 __all__ = ["CDPRSingleAgentEnv", "single_agent_env"]
 
 
-class CDPRSingleAgentEnv(gymnasium.Env):
+class CDPRSingleAgentEnv(CoreViews, gymnasium.Env):
     """A cable robot as a single-agent gymnasium env (centralised baseline).
 
     Arguments are those of :class:`marl.envs.cdpr.CDPRParallelEnv` except
@@ -37,6 +37,9 @@ class CDPRSingleAgentEnv(gymnasium.Env):
     (``interference``, ``min_cable_distance``, ``ee_collision``, ``obstacle_collision``,
     ``wrench_feasible``, ``capacity_margin``) and what the episode drew
     (``episode_*``, :data:`marl.envs.cdpr.EPISODE_INFO_KEYS`).
+
+    Pickle, cloudpickle and ``copy.deepcopy`` copy the env with its full state (RNG
+    streams included): a copy continues exactly as the original would (docs/scaling.md).
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 25}
@@ -55,18 +58,23 @@ class CDPRSingleAgentEnv(gymnasium.Env):
         self.robot = spec.robot
         self.render_mode = render_mode
         self._core = spec.core_env(secrets.randbits(64))
+        self._bind()
+        # The info dict's key order (INFO_KEYS'); every step fills a copy.
+        self._info_template: dict[str, Any] = dict.fromkeys(key for key, _, _ in info_views(self._buffers))
+        n, dof = self.robot.n_cables, self.robot.dof
+        obs_dim = _core.central_dims(n, dof)[0]
+        self.observation_space = spaces.Box(-1.0, 1.0, shape=(obs_dim,), dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float32)
+
+    _derived = ("_buffers", "_array_infos", "_scalar_infos", "_renderer")
+
+    def _bind(self) -> None:
         # Views of the core's outputs, made once: every reset and step refills them in place.
         self._buffers = self._core.buffers()
         views = info_views(self._buffers)
         self._array_infos = [(key, view) for key, view, _ in views if view.ndim]
         self._scalar_infos = [(key, view) for key, view, _ in views if not view.ndim]
-        # The info dict's key order (INFO_KEYS'); every step fills a copy.
-        self._info_template: dict[str, Any] = dict.fromkeys(key for key, _, _ in views)
-        n, dof = self.robot.n_cables, self.robot.dof
-        obs_dim = _core.central_dims(n, dof)[0]
-        self.observation_space = spaces.Box(-1.0, 1.0, shape=(obs_dim,), dtype=np.float32)
-        self.action_space = spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float32)
-        self._renderer = make_renderer(self.robot, render_mode, self.metadata["render_fps"])
+        self._renderer = make_renderer(self.robot, self.render_mode, self.metadata["render_fps"])
 
     @exclusive
     def reset(self, *, seed: int | None = None, options: dict | None = None):

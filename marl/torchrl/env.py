@@ -89,6 +89,10 @@ class CDPREnv(EnvBase):
     (on the 2-core benchmark machine, cdpr4 x 4096: 10.5 -> 6.3 ms per step; see
     ``benchmarks/RESULTS.md``). Worker processes must be started with ``spawn`` (torchrl's
     default), not ``fork``: the core's thread pool does not survive a fork.
+
+    Pickle, cloudpickle and ``copy.deepcopy`` copy the env with its full state (every
+    robot's RNG streams and a seed given to :meth:`set_seed` included): a copy continues
+    exactly as the original would (docs/scaling.md).
     """
 
     batch_locked = True
@@ -129,6 +133,17 @@ class CDPREnv(EnvBase):
         self._pending_seed: int | None = None
         self._buffers = self._batch._buffers
         self._make_specs()
+
+    # -- pickling -------------------------------------------------------------------
+
+    # torchrl's EnvBase pickles its __dict__; the batch pickles itself, and the views of
+    # its buffers are taken from the copy of the batch, not pickled as arrays of their own.
+    def __getstate__(self) -> dict[str, Any]:
+        return {key: value for key, value in self.__dict__.items() if key != "_buffers"}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._buffers = self._batch._buffers
 
     # -- specs ----------------------------------------------------------------------
 

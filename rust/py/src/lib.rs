@@ -19,7 +19,7 @@ use cdpr::workspace::{self, FeasibilityMethod, Grid, AXIS_NAMES};
 use cdpr::{
     kinematics, shipped, statics, trajectory, Batch, BatchError, BatchOptions, BatchOutputs,
     ConfigError as CoreConfigError, Env, EnvError, EnvOptions, ObservationLayout, PidConfig, PidController, RewardMode,
-    Robot, RobotConfig, TrajectoryKind, Vec3,
+    Robot, RobotConfig, SnapshotError, TrajectoryKind, Vec3,
 };
 use numpy::ndarray::{Array2, ArrayD, ArrayView, IxDyn, ShapeBuilder};
 use numpy::{
@@ -28,7 +28,7 @@ use numpy::{
 use pyo3::create_exception;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
+use pyo3::types::{PyBool, PyBytes, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple, PyType};
 use serde_norway::{Mapping, Value};
 
 create_exception!(
@@ -99,6 +99,15 @@ fn batch_err(e: BatchError) -> PyErr {
         }
         (Some(env), source) => env_err_in(&format!("env {env}: "), source),
         (None, source) => env_err(source),
+    }
+}
+
+/// A snapshot that cannot be restored (another version, damaged, another env's) is bad
+/// input: ValueError; failing to write one is a RuntimeError.
+fn snapshot_err(e: SnapshotError) -> PyErr {
+    match e {
+        SnapshotError::Encode(_) => PyRuntimeError::new_err(e.to_string()),
+        _ => PyValueError::new_err(e.to_string()),
     }
 }
 
@@ -447,6 +456,43 @@ impl PyRobot {
     fn __repr__(&self) -> String {
         format!("Robot({:?}, dof={}, n_cables={})", self.inner.config.name, self.inner.dof, self.inner.n_cables())
     }
+
+    /// Pickled as its validated config (not its file, which may change or be absent
+    /// where it is unpickled), its source and the absolute folder relative track files
+    /// are read from.
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (String, String, Option<PathBuf>))> {
+        guard(|| {
+            let this = slf.get();
+            let yaml = serde_norway::to_string(&this.inner.config)
+                .map_err(|e| PyRuntimeError::new_err(format!("cannot serialise config: {e}")))?;
+            // Relative (or empty, for a file in the current folder) folders are made absolute.
+            let config_dir = match this.config_dir.as_deref() {
+                Some(dir) if !dir.is_absolute() => Some(
+                    std::env::current_dir()
+                        .map_err(|e| PyRuntimeError::new_err(format!("robot {:?}: its folder: {e}", this.source)))?
+                        .join(dir),
+                ),
+                dir => dir.map(Path::to_path_buf),
+            };
+            Ok((slf.get_type().getattr("_from_config")?, (yaml, this.source.clone(), config_dir)))
+        })
+    }
+
+    /// The robot of a validated config's YAML (what `__reduce__` gives).
+    #[classmethod]
+    fn _from_config(
+        _cls: &Bound<'_, PyType>,
+        yaml: &str,
+        source: String,
+        config_dir: Option<PathBuf>,
+    ) -> PyResult<Self> {
+        guard(|| {
+            let config = RobotConfig::from_yaml_str(yaml, None)
+                .map_err(|e| ConfigError::new_err(format!("robot {source:?}: {e}")))?;
+            let inner = Robot::new(config).map_err(config_err)?;
+            Ok(Self { inner: Arc::new(inner), config_dir, source })
+        })
+    }
 }
 
 impl PyRobot {
@@ -464,21 +510,53 @@ impl PyRobot {
 }
 
 /// One robot following one trajectory (see `cdpr::env`): its outputs are a batch's row.
+/// Pickled (and copied) as its constructor's arguments and its state (`cdpr::snapshot`).
 #[pyclass(name = "Env", module = "marl._core")]
 struct PyEnv {
     inner: Env,
+    robot: Py<PyRobot>,
 }
+
+/// What `__reduce__` returns: the class, its constructor's arguments, the state bytes.
+type Reduced<'py, Args> = (Bound<'py, PyType>, Args, Bound<'py, PyBytes>);
 
 #[pymethods]
 impl PyEnv {
     #[new]
     #[pyo3(signature = (robot, reward_mode, trajectory, max_cycles, seed))]
-    fn new(robot: &PyRobot, reward_mode: &str, trajectory: &str, max_cycles: i64, seed: u64) -> PyResult<Self> {
+    fn new(
+        robot: Bound<'_, PyRobot>,
+        reward_mode: &str,
+        trajectory: &str,
+        max_cycles: i64,
+        seed: u64,
+    ) -> PyResult<Self> {
         guard(|| {
             let options = EnvOptions::parse(reward_mode, trajectory, max_cycles, seed).map_err(config_err)?;
-            let inner = Env::new(Arc::clone(&robot.inner), options, robot.config_dir.as_deref()).map_err(env_err)?;
-            Ok(Self { inner })
+            let r = robot.get();
+            let inner = Env::new(Arc::clone(&r.inner), options, r.config_dir.as_deref()).map_err(env_err)?;
+            Ok(Self { inner, robot: robot.unbind() })
         })
+    }
+
+    #[allow(clippy::type_complexity)]
+    fn __reduce__<'py>(
+        slf: &Bound<'py, Self>,
+    ) -> PyResult<Reduced<'py, (Py<PyRobot>, &'static str, &'static str, usize, u64)>> {
+        guard(|| {
+            let py = slf.py();
+            let this = slf.borrow();
+            let state = this.inner.save_state().map_err(snapshot_err)?;
+            let o = this.inner.options();
+            let args = (this.robot.clone_ref(py), o.reward_mode.name(), o.trajectory.name(), o.max_cycles, o.seed);
+            Ok((slf.get_type(), args, PyBytes::new(py, &state)))
+        })
+    }
+
+    /// Continue from the state bytes of `__reduce__` (ValueError for bytes of another
+    /// env or version, or damaged ones; the env is then unchanged).
+    fn __setstate__(&mut self, state: &[u8]) -> PyResult<()> {
+        guard(|| self.inner.restore_state(state).map_err(snapshot_err))
     }
 
     #[pyo3(signature = (seed=None))]
@@ -671,11 +749,16 @@ fn output_views<'py>(
     Ok(dict)
 }
 
-/// Many robots of one configuration stepped together (see `cdpr::batch`).
+/// Many robots of one configuration stepped together (see `cdpr::batch`). Pickled (and
+/// copied) as its constructor's arguments and its state (`cdpr::snapshot`).
 #[pyclass(name = "Batch", module = "marl._core")]
 struct PyBatch {
     inner: Batch,
+    robot: Py<PyRobot>,
 }
+
+/// The arguments of `Batch(...)`, in order.
+type BatchArgs = (Py<PyRobot>, &'static str, &'static str, usize, u64, usize, bool, Option<usize>);
 
 #[pymethods]
 impl PyBatch {
@@ -683,7 +766,7 @@ impl PyBatch {
     #[pyo3(signature = (robot, reward_mode, trajectory, max_cycles, seed, num_envs, auto_reset=true, num_threads=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
-        robot: &PyRobot,
+        robot: Bound<'_, PyRobot>,
         reward_mode: &str,
         trajectory: &str,
         max_cycles: i64,
@@ -695,9 +778,39 @@ impl PyBatch {
         guard(|| {
             let options = EnvOptions::parse(reward_mode, trajectory, max_cycles, seed).map_err(config_err)?;
             let batch = BatchOptions { num_envs, auto_reset, num_threads };
-            let inner =
-                Batch::new(Arc::clone(&robot.inner), options, batch, robot.config_dir.as_deref()).map_err(env_err)?;
-            Ok(Self { inner })
+            let r = robot.get();
+            let inner = Batch::new(Arc::clone(&r.inner), options, batch, r.config_dir.as_deref()).map_err(env_err)?;
+            Ok(Self { inner, robot: robot.unbind() })
+        })
+    }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Reduced<'py, BatchArgs>> {
+        guard(|| {
+            let py = slf.py();
+            let this = slf.borrow();
+            let inner = &this.inner;
+            let state = py.detach(|| inner.save_state()).map_err(snapshot_err)?;
+            let (o, b) = (this.inner.options(), this.inner.batch_options());
+            let args = (
+                this.robot.clone_ref(py),
+                o.reward_mode.name(),
+                o.trajectory.name(),
+                o.max_cycles,
+                o.seed,
+                b.num_envs,
+                b.auto_reset,
+                b.num_threads,
+            );
+            Ok((slf.get_type(), args, PyBytes::new(py, &state)))
+        })
+    }
+
+    /// Continue from the state bytes of `__reduce__` (ValueError for bytes of another
+    /// batch or version, or damaged ones; the batch is then unchanged).
+    fn __setstate__(&mut self, py: Python<'_>, state: &[u8]) -> PyResult<()> {
+        guard(|| {
+            let inner = &mut self.inner;
+            py.detach(|| inner.restore_state(state)).map_err(snapshot_err)
         })
     }
 
