@@ -128,6 +128,28 @@ def test_a_copy_keeps_the_spaces_rng_and_the_episode_flags():
     assert_identical(env.action_space("cable_0").sample(), twin.action_space("cable_0").sample())
 
 
+def test_copies_of_a_never_reset_env_draw_their_own_seeds():
+    """As with gymnasium envs: until its first reset an env has no seed, and each copy
+    draws its own (SuperSuit copies the env it is given; docs/scaling.md)."""
+    envs = [marl.parallel_env(max_cycles=50, **NOISY)]
+    envs += [COPIERS[how](envs[0]) for how in COPIERS]
+    actions = {a: np.zeros(1, np.float32) for a in envs[0].possible_agents}
+    for env in envs:
+        env.reset()
+        for _ in range(20):
+            env.step(actions)
+    states = {env.state().tobytes() for env in envs}
+    assert len(states) == len(envs)
+    batches = [marl.make_batch(num_envs=2, max_cycles=50, **NOISY)]
+    batches.append(copy.deepcopy(batches[0]))
+    first = [b.reset()[0].copy() for b in batches]
+    assert not np.array_equal(*first)
+    # A seed given to the constructor is the env's: copies share it.
+    seeded = marl.make_batch(num_envs=2, seed=5, **NOISY)
+    twin = copy.deepcopy(seeded)
+    assert_identical(seeded.reset()[0].copy(), twin.reset()[0].copy())
+
+
 # -- PettingZoo AEC -----------------------------------------------------------------
 
 

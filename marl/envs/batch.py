@@ -44,8 +44,8 @@ class CDPRBatch(CoreViews):
         robot, reward_mode, trajectory, max_cycles, **overrides: as for
             :class:`marl.envs.cdpr.CDPRParallelEnv`; every env shares them.
         num_envs: number of robots.
-        seed: batch seed used until ``reset`` is given another (random if None); env ``i``
-            is seeded with :func:`env_seed` ``(seed, i)``.
+        seed: batch seed used until ``reset`` is given another (if None, the first reset
+            draws one); env ``i`` is seeded with :func:`env_seed` ``(seed, i)``.
         num_threads: threads stepping the batch. None: rayon's global pool, one thread per
             core unless the ``RAYON_NUM_THREADS`` environment variable says otherwise
             (read once, when the first batch steps); 1: the calling thread only.
@@ -92,6 +92,9 @@ class CDPRBatch(CoreViews):
         self.copy = bool(copy)
         batch_seed = secrets.randbits(64) if seed is None else seed
         self._core = spec.core_batch(batch_seed, num_envs, auto_reset, num_threads)  # checks num_envs
+        # Without a seed, the first reset without one draws a seed, so that copies of a
+        # never-reset batch run episodes of their own (docs/scaling.md).
+        self._seeded = seed is not None
         self.num_envs = self._core.num_envs
         self._action_shape = (self.num_envs, self.n_cables)
         self._bind()
@@ -150,6 +153,8 @@ class CDPRBatch(CoreViews):
         streams continue. Returns ``(observations, infos)``."""
         if seed is not None:
             seed = check_seed(seed)
+        elif not self._seeded:
+            seed = secrets.randbits(64)
         if env_mask is None:
             try:
                 self._core.reset(seed)
@@ -165,6 +170,7 @@ class CDPRBatch(CoreViews):
                 self._core.reset_envs(np.ascontiguousarray(mask), seed)
             except RuntimeError as error:
                 raise in_use_error(error, self) from None
+        self._seeded = True
         return self._out(self._buffers["observation"]), self._out_infos()
 
     @exclusive

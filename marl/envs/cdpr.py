@@ -146,6 +146,9 @@ class CDPRParallelEnv(CoreViews, ParallelEnv):
         self.state_space = spaces.Box(-1.0, 1.0, shape=(state_dim,), dtype=np.float32)
         self._actions = np.zeros(self.robot.n_cables, dtype=np.float64)
         self._episode_over = False
+        # Until a reset: the first reset without a seed draws one, so that copies of a
+        # never-reset env run episodes of their own (as gymnasium envs do; docs/scaling.md).
+        self._seeded = False
 
     _derived = ("_buffers", "_cable_keys", "_cable_views", "_robot_keys", "_robot_views", "_renderer")
 
@@ -195,10 +198,13 @@ class CDPRParallelEnv(CoreViews, ParallelEnv):
     def reset(self, seed: int | None = None, options: dict | None = None):
         if seed is not None:
             seed = check_seed(seed)
+        elif not self._seeded:
+            seed = secrets.randbits(64)
         try:
             self._core.reset(seed)
         except RuntimeError as error:
             raise in_use_error(error, self) from None
+        self._seeded = True
         self.agents = self.possible_agents[:]
         self._episode_over = False
         episode = episode_infos(self.robot, self._buffers["episode_parameters"].copy())

@@ -65,6 +65,9 @@ class CDPRSingleAgentEnv(CoreViews, gymnasium.Env):
         obs_dim = _core.central_dims(n, dof)[0]
         self.observation_space = spaces.Box(-1.0, 1.0, shape=(obs_dim,), dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float32)
+        # Until a reset: the first reset without a seed draws one, so that copies of a
+        # never-reset env run episodes of their own (docs/scaling.md).
+        self._seeded = False
 
     _derived = ("_buffers", "_array_infos", "_scalar_infos", "_renderer")
 
@@ -80,10 +83,12 @@ class CDPRSingleAgentEnv(CoreViews, gymnasium.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         seed = None if seed is None else check_seed(seed)  # before gymnasium's own rule
         super().reset(seed=seed)
+        core_seed = secrets.randbits(64) if seed is None and not self._seeded else seed
         try:
-            self._core.reset(seed)
+            self._core.reset(core_seed)
         except RuntimeError as error:
             raise in_use_error(error, self) from None
+        self._seeded = True
         if self._renderer is not None:
             self._renderer.reset()
             record_frame(self._renderer, self._buffers)
