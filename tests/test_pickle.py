@@ -6,6 +6,7 @@ original; state bytes of another env, version or damaged ones are refused."""
 from __future__ import annotations
 
 import copy
+import functools
 import os
 import pickle
 import shutil
@@ -15,6 +16,7 @@ import cloudpickle
 import numpy as np
 import pytest
 import torch
+from torchrl.envs import ParallelEnv
 
 import marl
 from marl.torchrl import CDPREnv
@@ -284,6 +286,27 @@ def test_torchrl_env_copy_continues_bit_identically(how):
     env.set_seed(123)
     twin = COPIERS[how](env)
     assert_identical(env.reset()["cable", "observation"], twin.reset()["cable", "observation"])
+
+
+def test_torchrl_env_leaves_nn_module_state_alone():
+    # EnvCreator (ParallelEnv given a lambda) reads state_dict(): the env's views of the
+    # core's buffers must not take the place of nn.Module's registry of tensors.
+    assert dict(CDPREnv(num_envs=2).state_dict()) == {}
+
+
+def test_torchrl_parallel_env_runs_copies_shipped_to_spawned_workers():
+    env = CDPREnv(num_envs=3, max_cycles=10, seed=4, **NOISY)
+    env.reset()
+    expected = copy.deepcopy(env).reset()["cable", "observation"]
+    workers = ParallelEnv(2, functools.partial(copy.deepcopy, env), mp_start_method="spawn")
+    try:
+        first = workers.reset()
+        for worker in range(2):  # each worker's copy continues from the original's state
+            assert_identical(first[worker]["cable", "observation"], expected)
+        rollout = workers.rollout(12, break_when_any_done=False)
+        assert rollout.batch_size == (2, 3, 12)
+    finally:
+        workers.close()
 
 
 # -- the core objects and bad state -------------------------------------------------

@@ -131,19 +131,22 @@ class CDPREnv(EnvBase):
         self.return_info = bool(return_info)
         self.return_central_observation = bool(return_central_observation)
         self._pending_seed: int | None = None
-        self._buffers = self._batch._buffers
+        # The batch's views of its buffers (not `_buffers`: that is nn.Module's registry).
+        self._views = self._batch._buffers
         self._make_specs()
 
     # -- pickling -------------------------------------------------------------------
 
-    # torchrl's EnvBase pickles its __dict__; the batch pickles itself, and the views of
-    # its buffers are taken from the copy of the batch, not pickled as arrays of their own.
+    # nn.Module (EnvBase's base) pickles the __dict__; the batch pickles itself, and the
+    # views of its buffers are taken from the copy of the batch, not pickled as arrays.
     def __getstate__(self) -> dict[str, Any]:
-        return {key: value for key, value in self.__dict__.items() if key != "_buffers"}
+        state = super().__getstate__()
+        del state["_views"]
+        return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__dict__.update(state)
-        self._buffers = self._batch._buffers
+        super().__setstate__(state)
+        self._views = self._batch._buffers
 
     # -- specs ----------------------------------------------------------------------
 
@@ -167,10 +170,10 @@ class CDPREnv(EnvBase):
             )
         observation = {GROUP: Composite(group_obs, shape=(b, n), device=device)}
         if self.return_state:
-            dim = self._buffers["state"].shape[1]
+            dim = self._views["state"].shape[1]
             observation["state"] = Bounded(-1.0, 1.0, shape=(b, dim), dtype=torch.float32, device=device)
         if self.return_central_observation:
-            dim = self._buffers["central_observation"].shape[1]
+            dim = self._views["central_observation"].shape[1]
             observation["central_observation"] = Bounded(-1.0, 1.0, shape=(b, dim), dtype=torch.float32, device=device)
         self.observation_spec = Composite(observation, shape=(b,), device=device)
         action = Bounded(-1.0, 1.0, shape=(b, n, 1), dtype=torch.float32, device=device)
@@ -207,7 +210,7 @@ class CDPREnv(EnvBase):
         return self._output(with_reward=True)
 
     def _output(self, with_reward: bool) -> TensorDictBase:
-        buffers, b, n = self._buffers, self.num_envs, self.n_cables
+        buffers, b, n = self._views, self.num_envs, self.n_cables
         terminated = torch.from_numpy(buffers["terminated"]).unsqueeze(-1)
         truncated = torch.from_numpy(buffers["truncated"]).unsqueeze(-1)
         flags = {"terminated": terminated.clone(), "truncated": truncated.clone(), "done": terminated | truncated}
