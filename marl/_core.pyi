@@ -1,5 +1,6 @@
 """Type stubs of the compiled core (rust/py). Use the public API in `marl` instead."""
 
+import os
 from collections.abc import Callable
 from typing import Any
 
@@ -45,6 +46,10 @@ class Robot:
     ) -> bool: ...
     def capacity_margin(self, position: list[float], wrench: tuple[list[float], list[float]] | None = None) -> float: ...
     def stiffness(self, position: list[float]) -> float: ...
+    def __reduce__(self) -> tuple[Any, tuple[str, str, os.PathLike[str] | None]]:
+        """Pickled as (Robot._from_config, (validated config YAML, source, absolute folder))."""
+    @classmethod
+    def _from_config(cls, yaml: str, source: str, config_dir: str | os.PathLike[str] | None) -> Robot: ...
 
 class Env:
     """One robot; its outputs are one row of a batch's."""
@@ -55,6 +60,11 @@ class Env:
     def buffers(self) -> dict[str, npt.NDArray[Any]]:
         """Zero-copy views by output name (output_fields()), overwritten in place by every
         reset/step: one row of Batch.buffers(), without the env axis (scalars 0-d)."""
+    def __reduce__(self) -> tuple[type[Env], tuple[Any, ...], bytes]:
+        """(Env, constructor arguments, state snapshot): pickle and copy keep the full state."""
+    def __setstate__(self, state: bytes) -> None:
+        """Continue from a snapshot; ValueError (env unchanged) for another env's, another
+        format version's or a damaged one."""
     steps: int
     episode_length: int
     max_cycles: int
@@ -106,6 +116,10 @@ class Batch:
     def final_buffers(self) -> dict[str, npt.NDArray[Any]] | None:
         """As buffers(), for the step that ended each env's last episode (auto_reset only)."""
     def steps(self) -> npt.NDArray[np.uint64]: ...
+    def __reduce__(self) -> tuple[type[Batch], tuple[Any, ...], bytes]:
+        """(Batch, constructor arguments, state snapshot): pickle and copy keep the full state."""
+    def __setstate__(self, state: bytes) -> None:
+        """As Env.__setstate__; the batch's size, max_cycles and auto_reset must match too."""
     num_envs: int
     auto_reset: bool
     episode_length: int
