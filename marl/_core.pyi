@@ -84,6 +84,12 @@ class PidController:
     velocity_command: npt.NDArray[np.float64]
     commanded_current: npt.NDArray[np.float64]
     qp_fallbacks: int
+    def __reduce__(self) -> tuple[Any, tuple[Robot, str], bytes]:
+        """(PidController._from_config, (robot, settings YAML), state snapshot)."""
+    @classmethod
+    def _from_config(cls, robot: Robot, config: str) -> PidController: ...
+    def __setstate__(self, state: bytes) -> None:
+        """As Env.__setstate__, for a controller of the same robot and settings."""
 
 def pid_config(overrides: dict[str, Any] | None = None) -> dict[str, Any]: ...
 def default_pid_yaml() -> str: ...

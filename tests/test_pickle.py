@@ -326,6 +326,31 @@ def test_core_objects_pickle_with_their_state():
     assert_identical(env.buffers(), twin.buffers())
 
 
+@pytest.mark.parametrize("how", COPIERS)
+def test_pid_copy_acts_bit_identically(how):
+    """The evaluation harness's PID (its tension QP's solver included) copied mid-episode
+    gives the same actions as the original."""
+    from marl.eval.controllers import ObservationBatch, PIDController  # noqa: PLC0415
+
+    env = marl.parallel_env(robot="cdpr8", trajectory="spiral", max_cycles=300)
+    env.reset(seed=0)
+    pid = PIDController(pose_noise_std=0.002)
+    pid.reset(env.robot, seeds=[3])
+
+    def act(controller):
+        fields = ObservationBatch.__dataclass_fields__
+        return controller.act(ObservationBatch(**{key: env._buffers[key][None].copy() for key in fields}))
+
+    for _ in range(40):
+        env.step(dict(zip(env.possible_agents, act(pid)[0, :, None].astype(np.float32))))
+    twin = COPIERS[how](pid)
+    for _ in range(60):
+        actions = act(pid)
+        assert_identical(act(twin), actions)
+        env.step(dict(zip(env.possible_agents, actions[0, :, None].astype(np.float32))))
+    assert pid.qp_fallbacks == twin.qp_fallbacks
+
+
 def test_bad_state_bytes_are_refused_and_change_nothing():
     robot = marl._core.Robot("cdpr4", None)
     env = marl._core.Env(robot, "collaborative", "random", 40, 3)

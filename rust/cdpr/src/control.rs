@@ -52,6 +52,7 @@ use crate::config::{check_non_negative, check_positive, check_vec, deserialize_n
 use crate::error::ConfigError;
 use crate::kinematics::{forward_kinematics, jacobian};
 use crate::robot::{axes, embed, Robot, Vec3};
+use crate::snapshot::{self, check_len, RobotId, SnapshotError};
 
 /// The shipped PID settings (gains tuned on `cdpr4` by `scripts/tune_pid.py`).
 pub const DEFAULT_PID_YAML: &str = include_str!("../../../configs/controllers/pid.yaml");
@@ -124,6 +125,11 @@ impl PidConfig {
     }
 }
 
+/// PID settings as YAML (floats written shortest-exact).
+fn pid_yaml(config: &PidConfig) -> Result<String, SnapshotError> {
+    serde_norway::to_string(config).map_err(|e| SnapshotError::Encode(format!("PID settings: {e}")))
+}
+
 /// Why the controller could not act.
 #[derive(Debug, Clone, Error, PartialEq)]
 pub enum ControlError {
@@ -154,7 +160,98 @@ pub struct PidController {
     qp: TensionQp,
 }
 
+/// The snapshot of a [`PidController`] ([`crate::snapshot`]): its state, less the robot
+/// and settings it is rebuilt from.
+#[derive(Serialize, Deserialize)]
+struct PidSnapshot {
+    robot: RobotId,
+    /// The settings as YAML, to refuse a snapshot of a controller with others.
+    config: String,
+    seed: u64,
+    noise_rng: ChaCha8Rng,
+    integral: Vec3,
+    previous_error: Option<Vec3>,
+    previous_target: Option<Vec3>,
+    pose_estimate: Vec3,
+    velocity_command: Vec3,
+    commanded_current: Vec<f64>,
+    qp_fallbacks: usize,
+    kinematic_speed: Vec<f64>,
+    qp_set_up: Option<QpData>,
+}
+
 impl PidController {
+    /// Everything this controller carries between steps, as bytes ([`crate::snapshot`]).
+    pub fn save_state(&self) -> Result<Vec<u8>, SnapshotError> {
+        // Destructured, so that a new field does not compile until it is saved (or rebuilt).
+        let Self {
+            robot,
+            config,
+            bias: _,
+            seed,
+            noise_rng,
+            integral,
+            previous_error,
+            previous_target,
+            pose_estimate,
+            velocity_command,
+            commanded_current,
+            qp_fallbacks,
+            kinematic_speed,
+            qp,
+        } = self;
+        snapshot::encode(&PidSnapshot {
+            robot: RobotId::of(robot)?,
+            config: pid_yaml(config)?,
+            seed: *seed,
+            noise_rng: noise_rng.clone(),
+            integral: *integral,
+            previous_error: *previous_error,
+            previous_target: *previous_target,
+            pose_estimate: *pose_estimate,
+            velocity_command: *velocity_command,
+            commanded_current: commanded_current.clone(),
+            qp_fallbacks: *qp_fallbacks,
+            kinematic_speed: kinematic_speed.clone(),
+            qp_set_up: qp.set_up.clone(),
+        })
+    }
+
+    /// Continue from a [`save_state`](Self::save_state) of a controller of the same robot
+    /// and settings: it then acts exactly as the saved one would. Fails, changing nothing,
+    /// for a snapshot of another controller, version or a damaged one.
+    pub fn restore_state(&mut self, bytes: &[u8]) -> Result<(), SnapshotError> {
+        let saved: PidSnapshot = snapshot::decode(bytes)?;
+        RobotId::of(&self.robot)?.check(&saved.robot)?;
+        if saved.config != pid_yaml(&self.config)? {
+            return Err(SnapshotError::Mismatch("it was saved with other PID settings".into()));
+        }
+        let n = self.robot.n_cables();
+        check_len("commanded_current", saved.commanded_current.len(), n)?;
+        check_len("kinematic_speed", saved.kinematic_speed.len(), n)?;
+        let qp = match saved.qp_set_up {
+            None => TensionQp::default(),
+            Some(data) => {
+                if (data.n, data.dof) != (n, self.robot.dof) || !data.fits() {
+                    return Err(SnapshotError::Corrupted("the tension QP's data do not fit this robot".into()));
+                }
+                TensionQp::set_up(data)
+            }
+        };
+        self.seed = saved.seed;
+        self.noise_rng = saved.noise_rng;
+        self.integral = saved.integral;
+        self.previous_error = saved.previous_error;
+        self.previous_target = saved.previous_target;
+        self.pose_estimate = saved.pose_estimate;
+        self.velocity_command = saved.velocity_command;
+        self.commanded_current = saved.commanded_current;
+        self.qp_fallbacks = saved.qp_fallbacks;
+        self.kinematic_speed = saved.kinematic_speed;
+        self.qp = qp;
+        Ok(())
+    }
+
     /// A controller for `robot`; `seed` drives the pose-estimate noise.
     pub fn new(robot: Arc<Robot>, config: PidConfig, seed: u64) -> Result<Self, ConfigError> {
         config.validate()?;
@@ -352,17 +449,45 @@ impl PidController {
 /// The tension-control QP of the module docs, with a Clarabel solver kept between steps:
 /// its sparsity never changes, so later steps only overwrite the values of A (the
 /// Jacobian) and b (the bounds), which saves the set-up of every solve.
+///
+/// Clarabel scales a problem by the data it is set up with and keeps that scaling through
+/// later updates, so a solver's results depend on its set-up data: they are kept
+/// (`set_up`), and a copy (a clone, a restored snapshot) sets its solver up from them, to
+/// solve exactly as the original.
 #[derive(Default)]
 struct TensionQp {
     solver: Option<DefaultSolver<f64>>,
+    /// What `solver` was set up with.
+    set_up: Option<QpData>,
     /// Nonzero values of A in CSC order, rewritten each step.
     a_values: Vec<f64>,
     b: Vec<f64>,
 }
 
+/// The data of one tension QP of n cables and dof coordinates (see [`TensionQp::solve`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct QpData {
+    n: usize,
+    dof: usize,
+    a_values: Vec<f64>,
+    b: Vec<f64>,
+    force_weight: f64,
+}
+
+impl QpData {
+    /// Whether the values have the lengths A and b of n cables in dof coordinates have.
+    fn fits(&self) -> bool {
+        let (n, dof) = (self.n, self.dof);
+        self.a_values.len() == n * (dof + 2) + dof && self.b.len() == dof + 2 * n
+    }
+}
+
 impl Clone for TensionQp {
     fn clone(&self) -> Self {
-        Self::default() // a clone builds its own solver on its first step
+        match &self.set_up {
+            Some(data) => Self::set_up(data.clone()),
+            None => Self::default(),
+        }
     }
 }
 
@@ -373,6 +498,12 @@ impl std::fmt::Debug for TensionQp {
 }
 
 impl TensionQp {
+    /// A solver set up with `data`, as the one that was.
+    fn set_up(data: QpData) -> Self {
+        let solver = Self::build(data.n, data.dof, &data.a_values, &data.b, data.force_weight);
+        Self { solver, set_up: Some(data), a_values: Vec::new(), b: Vec::new() }
+    }
+
     /// Solve for delta with bounds lo <= delta <= hi and the Jacobian `j` (n x dof);
     /// `None` if the solver does not converge.
     fn solve(&mut self, j: &DMatrix<f64>, lo: &[f64], hi: &[f64], force_weight: f64) -> Option<Vec<f64>> {
@@ -397,6 +528,13 @@ impl TensionQp {
         };
         if !updated {
             self.solver = Self::build(n, dof, &self.a_values, &self.b, force_weight);
+            self.set_up = self.solver.is_some().then(|| QpData {
+                n,
+                dof,
+                a_values: self.a_values.clone(),
+                b: self.b.clone(),
+                force_weight,
+            });
         }
         let solver = self.solver.as_mut()?;
         solver.solve();

@@ -81,13 +81,43 @@ pub(crate) fn decode<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, SnapshotErr
     Ok(payload)
 }
 
+/// Which robot a snapshot was taken with: its name and a checksum of its validated
+/// config (overrides change the config, not the name).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub(crate) struct RobotId {
+    name: String,
+    /// CRC-32 of the config as YAML.
+    config: u32,
+}
+
+impl RobotId {
+    pub(crate) fn of(robot: &Robot) -> Result<Self, SnapshotError> {
+        Ok(Self { name: robot.config.name.clone(), config: crc32fast::hash(config_yaml(&robot.config)?.as_bytes()) })
+    }
+
+    /// Refuse a snapshot taken with another robot than `self` (the one restoring it).
+    pub(crate) fn check(&self, saved: &RobotId) -> Result<(), SnapshotError> {
+        if saved.name != self.name {
+            return Err(SnapshotError::Mismatch(format!(
+                "it was saved with robot {:?}, this one has {:?}",
+                saved.name, self.name
+            )));
+        }
+        if saved.config != self.config {
+            return Err(SnapshotError::Mismatch(format!(
+                "it was saved with another configuration of robot {:?} (other overrides or file contents)",
+                self.name
+            )));
+        }
+        Ok(())
+    }
+}
+
 /// What an env or batch was built from, recorded so that a snapshot is only restored into
 /// one of the same robot (config included), reward mode and trajectory.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub(crate) struct Setup {
-    robot: String,
-    /// CRC-32 of the robot's validated config as YAML: overrides change it, not the name.
-    robot_config: u32,
+    robot: RobotId,
     reward_mode: String,
     trajectory: String,
 }
@@ -95,8 +125,7 @@ pub(crate) struct Setup {
 impl Setup {
     pub(crate) fn of(robot: &Robot, options: &crate::EnvOptions) -> Result<Self, SnapshotError> {
         Ok(Self {
-            robot: robot.config.name.clone(),
-            robot_config: crc32fast::hash(config_yaml(&robot.config)?.as_bytes()),
+            robot: RobotId::of(robot)?,
             reward_mode: options.reward_mode.name().to_string(),
             trajectory: options.trajectory.name().to_string(),
         })
@@ -104,18 +133,10 @@ impl Setup {
 
     /// Refuse a snapshot taken with another setup than `self` (the env restoring it).
     pub(crate) fn check(&self, saved: &Setup) -> Result<(), SnapshotError> {
+        self.robot.check(&saved.robot)?;
         let differs = |what: &str, saved: &str, here: &str| {
             Err(SnapshotError::Mismatch(format!("it was saved with {what} {saved:?}, this env has {here:?}")))
         };
-        if saved.robot != self.robot {
-            return differs("robot", &saved.robot, &self.robot);
-        }
-        if saved.robot_config != self.robot_config {
-            return Err(SnapshotError::Mismatch(format!(
-                "it was saved with another configuration of robot {:?} (other overrides or file contents)",
-                self.robot
-            )));
-        }
         if saved.reward_mode != self.reward_mode {
             return differs("reward mode", &saved.reward_mode, &self.reward_mode);
         }

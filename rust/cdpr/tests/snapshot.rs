@@ -9,7 +9,10 @@ use std::sync::Arc;
 
 use cdpr::outputs::FieldData;
 use cdpr::snapshot::{FORMAT_VERSION, MAGIC};
-use cdpr::{Batch, BatchOptions, BatchOutputs, Env, EnvOptions, RewardMode, Robot, SnapshotError, TrajectoryKind};
+use cdpr::{
+    Batch, BatchOptions, BatchOutputs, Env, EnvOptions, PidConfig, PidController, RewardMode, Robot, SnapshotError,
+    TrajectoryKind,
+};
 use common::{arc_robot, rng};
 use rand::Rng;
 
@@ -171,7 +174,8 @@ fn bad_snapshots_are_refused_and_change_nothing() {
     let mut flipped = saved.clone();
     let middle = saved.len() / 2;
     flipped[middle] ^= 0x10;
-    let cases: Vec<(Vec<u8>, fn(&SnapshotError) -> bool)> = vec![
+    type Case = (Vec<u8>, fn(&SnapshotError) -> bool);
+    let cases: Vec<Case> = vec![
         (b"not a snapshot".to_vec(), |e| matches!(e, SnapshotError::NotASnapshot)),
         (vec![], |e| matches!(e, SnapshotError::NotASnapshot)),
         (saved[..10].to_vec(), |e| matches!(e, SnapshotError::Corrupted(_))),
@@ -207,4 +211,48 @@ fn bad_snapshots_are_refused_and_change_nothing() {
     assert!(error.to_string().contains("num_envs 3"), "{error}");
     // An env's snapshot is not a batch's.
     assert!(larger.restore_state(&saved).is_err());
+}
+
+/// The PID (with its tension QP's solver) restored from a snapshot, or cloned, acts
+/// bit-identically to the original: Clarabel's results depend on the data its solver was
+/// set up with, which the snapshot and the clone keep.
+#[test]
+fn a_restored_or_cloned_pid_acts_bit_identically() {
+    let robot = arc_robot("cdpr8", None);
+    let noisy: serde_norway::Value = serde_norway::from_str("pose_noise_std: 0.002").unwrap();
+    let config = PidConfig::shipped(Some(&noisy)).unwrap();
+    let mut env = Env::new(robot.clone(), options(TrajectoryKind::Spiral, 400, 0), None).unwrap();
+    env.reset(Some(0)).unwrap();
+    let mut pid = PidController::new(robot.clone(), config.clone(), 4).unwrap();
+    let n = robot.n_cables();
+    let act = |pid: &mut PidController, env: &Env| {
+        let out = env.outputs();
+        let mut actions = vec![0.0; n];
+        pid.act(out.cable_length, out.winding_speed, &out.target_position, &mut actions).unwrap();
+        actions
+    };
+    for _ in 0..60 {
+        let actions = act(&mut pid, &env);
+        env.step(&actions).unwrap();
+    }
+    // The QP's solver exists by now (its Debug says so): the copies must rebuild it.
+    assert!(format!("{pid:?}").contains("built: true"));
+    let mut restored = PidController::new(robot.clone(), config.clone(), 99).unwrap();
+    restored.restore_state(&pid.save_state().unwrap()).unwrap();
+    let mut cloned = pid.clone();
+    for step in 0..200 {
+        let actions = act(&mut pid, &env);
+        let bits = |a: &[f64]| a.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&act(&mut restored, &env)), bits(&actions), "restored, step {step}");
+        assert_eq!(bits(&act(&mut cloned, &env)), bits(&actions), "cloned, step {step}");
+        env.step(&actions).unwrap();
+    }
+    assert_eq!(restored.save_state().unwrap(), pid.save_state().unwrap());
+
+    // Other settings, or another robot: refused.
+    let other = PidController::new(robot.clone(), PidConfig::shipped(None).unwrap(), 4).unwrap();
+    let error = restored.restore_state(&other.save_state().unwrap()).unwrap_err();
+    assert!(error.to_string().contains("other PID settings"), "{error}");
+    let cdpr4 = PidController::new(arc_robot("cdpr4", None), config, 4).unwrap();
+    assert!(matches!(restored.restore_state(&cdpr4.save_state().unwrap()), Err(SnapshotError::Mismatch(_))));
 }

@@ -210,6 +210,9 @@ fn box_array<'py>(py: Python<'py>, b: &Aabb, dof: usize) -> Bound<'py, PyArray2<
     rows(py, &[b.min, b.max], dof)
 }
 
+/// The arguments of `Robot._from_config`: config YAML, source, folder.
+type RobotArgs = (String, String, Option<PathBuf>);
+
 /// A validated robot configuration (a shipped name or a YAML path, plus overrides).
 #[pyclass(name = "Robot", module = "marl._core", frozen)]
 struct PyRobot {
@@ -460,7 +463,7 @@ impl PyRobot {
     /// Pickled as its validated config (not its file, which may change or be absent
     /// where it is unpickled), its source and the absolute folder relative track files
     /// are read from.
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (String, String, Option<PathBuf>))> {
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, RobotArgs)> {
         guard(|| {
             let this = slf.get();
             let yaml = serde_norway::to_string(&this.inner.config)
@@ -517,8 +520,12 @@ struct PyEnv {
     robot: Py<PyRobot>,
 }
 
-/// What `__reduce__` returns: the class, its constructor's arguments, the state bytes.
-type Reduced<'py, Args> = (Bound<'py, PyType>, Args, Bound<'py, PyBytes>);
+/// What `__reduce__` returns: what to call, with which arguments, and the state bytes
+/// given to `__setstate__` then.
+type Reduced<'py, Args> = (Bound<'py, PyAny>, Args, Bound<'py, PyBytes>);
+
+/// The arguments of `Env(...)`, in order.
+type EnvArgs = (Py<PyRobot>, &'static str, &'static str, usize, u64);
 
 #[pymethods]
 impl PyEnv {
@@ -539,17 +546,14 @@ impl PyEnv {
         })
     }
 
-    #[allow(clippy::type_complexity)]
-    fn __reduce__<'py>(
-        slf: &Bound<'py, Self>,
-    ) -> PyResult<Reduced<'py, (Py<PyRobot>, &'static str, &'static str, usize, u64)>> {
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Reduced<'py, EnvArgs>> {
         guard(|| {
             let py = slf.py();
             let this = slf.borrow();
             let state = this.inner.save_state().map_err(snapshot_err)?;
             let o = this.inner.options();
             let args = (this.robot.clone_ref(py), o.reward_mode.name(), o.trajectory.name(), o.max_cycles, o.seed);
-            Ok((slf.get_type(), args, PyBytes::new(py, &state)))
+            Ok((slf.get_type().into_any(), args, PyBytes::new(py, &state)))
         })
     }
 
@@ -615,27 +619,54 @@ fn control_err(e: ControlError) -> PyErr {
     }
 }
 
-/// The PID baseline for one env (see `cdpr::control`).
+/// The PID baseline for one env (see `cdpr::control`). Pickled (and copied) as its robot,
+/// its settings and its state (`cdpr::snapshot`).
 #[pyclass(name = "PidController", module = "marl._core")]
 struct PyPidController {
     inner: PidController,
     actions: Vec<f64>,
+    robot: Py<PyRobot>,
 }
 
 #[pymethods]
 impl PyPidController {
     #[new]
     #[pyo3(signature = (robot, overrides=None, seed=0))]
-    fn new(robot: &PyRobot, overrides: Option<&Bound<'_, PyDict>>, seed: u64) -> PyResult<Self> {
+    fn new(robot: Bound<'_, PyRobot>, overrides: Option<&Bound<'_, PyDict>>, seed: u64) -> PyResult<Self> {
         guard(|| {
             let overrides = overrides.map(|d| to_value(d.as_any(), "")).transpose()?;
             let config =
                 PidConfig::shipped(overrides.as_ref()).map_err(|e| ConfigError::new_err(format!("pid: {e}")))?;
-            let inner = PidController::new(Arc::clone(&robot.inner), config, seed)
-                .map_err(|e| ConfigError::new_err(format!("pid: {e}")))?;
-            let actions = vec![0.0; robot.inner.n_cables()];
-            Ok(Self { inner, actions })
+            Self::with_config(robot, config, seed)
         })
+    }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Reduced<'py, (Py<PyRobot>, String)>> {
+        guard(|| {
+            let py = slf.py();
+            let this = slf.borrow();
+            let config = serde_norway::to_string(this.inner.config())
+                .map_err(|e| PyRuntimeError::new_err(format!("cannot serialise PID config: {e}")))?;
+            let state = this.inner.save_state().map_err(snapshot_err)?;
+            let args = (this.robot.clone_ref(py), config);
+            Ok((slf.get_type().getattr("_from_config")?, args, PyBytes::new(py, &state)))
+        })
+    }
+
+    /// A controller with the settings of a PID YAML (what `__reduce__` gives).
+    #[classmethod]
+    fn _from_config(_cls: &Bound<'_, PyType>, robot: Bound<'_, PyRobot>, config: &str) -> PyResult<Self> {
+        guard(|| {
+            let config =
+                PidConfig::from_yaml_str(config, None).map_err(|e| ConfigError::new_err(format!("pid: {e}")))?;
+            Self::with_config(robot, config, 0)
+        })
+    }
+
+    /// Continue from the state bytes of `__reduce__` (ValueError for bytes of another
+    /// controller or version, or damaged ones; the controller is then unchanged).
+    fn __setstate__(&mut self, state: &[u8]) -> PyResult<()> {
+        guard(|| self.inner.restore_state(state).map_err(snapshot_err))
     }
 
     #[pyo3(signature = (seed=None))]
@@ -681,6 +712,16 @@ impl PyPidController {
     #[getter]
     fn qp_fallbacks(&self) -> usize {
         self.inner.qp_fallbacks()
+    }
+}
+
+impl PyPidController {
+    fn with_config(robot: Bound<'_, PyRobot>, config: PidConfig, seed: u64) -> PyResult<Self> {
+        let r = robot.get();
+        let inner = PidController::new(Arc::clone(&r.inner), config, seed)
+            .map_err(|e| ConfigError::new_err(format!("pid: {e}")))?;
+        let actions = vec![0.0; r.inner.n_cables()];
+        Ok(Self { inner, actions, robot: robot.unbind() })
     }
 }
 
@@ -801,7 +842,7 @@ impl PyBatch {
                 b.auto_reset,
                 b.num_threads,
             );
-            Ok((slf.get_type(), args, PyBytes::new(py, &state)))
+            Ok((slf.get_type().into_any(), args, PyBytes::new(py, &state)))
         })
     }
 
