@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from marl import _core
-from marl._util import exclusive, in_use_error
+from marl._util import CoreViews, exclusive, in_use_error
 from marl.envs.cdpr import episode_infos, info_views
 from marl.envs.spec import EnvSpec, check_seed
 from marl.robot import Robot
@@ -37,15 +37,15 @@ def env_seed(seed: int, index: int) -> int:
     return _core.env_seed(check_seed(seed), int(index))
 
 
-class CDPRBatch:
+class CDPRBatch(CoreViews):
     """``num_envs`` cable robots of one configuration, stepped together.
 
     Args:
         robot, reward_mode, trajectory, max_cycles, **overrides: as for
             :class:`marl.envs.cdpr.CDPRParallelEnv`; every env shares them.
         num_envs: number of robots.
-        seed: batch seed used until ``reset`` is given another (random if None); env ``i``
-            is seeded with :func:`env_seed` ``(seed, i)``.
+        seed: batch seed used until ``reset`` is given another (if None, the first reset
+            draws one); env ``i`` is seeded with :func:`env_seed` ``(seed, i)``.
         num_threads: threads stepping the batch. None: rayon's global pool, one thread per
             core unless the ``RAYON_NUM_THREADS`` environment variable says otherwise
             (read once, when the first batch steps); 1: the calling thread only.
@@ -65,6 +65,10 @@ class CDPRBatch:
 
     Thread safety: do not read the returned arrays from another thread while ``step`` runs
     (it releases the GIL and writes them in place).
+
+    Pickle, cloudpickle and ``copy.deepcopy`` copy the batch with its full state (every
+    env's RNG streams included): a copy continues exactly as the original would
+    (docs/scaling.md). The arrays a copy returns view the copy's own buffers.
     """
 
     def __init__(
@@ -88,18 +92,25 @@ class CDPRBatch:
         self.copy = bool(copy)
         batch_seed = secrets.randbits(64) if seed is None else seed
         self._core = spec.core_batch(batch_seed, num_envs, auto_reset, num_threads)  # checks num_envs
+        # Without a seed, the first reset without one draws a seed, so that copies of a
+        # never-reset batch run episodes of their own (docs/scaling.md).
+        self._seeded = seed is not None
         self.num_envs = self._core.num_envs
+        self._action_shape = (self.num_envs, self.n_cables)
+        self._bind()
+
+    _derived = ("_buffers", "_infos", "_terminated", "_truncated")
+
+    def _bind(self) -> None:
         # Views of the core's buffers, made once: every step refills them in place.
         self._buffers = self._core.buffers()
         self._infos = _infos(self._buffers, self.robot)
-        shape = (self.num_envs, self.n_cables)
-        self._terminated = np.broadcast_to(self._buffers["terminated"][:, None], shape)
-        self._truncated = np.broadcast_to(self._buffers["truncated"][:, None], shape)
+        self._terminated = np.broadcast_to(self._buffers["terminated"][:, None], self._action_shape)
+        self._truncated = np.broadcast_to(self._buffers["truncated"][:, None], self._action_shape)
         final = self._core.final_buffers()
         if final is not None:
             self._infos["final_observation"] = final["observation"]
             self._infos["final_info"] = _infos(final, self.robot)
-        self._action_shape = shape
 
     # -- properties -----------------------------------------------------------------
 
@@ -142,6 +153,8 @@ class CDPRBatch:
         streams continue. Returns ``(observations, infos)``."""
         if seed is not None:
             seed = check_seed(seed)
+        elif not self._seeded:
+            seed = secrets.randbits(64)
         if env_mask is None:
             try:
                 self._core.reset(seed)
@@ -157,6 +170,7 @@ class CDPRBatch:
                 self._core.reset_envs(np.ascontiguousarray(mask), seed)
             except RuntimeError as error:
                 raise in_use_error(error, self) from None
+        self._seeded = True
         return self._out(self._buffers["observation"]), self._out_infos()
 
     @exclusive
