@@ -221,7 +221,8 @@ def _add_train_parsers(commands) -> None:
     )
     tr.add_argument("--workers", type=int, default=None, help="collection processes of --collector process (default 2 with it, else 1)")
     tr.add_argument("--out", default=None, help="run folder (default runs/<algo>_<preset>_<policy>_<robot>_<reward>_s<seed>)")
-    tr.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="override any training setting, e.g. actor_lr=1e-4 env_overrides.mass=1.45 (default: none)")
+    # extend: a repeated --set adds to the earlier ones instead of replacing them.
+    tr.add_argument("--set", nargs="*", action="extend", default=[], metavar="KEY=VALUE", help="override any training setting, e.g. actor_lr=1e-4 env_overrides.mass=1.45; may be repeated (default: none)")
     tr.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint (default: a new run)")
     tr.add_argument("--quiet", action="store_true", help="no progress bar (default: shown)")
     tr.set_defaults(run=_train_command)

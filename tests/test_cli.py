@@ -100,6 +100,14 @@ def test_train_refuses_bad_settings_clearly(tmp_path, capsys):
     assert "gamma: must lie in [0, 1]" in capsys.readouterr().err
 
 
+def test_train_repeated_set_keeps_every_override(tmp_path, capsys):
+    """A second --set adds to the first (it used to replace it, dropping gamma=2 here)."""
+    code = main(["train", "--preset", "smoke", "--set", "gamma=2", "--set", "actor_lr=1e-4", "--out", str(tmp_path / "run"), "--quiet"])
+    assert code == 2
+    assert "gamma: must lie in [0, 1]" in capsys.readouterr().err
+    assert not (tmp_path / "run").exists()
+
+
 def test_train_observation_flag_then_transfer_in_that_layout(tmp_path, capsys):
     """--observation anticipation trains a 7-entry policy; transfer builds its robots in that layout."""
     import yaml
