@@ -113,6 +113,32 @@ class Batch:
     trajectory: str
     reward_mode: str
 
+class BatchGroup:
+    """Batches of different robots and trajectories (no auto-reset) stepped in one call,
+    each env driven by its PID in the core or by given actions (the evaluation harness)."""
+
+    def __init__(self) -> None: ...
+    def add(
+        self,
+        robot: Robot,
+        reward_mode: str,
+        trajectory: str,
+        max_cycles: int,
+        num_envs: int,
+        pid: list[tuple[dict[str, Any] | None, int]] | None = None,
+    ) -> int:
+        """Add a batch; with pid, one (PID overrides or None, PID seed) per env. Returns
+        its index."""
+    def reset(self, seeds: list[list[int]]) -> None:
+        """Reset env i of batch k with exactly seeds[k][i] (not env_seed), and every PID."""
+    def step(self, actions: list[npt.NDArray[np.float64] | None]) -> None:
+        """Step every running env: actions[k] is None for a batch its PIDs drive (or whose
+        envs have all ended), else float64 (num_envs, n_cables), C-contiguous. Envs whose
+        episode ended are not stepped. Releases the GIL."""
+    def buffers(self, member: int) -> dict[str, npt.NDArray[Any]]:
+        """As Batch.buffers(), for batch `member`."""
+    def __len__(self) -> int: ...
+
 def env_seed(seed: int, index: int) -> int: ...
 def shipped_robots() -> list[str]: ...
 def shipped_robot_yaml(name: str) -> str: ...

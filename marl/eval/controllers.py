@@ -103,6 +103,11 @@ class Controller(ABC):
     #: The ``observation.layout`` the controller reads (``"thesis"``, ``"anticipation"``);
     #: None: any. The harness runs it on robots built with that layout.
     observation_layout: str | None = None
+    #: Whether ``act`` depends on nothing but the batch it is given (no state kept from
+    #: ``reset`` or earlier calls besides compatibility checks): the harness then steps
+    #: every run of the controller together, calling ``act`` once per run and step.
+    #: Otherwise (the default) it runs them one after another.
+    stateless: bool = False
 
     @abstractmethod
     def reset(self, robot: Robot, *, seeds: Sequence[int] = (0,), pose_noise_std: float = 0.0) -> None: ...
@@ -131,6 +136,9 @@ class PIDController(Controller):
 
     Raises:
         marl.ConfigError: an unknown setting or an invalid value (named), at ``reset``.
+
+    The evaluation harness does not call ``act``: it runs the same core PIDs inside the
+    core's step (``marl._core.BatchGroup``), from :meth:`core_settings`.
     """
 
     uses_pose_estimate = True
@@ -142,11 +150,17 @@ class PIDController(Controller):
         self._cores: list[_core.PidController] = []
         self._dof = 0
 
-    def reset(self, robot: Robot, *, seeds: Sequence[int] = (0,), pose_noise_std: float = 0.0) -> None:
+    def core_settings(self, pose_noise_std: float = 0.0) -> dict[str, Any] | None:
+        """The overrides of the shipped settings a core PID gets under a condition's
+        pose-estimation error (None: the shipped settings)."""
         settings = dict(self.settings)
         if pose_noise_std and "pose_noise_std" not in settings:
             settings["pose_noise_std"] = float(pose_noise_std)
-        self._cores = [_core.PidController(robot._core, settings or None, int(seed)) for seed in seeds]
+        return settings or None
+
+    def reset(self, robot: Robot, *, seeds: Sequence[int] = (0,), pose_noise_std: float = 0.0) -> None:
+        settings = self.core_settings(pose_noise_std)
+        self._cores = [_core.PidController(robot._core, settings, int(seed)) for seed in seeds]
         self._dof = robot.dof
 
     def act(self, batch: ObservationBatch) -> np.ndarray:
@@ -184,8 +198,12 @@ class CallableController(Controller):
     With ``per_cable=False`` (default) ``fn(batch)`` receives the whole
     :class:`ObservationBatch` and returns (B, n) actions. With ``per_cable=True``
     ``fn(observation)`` receives the per-cable observations (B, n, 6) and returns
-    (B, n, 1) or (B, n): one law shared by every winch.
+    (B, n, 1) or (B, n): one law shared by every winch. ``fn`` must be a function of what
+    it is given (the harness interleaves runs); wrap a law with memory in a
+    :class:`Controller` of its own.
     """
+
+    stateless = True
 
     def __init__(self, fn: Callable[..., Any], *, per_cable: bool = False, name: str | None = None) -> None:
         if not callable(fn):
@@ -239,6 +257,8 @@ class ActuatorPolicy(Controller):
     ``observation_layout`` names the layout the module reads (d = 6 for ``"thesis"``,
     7 for ``"anticipation"``); a robot of another layout is refused."""
 
+    stateless = True
+
     def __init__(self, module: Any, *, name: str = "actuator_policy", observation_layout: str | None = None) -> None:
         _torch()
         self.module = _eval_mode(module)
@@ -284,6 +304,8 @@ class CentralPolicy(Controller):
         n_cables, dof: what the policy was built for; inferred from the module's first and
             last weight matrices when omitted.
     """
+
+    stateless = True
 
     def __init__(self, module: Any, *, n_cables: int | None = None, dof: int | None = None, name: str = "central_policy") -> None:
         _torch()

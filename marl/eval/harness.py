@@ -19,6 +19,7 @@ import os
 import sys
 import time
 from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -30,7 +31,7 @@ from marl import _core
 from marl._util import deep_merge
 from marl.envs.spec import EnvSpec, check_integer, check_seed
 from marl.eval.artifacts import Evaluation
-from marl.eval.controllers import Controller, IncompatibleRobotError, ObservationBatch, as_controller
+from marl.eval.controllers import Controller, IncompatibleRobotError, ObservationBatch, PIDController, as_controller
 from marl.eval.records import Run
 from marl.robot import Robot
 
@@ -157,53 +158,61 @@ def run_evaluation(
         for layout in layouts:
             if layout not in by_layout:
                 by_layout[layout] = Robot(robot_name, **deep_merge(overrides, {"observation": {"layout": layout}}))
-        envs = {
-            layout: {t: EnvSpec.build(r, _REWARD_MODE, t, _episode_cap(r, t, max_cycles)).core_env(0) for t in trajectory_list}
-            for layout, r in by_layout.items()
-        }
+        specs = {}
+        for layout, r in by_layout.items():
+            specs[layout] = {t: EnvSpec.build(r, _REWARD_MODE, t, _episode_cap(r, t, max_cycles)) for t in trajectory_list}
+            for spec in specs[layout].values():
+                spec.core_env(0)  # the robot's own checks of the trajectory (a recorded track's file, ...)
         infeasible = {t: _path_infeasible_share(robot, t) for t in trajectory_list}
-        variants.append((robot, by_layout, envs, anchors, infeasible))
+        variants.append((robot, by_layout, specs, anchors, infeasible))
 
     jobs = [
-        (controller, by_layout[layout], envs[layout], trajectory, noise, seed, anchors, infeasible[trajectory])
-        for robot, by_layout, envs, anchors, infeasible in variants
+        (controller, by_layout[layout], specs[layout][trajectory], noise, seed, anchors, infeasible[trajectory])
+        for robot, by_layout, specs, anchors, infeasible in variants
         for trajectory in trajectory_list
         for noise in noise_list
         for seed in seed_list
         for controller in resolved
         for layout in [controller.observation_layout or robot.observation_layout]
     ]
-    runs: list[Run] = []
+    runs = [
+        Run(
+            controller=controller.name,
+            robot=robot.name,
+            n_cables=robot.n_cables,
+            dof=robot.dof,
+            trajectory=spec.trajectory,
+            j_max=int(robot.config["trajectories"]["spiral"]["j_max"]) if spec.trajectory == "spiral" else None,
+            mass_kg=robot.mass,
+            dynamics=robot.dynamics,
+            pose_noise_m=noise,
+            seed=seed,
+            dt=robot.dt,
+            anchor_error_m=anchors,
+            nominal_point=_nominal_point(robot) if spec.trajectory == "noisy_fixed" else None,
+            path_infeasible_share=infeasible_share,
+        )
+        for controller, robot, spec, noise, seed, anchors, infeasible_share in jobs
+    ]
     started = time.perf_counter()
     with tqdm(total=len(jobs), desc="evaluate", unit="run", disable=not progress, file=sys.stderr) as bar:
-        for controller, robot, envs, trajectory, noise, seed, anchors, infeasible_share in jobs:
-            run = Run(
-                controller=controller.name,
-                robot=robot.name,
-                n_cables=robot.n_cables,
-                dof=robot.dof,
-                trajectory=trajectory,
-                j_max=int(robot.config["trajectories"]["spiral"]["j_max"]) if trajectory == "spiral" else None,
-                mass_kg=robot.mass,
-                dynamics=robot.dynamics,
-                pose_noise_m=noise,
-                seed=seed,
-                dt=robot.dt,
-                anchor_error_m=anchors,
-                nominal_point=_nominal_point(robot) if trajectory == "noisy_fixed" else None,
-                path_infeasible_share=infeasible_share,
-            )
-            bar.set_postfix_str(run.run_id, refresh=False)
-            try:
-                controller.reset(robot, seeds=(seed,), pose_noise_std=noise)
-            except IncompatibleRobotError as error:
-                if on_incompatible == "raise":
-                    raise
-                run.status, run.message = "incompatible", str(error)
-            else:
-                _run_episode(controller, envs[trajectory], run)
-            runs.append(run)
-            bar.update(1)
+        for wave in _waves(jobs, runs):
+            members = []
+            for member in wave:
+                if member.core_pid:
+                    members.append(member)
+                    continue
+                (run,) = member.runs
+                try:
+                    member.controller.reset(member.spec.robot, seeds=(run.seed,), pose_noise_std=run.pose_noise_m)
+                except IncompatibleRobotError as error:
+                    if on_incompatible == "raise":
+                        raise
+                    run.status, run.message = "incompatible", str(error)
+                    bar.update(1)
+                else:
+                    members.append(member)
+            _run_together(members, bar)
     elapsed = time.perf_counter() - started
 
     config = {
@@ -279,58 +288,136 @@ def _episode_cap(robot: Robot, trajectory: str, max_cycles: int | None) -> int:
 _RECORDED_PER_CABLE = ("current", "tension", "set_speed", "action", "saturated")
 
 
-def _run_episode(controller: Controller, env: _core.Env, run: Run) -> None:
-    """One episode of ``controller`` on ``env`` (reset with the run's seed), recorded in
-    ``run``."""
-    n, dof = run.n_cables, run.dof
-    steps = env.episode_length
-    out = env.buffers()  # views, refilled in place by every reset and step
-    error = np.empty(steps)
-    ee = np.empty((steps, dof))
-    target = np.empty((steps, dof))
-    per_cable = {name: np.empty((steps, n), dtype=out[name].dtype) for name in _RECORDED_PER_CABLE}
-    env.reset(run.seed)
-    done = 0
-    terminated = False
-    while done < steps:
-        # Copies: a controller may keep what it was given.
-        batch = ObservationBatch(
-            observation=out["observation"][None].copy(),
-            central_observation=out["central_observation"][None].copy(),
-            cable_length=out["cable_length"][None].copy(),
-            current=out["current"][None].copy(),
-            set_speed=out["set_speed"][None].copy(),
-            winding_speed=out["winding_speed"][None].copy(),
-            target_position=out["target_position"][None].copy(),
+@dataclass
+class _Member:
+    """Runs that one core batch steps: every run of a PID on one robot variant and
+    trajectory (one row each, the core's PIDs driving them), or one run of any other
+    controller (whose ``act`` gets that run's batch of one: torch's matrix products round
+    differently for other batch sizes, so a batch of several would change its numbers)."""
+
+    controller: Controller
+    spec: EnvSpec
+    runs: list[Run]
+
+    @property
+    def core_pid(self) -> bool:
+        return isinstance(self.controller, PIDController)
+
+
+def _waves(jobs: list[tuple], runs: list[Run]) -> list[list[_Member]]:
+    """The members stepped together, wave by wave: the PIDs' and stateless controllers'
+    in the first; a controller with state runs one run per wave."""
+    pid_members: dict[tuple[int, int], _Member] = {}
+    waves: list[list[_Member]] = [[]]
+    stateful_runs: dict[int, int] = {}
+    for (controller, _, spec, *_), run in zip(jobs, runs):
+        if isinstance(controller, PIDController):
+            key = (id(controller), id(spec))
+            if key not in pid_members:
+                pid_members[key] = _Member(controller, spec, [])
+                waves[0].append(pid_members[key])
+            pid_members[key].runs.append(run)
+            continue
+        wave = 0
+        if not controller.stateless:
+            wave = stateful_runs[id(controller)] = stateful_runs.get(id(controller), -1) + 1
+        while len(waves) <= wave:
+            waves.append([])
+        waves[wave].append(_Member(controller, spec, [run]))
+    return waves
+
+
+class _Recorder:
+    """The per-step records of one member's rows, filled from its batch's views (time-major,
+    so that a step writes one block per output) and cut per run where its episode ended."""
+
+    def __init__(self, out: dict[str, np.ndarray], rows: int, steps: int) -> None:
+        self.out, self.t = out, 0
+        self.records = {
+            name: np.empty((steps, *out[name].shape), dtype=out[name].dtype)
+            for name in ("tracking_error", "ee_position", "target_position", *_RECORDED_PER_CABLE)
+        }
+        self.running = np.ones(rows, dtype=bool)
+        self.length = np.full(rows, steps)
+        self.terminated = np.zeros(rows, dtype=bool)
+
+    def observation_batch(self) -> ObservationBatch:
+        """What a controller sees before the next step (copies: it may keep them)."""
+        out = self.out
+        return ObservationBatch(
+            observation=out["observation"].copy(),
+            central_observation=out["central_observation"].copy(),
+            cable_length=out["cable_length"].copy(),
+            current=out["current"].copy(),
+            set_speed=out["set_speed"].copy(),
+            winding_speed=out["winding_speed"].copy(),
+            target_position=out["target_position"].copy(),
         )
-        env.step(_checked_actions(controller, controller.act(batch), n))
-        error[done] = out["tracking_error"]
-        ee[done] = out["ee_position"]
-        target[done] = out["target_position"]
-        for name, record in per_cable.items():
-            record[done] = out[name]
-        done += 1
-        terminated, truncated = out["terminated"].item(), out["truncated"].item()
-        if terminated or truncated:
-            break
-    run.status = "terminated" if terminated else "completed"
-    run.tracking_error = error[:done]
-    run.ee_position = ee[:done]
-    run.target_position = target[:done]
-    run.current = per_cable["current"][:done]
-    run.tension = per_cable["tension"][:done]
-    run.set_speed = per_cable["set_speed"][:done]
-    run.action = per_cable["action"][:done]
-    run.saturated = per_cable["saturated"][:done]
+
+    def record(self) -> int:
+        """Record the step just taken; returns how many rows' episodes it ended."""
+        for name, record in self.records.items():
+            record[self.t] = self.out[name]
+        self.t += 1
+        terminated = self.out["terminated"]
+        ended = self.running & (terminated | self.out["truncated"])
+        self.length[ended] = self.t
+        self.terminated |= ended & terminated
+        self.running &= ~ended
+        return int(ended.sum())
+
+    def fill(self, runs: list[Run]) -> None:
+        """Each run's records up to the step that ended its episode (contiguous, as a
+        run's own arrays)."""
+        for row, run in enumerate(runs):
+            cut = {name: np.ascontiguousarray(r[: self.length[row], row]) for name, r in self.records.items()}
+            run.status = "terminated" if self.terminated[row] else "completed"
+            run.tracking_error = cut["tracking_error"]
+            run.ee_position = cut["ee_position"]
+            run.target_position = cut["target_position"]
+            run.current = cut["current"]
+            run.tension = cut["tension"]
+            run.set_speed = cut["set_speed"]
+            run.action = cut["action"]
+            run.saturated = cut["saturated"]
+
+
+def _run_together(members: list[_Member], bar: tqdm) -> None:
+    """Every run of ``members`` from its seed to its episode's end, all rows stepped in one
+    core call per step (``_core.BatchGroup``): the core's PIDs act inside it, the other
+    controllers' actions come from their ``act`` on their run's batch of one."""
+    if not members:
+        return
+    group = _core.BatchGroup()
+    for member in members:
+        pid = [(member.controller.core_settings(run.pose_noise_m), run.seed) for run in member.runs] if member.core_pid else None
+        spec = member.spec
+        group.add(spec.robot._core, spec.reward_mode, spec.trajectory, spec.max_cycles, len(member.runs), pid)
+    group.reset([[run.seed for run in member.runs] for member in members])
+    # An episode ends (truncated) by max_cycles at the latest.
+    recorders = [_Recorder(group.buffers(k), len(m.runs), m.spec.max_cycles) for k, m in enumerate(members)]
+    active = list(range(len(members)))
+    while active:
+        actions: list[np.ndarray | None] = [None] * len(members)
+        for k in active:
+            controller = members[k].controller
+            if not members[k].core_pid:
+                n = members[k].spec.robot.n_cables
+                actions[k] = _checked_actions(controller, controller.act(recorders[k].observation_batch()), n)
+        group.step(actions)
+        for k in active:
+            bar.update(recorders[k].record())
+        active = [k for k in active if recorders[k].running.any()]
+    for member, recorder in zip(members, recorders):
+        recorder.fill(member.runs)
 
 
 def _checked_actions(controller: Controller, actions: Any, n: int) -> np.ndarray:
-    """The controller's (1, n) actions as a contiguous float64 (n,) array, or a clear error."""
+    """The controller's (1, n) actions as a contiguous float64 array, or a clear error."""
     array = np.asarray(actions, dtype=np.float64)
     if array.shape != (1, n):
         raise ValueError(f"controller {controller.name!r} returned actions of shape {array.shape}, expected (1, {n})")
     if not np.isfinite(array).all():
         bad = np.flatnonzero(~np.isfinite(array[0])).tolist()
         raise ValueError(f"controller {controller.name!r} returned non-finite actions for cables {bad}: {array[0, bad].tolist()}")
-    return np.ascontiguousarray(array[0])
-
+    return np.ascontiguousarray(array)

@@ -44,6 +44,12 @@ const MIN_ENVS_PER_TASK: usize = 8;
 /// batches step serially in any other process.
 static GLOBAL_POOL_PID: OnceLock<u32> = OnceLock::new();
 
+/// Whether rayon's global pool has threads in this process (see [`GLOBAL_POOL_PID`]);
+/// callers step serially where it has not.
+pub(crate) fn global_pool_usable() -> bool {
+    *GLOBAL_POOL_PID.get_or_init(std::process::id) == std::process::id()
+}
+
 /// Seed of env `index` in a batch seeded `seed`: the `index + 1`-th output of a SplitMix64
 /// generator started at `seed` (Steele et al. 2014), so neighbouring batch seeds give
 /// unrelated envs.
@@ -158,7 +164,17 @@ impl Batch {
 
     /// Reset every env; with a seed, env `i` is reseeded with [`env_seed`]`(seed, i)`.
     pub fn reset(&mut self, seed: Option<u64>) -> Result<&BatchOutputs, BatchError> {
-        self.reset_where(seed, |_| true)
+        self.reset_where(|i| Some(seed.map(|s| env_seed(s, i))))
+    }
+
+    /// Reset every env `i` with exactly `seeds[i]` (not [`env_seed`]): each row then replays
+    /// a single env reset with that seed, as the evaluation harness's runs do.
+    pub fn reset_seeded(&mut self, seeds: &[u64]) -> Result<&BatchOutputs, BatchError> {
+        if seeds.len() != self.num_envs() {
+            let message = format!("expected one seed per env ({}), got {}", self.num_envs(), seeds.len());
+            return Err(BatchError::batch(ConfigError::new("seeds", message).into()));
+        }
+        self.reset_where(|i| Some(Some(seeds[i])))
     }
 
     /// Reset the envs whose entry of `mask` (one per env) is true; the others keep their
@@ -173,20 +189,26 @@ impl Batch {
                 .into(),
             ));
         }
-        self.reset_where(seed, |i| mask[i])
+        self.reset_where(|i| mask[i].then(|| seed.map(|s| env_seed(s, i))))
     }
 
-    fn reset_where(
-        &mut self,
-        seed: Option<u64>,
-        selected: impl Fn(usize) -> bool + Sync,
-    ) -> Result<&BatchOutputs, BatchError> {
+    /// Reset env `i` where `seed_of(i)` is `Some(seed)` (with that seed, or none), leave
+    /// the others.
+    fn reset_where(&mut self, seed_of: impl Fn(usize) -> Option<Option<u64>> + Sync) -> Result<&BatchOutputs, BatchError> {
         let robot = Arc::clone(&self.robot);
-        self.for_each_env(|i, env, mut out, _| match selected(i) {
-            true => env.reset(&robot, seed.map(|s| env_seed(s, i)), &mut out),
-            false => Ok(()),
+        self.for_each_env(|i, env, mut out, _| match seed_of(i) {
+            Some(seed) => env.reset(&robot, seed, &mut out),
+            None => Ok(()),
         })?;
         Ok(&self.outputs)
+    }
+
+    /// The robot, the options and every env with its row of the outputs, for stepping the
+    /// rows from outside (a [`crate::group::BatchGroup`] steps the rows of several batches
+    /// in one parallel pass).
+    pub(crate) fn rows_mut(&mut self) -> (&Robot, &EnvOptions, impl Iterator<Item = (&mut EnvState, OutputsMut<'_>)>) {
+        let Self { robot, options, envs, outputs, .. } = self;
+        (robot, options, envs.iter_mut().zip(outputs.rows_mut()))
     }
 
     /// Advance every env one control step. `actions` holds `n_cables` normalised actions per
@@ -229,11 +251,10 @@ impl Batch {
     where
         F: Fn(usize, &mut EnvState, OutputsMut<'_>, Option<OutputsMut<'_>>) -> Result<(), EnvError> + Sync,
     {
-        let pool_pid = match self.pool {
-            Some(_) => self.pool_pid,
-            None => *GLOBAL_POOL_PID.get_or_init(std::process::id),
+        let forked = match self.pool {
+            Some(_) => self.pool_pid != std::process::id(),
+            None => !global_pool_usable(),
         };
-        let forked = pool_pid != std::process::id();
         let serial = forked || self.batch.num_threads == Some(1) || self.envs.len() < 2 * MIN_ENVS_PER_TASK;
         let Self { envs, outputs, final_outputs, pool, .. } = self;
         let f = |i, env: &mut EnvState, out: OutputsMut<'_>, last: Option<OutputsMut<'_>>| {

@@ -51,6 +51,7 @@ use thiserror::Error;
 use crate::config::{check_non_negative, check_positive, check_vec, deserialize_named, merge};
 use crate::error::ConfigError;
 use crate::kinematics::{forward_kinematics, jacobian};
+use crate::outputs::OutputsMut;
 use crate::robot::{axes, embed, Robot, Vec3};
 
 /// The shipped PID settings (gains tuned on `cdpr4` by `scripts/tune_pid.py`).
@@ -313,6 +314,13 @@ impl PidController {
         Ok(())
     }
 
+    /// [`Self::act`] on an env's own outputs of the last reset or step: its measured cable
+    /// lengths and winding speeds and its target (what the harness passes `act` too).
+    pub fn act_on(&mut self, out: &OutputsMut<'_>, actions: &mut [f64]) -> Result<(), ControlError> {
+        let target = Vec3::from_column_slice(out.target_position);
+        self.act(out.cable_length, out.winding_speed, &target, actions)
+    }
+
     /// Solve the tension-control QP of the module docs; falls back to the per-cable clip
     /// (the exact solution without the force term) if the solver does not converge.
     fn tension_correction(&mut self, j: &DMatrix<f64>, winding_speed: &[f64]) -> Vec<f64> {
@@ -346,6 +354,60 @@ impl PidController {
                 projection
             }
         }
+    }
+}
+
+/// One PID per row of a batch, in row order, each with its own settings, seed and QP
+/// solver (kept between steps), and the actions of their last step: what a
+/// [`crate::group::BatchGroup`] drives a batch's rows with.
+#[derive(Debug, Clone)]
+pub struct PidBatch {
+    controllers: Vec<PidController>,
+    /// `[rows, n_cables]`, env-major.
+    actions: Vec<f64>,
+}
+
+impl PidBatch {
+    /// The PIDs of a batch's rows (at least one, all for robots of one number of cables).
+    pub fn new(controllers: Vec<PidController>) -> Result<Self, ConfigError> {
+        let Some(first) = controllers.first() else {
+            return Err(ConfigError::new("controllers", "a PID batch needs at least one controller"));
+        };
+        let n = first.robot.n_cables();
+        if let Some(k) = controllers.iter().position(|c| c.robot.n_cables() != n) {
+            let message = format!("controller {k} is for {} cables, controller 0 for {n}", controllers[k].robot.n_cables());
+            return Err(ConfigError::new("controllers", message));
+        }
+        let actions = vec![0.0; controllers.len() * n];
+        Ok(Self { controllers, actions })
+    }
+
+    pub fn controllers(&self) -> &[PidController] {
+        &self.controllers
+    }
+
+    /// The actions of the last step, `[rows, n_cables]` (rows not stepped keep theirs).
+    pub fn actions(&self) -> &[f64] {
+        &self.actions
+    }
+
+    pub fn len(&self) -> usize {
+        self.controllers.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.controllers.is_empty()
+    }
+
+    /// Start an episode in every row (see [`PidController::reset`]).
+    pub fn reset(&mut self) {
+        self.controllers.iter_mut().for_each(|c| c.reset(None));
+    }
+
+    /// Each row's controller with its row of the actions.
+    pub(crate) fn rows_mut(&mut self) -> impl Iterator<Item = (&mut PidController, &mut [f64])> {
+        let n = self.actions.len() / self.controllers.len();
+        self.controllers.iter_mut().zip(self.actions.chunks_exact_mut(n))
     }
 }
 

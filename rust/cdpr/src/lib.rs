@@ -11,8 +11,9 @@
 //! [`kinematics`], [`actuator`], [`dynamics`] (ideal) and [`elastic`], [`statics`] ->
 //! [`trajectory`], [`reward`], [`randomize`] (per-episode physical parameters) ->
 //! [`outputs`] (the one table of what a step reports, and its buffers) -> [`env`] (one
-//! robot) -> [`batch`] (many robots stepped in parallel); [`control`] is the PID baseline that drives an env from its
-//! measurements. The pose checks: [`collision`] (parry3d), [`feasibility`] (wrench
+//! robot) -> [`batch`] (many robots stepped in parallel) -> [`group`] (batches of different robots,
+//! each row driven by its PID or given actions, stepped in one call); [`control`] is the PID
+//! baseline that drives an env from its measurements. The pose checks: [`collision`] (parry3d), [`feasibility`] (wrench
 //! feasibility, capacity margin), both run per step by [`checks`], and mapped over a grid
 //! by [`workspace`]. [`shipped`] holds the robot configs compiled into the library.
 
@@ -27,6 +28,7 @@ pub mod elastic;
 pub mod env;
 pub mod error;
 pub mod feasibility;
+pub mod group;
 pub mod kinematics;
 pub mod outputs;
 pub mod randomize;
@@ -39,7 +41,8 @@ pub mod workspace;
 
 pub use batch::{Batch, BatchOptions};
 pub use config::{ObservationLayout, RobotConfig};
-pub use control::{PidConfig, PidController};
+pub use control::{PidBatch, PidConfig, PidController};
+pub use group::{BatchGroup, GroupError};
 pub use env::{Env, EnvOptions, EnvState};
 pub use error::{BatchError, ConfigError, EnvError};
 pub use outputs::{BatchOutputs, OutputsMut, OutputsRef, OUTPUT_FIELDS};

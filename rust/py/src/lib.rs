@@ -11,7 +11,8 @@ use std::sync::Arc;
 use cdpr::batch::env_seed;
 use cdpr::checks::CheckReport;
 use cdpr::collision::CollisionModel;
-use cdpr::control::{ControlError, DEFAULT_PID_YAML};
+use cdpr::control::{ControlError, PidBatch, DEFAULT_PID_YAML};
+use cdpr::group::{BatchGroup, GroupError};
 use cdpr::feasibility::{self, feasible_by_lp, ForceBox, WrenchModel};
 use cdpr::outputs::{central_observation_dim, state_dim, FieldData, OUTPUT_FIELDS};
 use cdpr::robot::{to_coords, Aabb};
@@ -93,12 +94,17 @@ fn env_err_in(context: &str, e: EnvError) -> PyErr {
 
 /// A batch error, naming the env (and, for actions, the agent) at fault.
 fn batch_err(e: BatchError) -> PyErr {
+    batch_err_in("", e)
+}
+
+/// `batch_err` with a message that starts with `context`.
+fn batch_err_in(context: &str, e: BatchError) -> PyErr {
     match (e.env, e.source) {
         (Some(env), EnvError::NonFiniteAction { cable, value }) => {
-            PyValueError::new_err(format!("action of env {env}, agent cable_{cable} is not finite ({value})"))
+            PyValueError::new_err(format!("{context}action of env {env}, agent cable_{cable} is not finite ({value})"))
         }
-        (Some(env), source) => env_err_in(&format!("env {env}: "), source),
-        (None, source) => env_err(source),
+        (Some(env), source) => env_err_in(&format!("{context}env {env}: "), source),
+        (None, source) => env_err_in(context, source),
     }
 }
 
@@ -544,17 +550,20 @@ struct PyPidController {
     actions: Vec<f64>,
 }
 
+/// A PID for `robot` with the shipped settings and `overrides`, seeded `seed`.
+fn new_pid(robot: &PyRobot, overrides: Option<&Bound<'_, PyDict>>, seed: u64) -> PyResult<PidController> {
+    let overrides = overrides.map(|d| to_value(d.as_any(), "")).transpose()?;
+    let config = PidConfig::shipped(overrides.as_ref()).map_err(|e| ConfigError::new_err(format!("pid: {e}")))?;
+    PidController::new(Arc::clone(&robot.inner), config, seed).map_err(|e| ConfigError::new_err(format!("pid: {e}")))
+}
+
 #[pymethods]
 impl PyPidController {
     #[new]
     #[pyo3(signature = (robot, overrides=None, seed=0))]
     fn new(robot: &PyRobot, overrides: Option<&Bound<'_, PyDict>>, seed: u64) -> PyResult<Self> {
         guard(|| {
-            let overrides = overrides.map(|d| to_value(d.as_any(), "")).transpose()?;
-            let config =
-                PidConfig::shipped(overrides.as_ref()).map_err(|e| ConfigError::new_err(format!("pid: {e}")))?;
-            let inner = PidController::new(Arc::clone(&robot.inner), config, seed)
-                .map_err(|e| ConfigError::new_err(format!("pid: {e}")))?;
+            let inner = new_pid(robot, overrides, seed)?;
             let actions = vec![0.0; robot.inner.n_cables()];
             Ok(Self { inner, actions })
         })
@@ -783,6 +792,102 @@ impl PyBatch {
     }
 }
 
+/// A group error, naming the batch (and env, and agent) at fault.
+fn group_err(e: GroupError) -> PyErr {
+    match e {
+        GroupError::Config(c) => config_err(c),
+        GroupError::Batch { member, source } => batch_err_in(&format!("batch {member}: "), source),
+        GroupError::Control { .. } => PyValueError::new_err(e.to_string()),
+    }
+}
+
+/// Batches of different robots and trajectories stepped together, each row driven by its
+/// PID in the core or by given actions (see `cdpr::group`): the evaluation harness.
+#[pyclass(name = "BatchGroup", module = "marl._core")]
+struct PyBatchGroup {
+    inner: BatchGroup,
+}
+
+#[pymethods]
+impl PyBatchGroup {
+    #[new]
+    fn new() -> Self {
+        Self { inner: BatchGroup::new() }
+    }
+
+    /// Add a batch of `num_envs` envs of `robot` (no auto-reset); with `pid`, one
+    /// `(overrides or None, seed)` per env: the PID that drives it. Returns its index.
+    #[pyo3(signature = (robot, reward_mode, trajectory, max_cycles, num_envs, pid=None))]
+    fn add(
+        &mut self,
+        robot: &PyRobot,
+        reward_mode: &str,
+        trajectory: &str,
+        max_cycles: i64,
+        num_envs: usize,
+        pid: Option<Vec<(Option<Bound<'_, PyDict>>, u64)>>,
+    ) -> PyResult<usize> {
+        guard(|| {
+            let options = EnvOptions::parse(reward_mode, trajectory, max_cycles, 0).map_err(config_err)?;
+            let batch_options = BatchOptions { num_envs, auto_reset: false, num_threads: Some(1) };
+            let batch = Batch::new(Arc::clone(&robot.inner), options, batch_options, robot.config_dir.as_deref())
+                .map_err(env_err)?;
+            let pid = match pid {
+                Some(rows) => Some(
+                    PidBatch::new(
+                        rows.iter().map(|(overrides, seed)| new_pid(robot, overrides.as_ref(), *seed)).collect::<PyResult<_>>()?,
+                    )
+                    .map_err(config_err)?,
+                ),
+                None => None,
+            };
+            self.inner.push(batch, pid).map_err(group_err)
+        })
+    }
+
+    /// Reset env i of batch k with exactly `seeds[k][i]`, and every PID.
+    fn reset(&mut self, py: Python<'_>, seeds: Vec<Vec<u64>>) -> PyResult<()> {
+        guard(|| {
+            let seeds: Vec<&[u64]> = seeds.iter().map(Vec::as_slice).collect();
+            let inner = &mut self.inner;
+            py.detach(|| inner.reset(&seeds)).map_err(group_err)
+        })
+    }
+
+    /// Step every running env of every batch: `actions[k]` is None for a batch driven by
+    /// its PIDs, else float64 actions of shape (num_envs, n_cables), C-contiguous.
+    fn step(&mut self, py: Python<'_>, actions: Vec<Option<PyReadonlyArray2<'_, f64>>>) -> PyResult<()> {
+        guard(|| {
+            let given = actions.iter().map(|a| a.as_ref().map(|a| a.as_slice()).transpose()).collect::<Result<Vec<_>, _>>()?;
+            let inner = &mut self.inner;
+            py.detach(|| inner.step(&given)).map_err(group_err)
+        })
+    }
+
+    /// Zero-copy numpy views of batch `member`'s output buffers, by name (as
+    /// `Batch.buffers()`); overwritten in place by every reset and step.
+    fn buffers<'py>(slf: &Bound<'py, Self>, member: usize) -> PyResult<Bound<'py, PyDict>> {
+        guard(|| {
+            let this = slf.borrow();
+            let batch = this.member(member)?;
+            output_views(slf.as_any(), batch.outputs(), true)
+        })
+    }
+
+    fn __len__(&self) -> usize {
+        self.inner.len()
+    }
+}
+
+impl PyBatchGroup {
+    fn member(&self, member: usize) -> PyResult<&Batch> {
+        if member >= self.inner.len() {
+            return Err(PyValueError::new_err(format!("batch {member} out of range: the group has {}", self.inner.len())));
+        }
+        Ok(self.inner.batch(member))
+    }
+}
+
 /// Seed of env `index` in a batch seeded `seed` (SplitMix64; see `cdpr::batch::env_seed`).
 #[pyfunction(name = "env_seed")]
 fn py_env_seed(seed: u64, index: usize) -> u64 {
@@ -934,6 +1039,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(default_pid_yaml, m)?)?;
     m.add_function(wrap_pyfunction!(pid_config, m)?)?;
     m.add_class::<PyBatch>()?;
+    m.add_class::<PyBatchGroup>()?;
     m.add_function(wrap_pyfunction!(py_env_seed, m)?)?;
     m.add("ConfigError", m.py().get_type::<ConfigError>())?;
     m.add("EnvStateError", m.py().get_type::<EnvStateError>())?;
