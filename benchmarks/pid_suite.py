@@ -1,11 +1,17 @@
-"""Wall time of the full PID suite: `marl evaluate` on 4 trajectories x 3 robots x 4 masses.
+"""Wall time of the evaluation harness: the full PID suite and `marl transfer`.
 
     .venv/bin/python benchmarks/pid_suite.py --repeats 3
+    .venv/bin/python benchmarks/pid_suite.py --repeats 3 --transfer --baseline /path/to/other/checkout
+    .venv/bin/python benchmarks/pid_suite.py --smoke      # seconds: a check that it runs
 
-Each repeat runs the command end to end in a fresh process (start-up, imports, episodes,
-per-step CSV records, pictures, summaries), alternating with the same command without
-pictures and records; it prints the median and range of each, and the harness's own
-episodes-only time (timing.json).
+The PID suite is `marl evaluate` on 4 trajectories x 3 robots x 4 masses (48 runs). Each
+repeat runs every command end to end in a fresh process (start-up, imports, episodes,
+artefacts): the suite with every artefact (per-step CSV records, pictures, summaries),
+the suite with `--no-plots --no-steps`, and with `--transfer` also `marl transfer
+--policy policies/cdpr4_actuator.pt` (its defaults: four robots, every robustness row).
+It prints the median and range of each, and for the suite the harness's own
+episodes-only time (timing.json). With `--baseline DIR`, every command also runs with
+DIR's checkout (its `.venv`, from DIR), alternating with this one's in each repeat.
 """
 
 from __future__ import annotations
@@ -19,35 +25,51 @@ import tempfile
 import time
 from pathlib import Path
 
+ROOT = Path(__file__).resolve().parents[1]
 SUITE = [
     "evaluate", "--controller", "pid", "--robot", "cdpr4", "cdpr8", "cdpr12",
     "--trajectory", "spiral", "cardioid", "insect", "noisy_fixed", "--mass", "0.5", "1.0", "1.45", "2.0", "--quiet",
 ]  # fmt: skip
+SMOKE_SUITE = ["evaluate", "--controller", "pid", "--robot", "cdpr4", "--trajectory", "spiral", "--j-max", "1", "--quiet"]
+TRANSFER = ["transfer", "--policy", "policies/cdpr4_actuator.pt", "--quiet"]
+SMOKE_TRANSFER = [*TRANSFER, "--robots", "cdpr4", "--trajectory", "spiral", "--j-max", "1", "--seed", "0", "--mass", "1.0"]
 
 
-def run(extra: list[str], out: Path) -> tuple[float, float]:
+def run(root: Path, command: list[str], out: Path) -> tuple[float, float | None]:
+    """Wall time of `python -m marl COMMAND --out OUT` in `root`'s checkout, and the
+    harness's episode time when the command writes timing.json."""
     started = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "marl", *SUITE, "--out", str(out), *extra], check=True, capture_output=True)
+    subprocess.run([str(root / ".venv/bin/python"), "-m", "marl", *command, "--out", str(out)], cwd=root, check=True, capture_output=True)
     wall = time.perf_counter() - started
-    return wall, json.loads((out / "timing.json").read_text())["elapsed_s"]
+    timing = out / "timing.json"
+    return wall, json.loads(timing.read_text())["elapsed_s"] if timing.exists() else None
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--transfer", action="store_true", help="also time marl transfer with the shipped policy")
+    parser.add_argument("--baseline", type=Path, default=None, metavar="DIR", help="another checkout (with its .venv) to alternate with")
+    parser.add_argument("--smoke", action="store_true", help="one repeat of a one-turn spiral on cdpr4 and a one-robot transfer")
     args = parser.parse_args()
-    variants = {"full artefacts": [], "--no-plots --no-steps": ["--no-plots", "--no-steps"]}
-    times: dict[str, list[tuple[float, float]]] = {name: [] for name in variants}
+    suite, transfer = (SMOKE_SUITE, SMOKE_TRANSFER) if args.smoke else (SUITE, TRANSFER)
+    commands = {"PID suite, full artefacts": suite, "PID suite, --no-plots --no-steps": [*suite, "--no-plots", "--no-steps"]}
+    if args.transfer or args.smoke:
+        commands["marl transfer"] = transfer
+    checkouts = {"this": ROOT} | ({"baseline": args.baseline.resolve()} if args.baseline else {})
+    times: dict[tuple[str, str], list[tuple[float, float | None]]] = {(c, n): [] for n in commands for c in checkouts}
     with tempfile.TemporaryDirectory() as tmp:
-        for repeat in range(args.repeats):
-            for name, extra in variants.items():
-                times[name].append(run(extra, Path(tmp) / f"{repeat}_{len(extra)}"))
-    print("| variant | wall s (median, min-max) | episodes only s (median) |")
-    print("|---|---|---|")
-    for name, samples in times.items():
+        for repeat in range(1 if args.smoke else args.repeats):
+            for index, (name, command) in enumerate(commands.items()):
+                for checkout, root in checkouts.items():
+                    times[checkout, name].append(run(root, command, Path(tmp) / f"{checkout}_{repeat}_{index}"))
+    print("| checkout | command | wall s (median, min-max) | episodes only s (median) |")
+    print("|---|---|---|---|")
+    for (checkout, name), samples in times.items():
         wall = [w for w, _ in samples]
-        episodes = [e for _, e in samples]
-        print(f"| {name} | {statistics.median(wall):.1f} ({min(wall):.1f}-{max(wall):.1f}) | {statistics.median(episodes):.1f} |")
+        episodes = [e for _, e in samples if e is not None]
+        episode_time = f"{statistics.median(episodes):.2f}" if episodes else "-"
+        print(f"| {checkout} | {name} | {statistics.median(wall):.1f} ({min(wall):.1f}-{max(wall):.1f}) | {episode_time} |")
     return 0
 
 

@@ -6,10 +6,14 @@ controller on every combination (the full product of the lists it is given) and 
 an :class:`Evaluation` holding the per-step records; :func:`evaluate` does the same and
 returns the summary table, writing every artefact when given a folder.
 
-Episodes are stepped through the core (``marl._core.Env``) directly, not the PettingZoo
-dict layer; one env per condition, a batch of one, read by output name. The controllers already take a batch
-(:class:`marl.eval.ObservationBatch`), so a batched core can replace the loop in
-:func:`_run_episode` without touching them.
+Episodes are stepped through the core directly, not the PettingZoo dict layer: every run
+of an evaluation is a row of one ``marl._core.BatchGroup``, stepped together in one core
+call per step. A PID's runs on one robot variant and trajectory share a batch, their PIDs
+acting inside the core's step; any other controller's run is a batch of one whose actions
+come from the controller's ``act`` (:class:`marl.eval.ObservationBatch` of one env; see
+:class:`_Member` for why not more). Controllers with state (``stateless = False``) run one
+run at a time. The core records each run's outputs; a run's records equal those of the
+same run stepped alone.
 """
 
 from __future__ import annotations
@@ -284,8 +288,8 @@ def _episode_cap(robot: Robot, trajectory: str, max_cycles: int | None) -> int:
     return len(path) - 1 if path is not None else _UNBOUNDED_STEPS
 
 
-#: The per-cable outputs a run records each step (besides the end effector's).
-_RECORDED_PER_CABLE = ("current", "tension", "set_speed", "action", "saturated")
+#: The outputs a run records each step.
+_RECORDED = ("tracking_error", "ee_position", "target_position", "current", "tension", "set_speed", "action", "saturated")
 
 
 @dataclass
@@ -327,51 +331,49 @@ def _waves(jobs: list[tuple], runs: list[Run]) -> list[list[_Member]]:
     return waves
 
 
-class _Recorder:
-    """The per-step records of one member's rows, filled from its batch's views (time-major,
-    so that a step writes one block per output) and cut per run where its episode ended."""
+def _observation_batch(out: dict[str, np.ndarray]) -> ObservationBatch:
+    """What a controller sees before the next step (copies: it may keep them)."""
+    return ObservationBatch(
+        observation=out["observation"].copy(),
+        central_observation=out["central_observation"].copy(),
+        cable_length=out["cable_length"].copy(),
+        current=out["current"].copy(),
+        set_speed=out["set_speed"].copy(),
+        winding_speed=out["winding_speed"].copy(),
+        target_position=out["target_position"].copy(),
+    )
 
-    def __init__(self, out: dict[str, np.ndarray], rows: int, steps: int) -> None:
-        self.out, self.t = out, 0
-        self.records = {
-            name: np.empty((steps, *out[name].shape), dtype=out[name].dtype)
-            for name in ("tracking_error", "ee_position", "target_position", *_RECORDED_PER_CABLE)
-        }
-        self.running = np.ones(rows, dtype=bool)
-        self.length = np.full(rows, steps)
-        self.terminated = np.zeros(rows, dtype=bool)
 
-    def observation_batch(self) -> ObservationBatch:
-        """What a controller sees before the next step (copies: it may keep them)."""
-        out = self.out
-        return ObservationBatch(
-            observation=out["observation"].copy(),
-            central_observation=out["central_observation"].copy(),
-            cable_length=out["cable_length"].copy(),
-            current=out["current"].copy(),
-            set_speed=out["set_speed"].copy(),
-            winding_speed=out["winding_speed"].copy(),
-            target_position=out["target_position"].copy(),
-        )
-
-    def record(self) -> int:
-        """Record the step just taken; returns how many rows' episodes it ended."""
-        for name, record in self.records.items():
-            record[self.t] = self.out[name]
-        self.t += 1
-        terminated = self.out["terminated"]
-        ended = self.running & (terminated | self.out["truncated"])
-        self.length[ended] = self.t
-        self.terminated |= ended & terminated
-        self.running &= ~ended
-        return int(ended.sum())
-
-    def fill(self, runs: list[Run]) -> None:
-        """Each run's records up to the step that ended its episode (contiguous, as a
-        run's own arrays)."""
-        for row, run in enumerate(runs):
-            cut = {name: np.ascontiguousarray(r[: self.length[row], row]) for name, r in self.records.items()}
-            run.status = "terminated" if self.terminated[row] else "completed"
+def _run_together(members: list[_Member], bar: tqdm) -> None:
+    """Every run of ``members`` from its seed to its episode's end, all rows stepped in one
+    core call per step (``_core.BatchGroup``, which records the outputs a run keeps): the
+    core's PIDs act inside it, the other controllers' actions come from their ``act`` on
+    their run's batch of one."""
+    if not members:
+        return
+    group = _core.BatchGroup(record=_RECORDED)
+    for member in members:
+        pid = [(member.controller.core_settings(run.pose_noise_m), run.seed) for run in member.runs] if member.core_pid else None
+        spec = member.spec
+        group.add(spec.robot._core, spec.reward_mode, spec.trajectory, spec.max_cycles, len(member.runs), pid)
+    group.reset([[run.seed for run in member.runs] for member in members])
+    views = {k: group.buffers(k) for k, member in enumerate(members) if not member.core_pid}
+    running = sum(len(member.runs) for member in members)
+    while running:
+        actions: list[np.ndarray | None] = [None] * len(members)
+        for k, out in views.items():
+            if not (out["terminated"][0] or out["truncated"][0]):
+                controller = members[k].controller
+                actions[k] = _checked_actions(controller, controller.act(_observation_batch(out)), members[k].spec.robot.n_cables)
+        still_running = group.step(actions)
+        bar.update(running - still_running)
+        running = still_running
+    for k, member in enumerate(members):
+        history, steps, terminated = group.history(k), group.steps(k), group.buffers(k)["terminated"]
+        for row, run in enumerate(member.runs):
+            # Contiguous copies, as a run's own arrays.
+            cut = {name: np.ascontiguousarray(record[: steps[row], row]) for name, record in history.items()}
+            run.status = "terminated" if terminated[row] else "completed"
             run.tracking_error = cut["tracking_error"]
             run.ee_position = cut["ee_position"]
             run.target_position = cut["target_position"]
@@ -380,36 +382,6 @@ class _Recorder:
             run.set_speed = cut["set_speed"]
             run.action = cut["action"]
             run.saturated = cut["saturated"]
-
-
-def _run_together(members: list[_Member], bar: tqdm) -> None:
-    """Every run of ``members`` from its seed to its episode's end, all rows stepped in one
-    core call per step (``_core.BatchGroup``): the core's PIDs act inside it, the other
-    controllers' actions come from their ``act`` on their run's batch of one."""
-    if not members:
-        return
-    group = _core.BatchGroup()
-    for member in members:
-        pid = [(member.controller.core_settings(run.pose_noise_m), run.seed) for run in member.runs] if member.core_pid else None
-        spec = member.spec
-        group.add(spec.robot._core, spec.reward_mode, spec.trajectory, spec.max_cycles, len(member.runs), pid)
-    group.reset([[run.seed for run in member.runs] for member in members])
-    # An episode ends (truncated) by max_cycles at the latest.
-    recorders = [_Recorder(group.buffers(k), len(m.runs), m.spec.max_cycles) for k, m in enumerate(members)]
-    active = list(range(len(members)))
-    while active:
-        actions: list[np.ndarray | None] = [None] * len(members)
-        for k in active:
-            controller = members[k].controller
-            if not members[k].core_pid:
-                n = members[k].spec.robot.n_cables
-                actions[k] = _checked_actions(controller, controller.act(recorders[k].observation_batch()), n)
-        group.step(actions)
-        for k in active:
-            bar.update(recorders[k].record())
-        active = [k for k in active if recorders[k].running.any()]
-    for member, recorder in zip(members, recorders):
-        recorder.fill(member.runs)
 
 
 def _checked_actions(controller: Controller, actions: Any, n: int) -> np.ndarray:

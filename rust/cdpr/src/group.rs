@@ -10,6 +10,10 @@
 //! unit of work. Rows whose episode ended are left alone: their outputs stay those of the
 //! step that ended it.
 //!
+//! A group records the outputs it is asked to after every step ([`History`]: one growing
+//! buffer per field, time-major), so that a caller reads whole episodes once instead of
+//! copying every step's buffers.
+//!
 //! Every row is an [`EnvState`] stepped by [`EnvState::step`], as a single env's, and a
 //! PID row's actions come from [`PidController::act`] on the measurements a single
 //! env reports: a row reset with seed `s` and a PID seeded `s'` replays a single env
@@ -22,7 +26,7 @@ use crate::batch::{global_pool_usable, Batch};
 use crate::control::{ControlError, PidBatch, PidController};
 use crate::env::{check_actions, EnvOptions, EnvState, Phase};
 use crate::error::{BatchError, ConfigError, EnvError};
-use crate::outputs::OutputsMut;
+use crate::outputs::{BatchOutputs, FieldData, OutputField, OutputsMut, OUTPUT_FIELDS};
 use crate::robot::Robot;
 
 /// Why a group could not be built or stepped; names the member batch and env at fault.
@@ -39,10 +43,91 @@ pub enum GroupError {
     Control { member: usize, env: usize, source: ControlError },
 }
 
+/// A recorded field's steps, by element type.
+#[derive(Debug, Clone, PartialEq)]
+pub enum HistoryData {
+    F32(Vec<f32>),
+    F64(Vec<f64>),
+    Bool(Vec<bool>),
+}
+
+impl HistoryData {
+    fn empty(field: &OutputField) -> Self {
+        match field.dtype {
+            "f32" => HistoryData::F32(Vec::new()),
+            "bool" => HistoryData::Bool(Vec::new()),
+            _ => HistoryData::F64(Vec::new()),
+        }
+    }
+
+    fn reserve(&mut self, entries: usize) {
+        match self {
+            HistoryData::F32(v) => v.reserve(entries),
+            HistoryData::F64(v) => v.reserve(entries),
+            HistoryData::Bool(v) => v.reserve(entries),
+        }
+    }
+
+    fn extend(&mut self, data: FieldData<'_>) {
+        match (self, data) {
+            (HistoryData::F32(v), FieldData::F32(d)) => v.extend_from_slice(d),
+            (HistoryData::F64(v), FieldData::F64(d)) => v.extend_from_slice(d),
+            (HistoryData::Bool(v), FieldData::Bool(d)) => v.extend_from_slice(d),
+            _ => {} // a field's element type is fixed by the table: the pairs always match
+        }
+    }
+
+    pub fn as_field_data(&self) -> FieldData<'_> {
+        match self {
+            HistoryData::F32(v) => FieldData::F32(v),
+            HistoryData::F64(v) => FieldData::F64(v),
+            HistoryData::Bool(v) => FieldData::Bool(v),
+        }
+    }
+}
+
+/// The recorded outputs of a member batch: per field, one block of every row's entries
+/// (a [`BatchOutputs`] buffer) per step in which any of its rows ran. The rows start
+/// together, so row `i`'s episode is the first `steps` blocks of its entries, `steps`
+/// being its env's step count ([`EnvState::steps`]); later blocks repeat its last outputs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct History {
+    fields: Vec<(&'static OutputField, HistoryData)>,
+    steps: usize,
+}
+
+impl History {
+    fn new(fields: &[&'static OutputField]) -> Self {
+        Self { fields: fields.iter().map(|f| (*f, HistoryData::empty(f))).collect(), steps: 0 }
+    }
+
+    fn append(&mut self, outputs: &BatchOutputs) {
+        for (field, data) in outputs.fields() {
+            if let Some((_, buffer)) = self.fields.iter_mut().find(|(f, _)| std::ptr::eq(*f, field)) {
+                buffer.extend(data);
+            }
+        }
+        self.steps += 1;
+    }
+
+    /// Blocks recorded (steps in which a row of the batch ran).
+    pub fn steps(&self) -> usize {
+        self.steps
+    }
+
+    /// Each recorded field with its blocks, `[steps, num_envs, ...]` flattened.
+    pub fn fields(&self) -> impl Iterator<Item = (&'static OutputField, FieldData<'_>)> {
+        self.fields.iter().map(|(f, data)| (*f, data.as_field_data()))
+    }
+}
+
 #[derive(Debug)]
 struct Member {
     batch: Batch,
     pid: Option<PidBatch>,
+    history: History,
+    /// Whether a row of the batch ran in the step under way.
+    stepping: bool,
 }
 
 /// Batches of any robots and options, each row driven by its PID or by given actions,
@@ -50,6 +135,8 @@ struct Member {
 #[derive(Debug, Default)]
 pub struct BatchGroup {
     members: Vec<Member>,
+    /// The fields every member records after each step.
+    record: Vec<&'static OutputField>,
 }
 
 /// What drives one row in a step.
@@ -70,8 +157,19 @@ struct Row<'a> {
 }
 
 impl BatchGroup {
-    pub fn new() -> Self {
-        Self::default()
+    /// An empty group whose members record the outputs named in `record` (names of
+    /// [`OUTPUT_FIELDS`]) after every step.
+    pub fn new(record: &[&str]) -> Result<Self, GroupError> {
+        let record = record
+            .iter()
+            .map(|name| {
+                OUTPUT_FIELDS.iter().find(|f| f.name == *name).ok_or_else(|| {
+                    let names: Vec<_> = OUTPUT_FIELDS.iter().map(|f| f.name).collect();
+                    ConfigError::new("record", format!("unknown output `{name}`; the outputs are {}", names.join(", ")))
+                })
+            })
+            .collect::<Result<_, _>>()?;
+        Ok(Self { members: Vec::new(), record })
     }
 
     /// Add a member batch (without `auto_reset`: a row that ends must stay ended), with a
@@ -95,7 +193,13 @@ impl BatchGroup {
                 return Err(ConfigError::new("pid", message).into());
             }
         }
-        self.members.push(Member { batch, pid });
+        let mut history = History::new(&self.record);
+        let dims = batch.outputs().dims();
+        let steps = batch.envs()[0].episode_length(batch.options().max_cycles);
+        for (field, data) in &mut history.fields {
+            data.reserve(steps * batch.num_envs() * field.shape.width(&dims));
+        }
+        self.members.push(Member { batch, pid, history, stepping: false });
         Ok(member)
     }
 
@@ -116,6 +220,11 @@ impl BatchGroup {
         self.members[member].pid.as_ref()
     }
 
+    /// What member `member` recorded since its last reset.
+    pub fn history(&self, member: usize) -> &History {
+        &self.members[member].history
+    }
+
     /// Reset row `i` of member `k` with exactly `seeds[k][i]` (see [`Batch::reset_seeded`])
     /// and start a new episode in every PID.
     pub fn reset(&mut self, seeds: &[&[u64]]) -> Result<(), GroupError> {
@@ -128,6 +237,7 @@ impl BatchGroup {
             if let Some(pid) = &mut m.pid {
                 pid.reset();
             }
+            m.history = History::new(&self.record);
         }
         Ok(())
     }
@@ -136,11 +246,13 @@ impl BatchGroup {
     /// outputs (its entry of `actions` must be `None`), any other takes its entry,
     /// `[num_envs, n_cables]` normalised actions (the rows that ended included; theirs are
     /// ignored), or `None` once none of its rows is running. Given actions and the rows' states are checked before any row moves; a
-    /// PID that cannot act fails the call with the rows stepped so far moved.
-    pub fn step(&mut self, actions: &[Option<&[f64]>]) -> Result<(), GroupError> {
+    /// PID that cannot act fails the call with the rows stepped so far moved. Returns how
+    /// many rows are still running.
+    pub fn step(&mut self, actions: &[Option<&[f64]>]) -> Result<usize, GroupError> {
         self.check(actions)?;
         let mut rows = Vec::with_capacity(self.members.iter().map(|m| m.batch.num_envs()).sum());
         for (member, (m, given)) in self.members.iter_mut().zip(actions).enumerate() {
+            m.stepping = m.batch.envs().iter().any(|env| env.phase() == Phase::Running);
             let n = m.batch.robot().n_cables();
             let (robot, options, envs) = m.batch.rows_mut();
             let row = |index, env, out, drive| Row { member, index, robot, options, env, out, drive };
@@ -156,10 +268,16 @@ impl BatchGroup {
         }
         rows.retain(|row| row.env.phase() == Phase::Running);
         if global_pool_usable() {
-            rows.into_par_iter().with_min_len(1).try_for_each(step_row)
+            rows.into_par_iter().with_min_len(1).try_for_each(step_row)?;
         } else {
-            rows.into_iter().try_for_each(step_row)
+            rows.into_iter().try_for_each(step_row)?;
         }
+        let mut running = 0;
+        for m in self.members.iter_mut().filter(|m| m.stepping) {
+            m.history.append(m.batch.outputs());
+            running += m.batch.envs().iter().filter(|env| env.phase() == Phase::Running).count();
+        }
+        Ok(running)
     }
 
     /// The checks of [`Self::step`] before anything moves.

@@ -810,9 +810,14 @@ struct PyBatchGroup {
 
 #[pymethods]
 impl PyBatchGroup {
+    /// An empty group whose batches record the outputs named in `record` after every step.
     #[new]
-    fn new() -> Self {
-        Self { inner: BatchGroup::new() }
+    #[pyo3(signature = (record=Vec::new()))]
+    fn new(record: Vec<String>) -> PyResult<Self> {
+        guard(|| {
+            let names: Vec<&str> = record.iter().map(String::as_str).collect();
+            Ok(Self { inner: BatchGroup::new(&names).map_err(group_err)? })
+        })
     }
 
     /// Add a batch of `num_envs` envs of `robot` (no auto-reset); with `pid`, one
@@ -856,7 +861,8 @@ impl PyBatchGroup {
 
     /// Step every running env of every batch: `actions[k]` is None for a batch driven by
     /// its PIDs, else float64 actions of shape (num_envs, n_cables), C-contiguous.
-    fn step(&mut self, py: Python<'_>, actions: Vec<Option<PyReadonlyArray2<'_, f64>>>) -> PyResult<()> {
+    /// Returns how many envs are still running.
+    fn step(&mut self, py: Python<'_>, actions: Vec<Option<PyReadonlyArray2<'_, f64>>>) -> PyResult<usize> {
         guard(|| {
             let given = actions.iter().map(|a| a.as_ref().map(|a| a.as_slice()).transpose()).collect::<Result<Vec<_>, _>>()?;
             let inner = &mut self.inner;
@@ -874,9 +880,52 @@ impl PyBatchGroup {
         })
     }
 
+    /// What batch `member` recorded since its reset, by output name: arrays (steps,
+    /// num_envs, ...) (copies); env i's episode is its first `steps(member)[i]` steps.
+    fn history<'py>(&self, py: Python<'py>, member: usize) -> PyResult<Bound<'py, PyDict>> {
+        guard(|| {
+            let batch = self.member(member)?;
+            let (dims, envs) = (batch.outputs().dims(), batch.num_envs());
+            let history = self.inner.history(member);
+            let dict = PyDict::new(py);
+            for (field, data) in history.fields() {
+                let (mut shape, mut strides) = field.shape.view(&dims);
+                let width = field.shape.width(&dims);
+                shape.splice(0..0, [history.steps(), envs]);
+                strides.splice(0..0, [envs * width, width]);
+                let array = match data {
+                    FieldData::F32(d) => owned_array(py, field.name, d, &shape, &strides)?.into_any(),
+                    FieldData::F64(d) => owned_array(py, field.name, d, &shape, &strides)?.into_any(),
+                    FieldData::Bool(d) => owned_array(py, field.name, d, &shape, &strides)?.into_any(),
+                };
+                dict.set_item(field.name, array)?;
+            }
+            Ok(dict)
+        })
+    }
+
+    /// Steps taken in each env of batch `member` since its reset.
+    fn steps<'py>(&self, py: Python<'py>, member: usize) -> PyResult<Bound<'py, PyArray1<u64>>> {
+        let batch = self.member(member)?;
+        Ok(PyArray1::from_iter(py, batch.envs().iter().map(|e| e.steps() as u64)))
+    }
+
     fn __len__(&self) -> usize {
         self.inner.len()
     }
+}
+
+/// A numpy array holding a copy of `data` seen with the given shape and element strides.
+fn owned_array<'py, T: Element + Clone>(
+    py: Python<'py>,
+    name: &str,
+    data: &[T],
+    shape: &[usize],
+    strides: &[usize],
+) -> PyResult<Bound<'py, PyArrayDyn<T>>> {
+    let array = ArrayView::from_shape(IxDyn(shape).strides(IxDyn(strides)), data)
+        .map_err(|e| PyRuntimeError::new_err(format!("history of `{name}`: cannot view it as {shape:?}: {e}")))?;
+    Ok(array.to_owned().into_pyarray(py))
 }
 
 impl PyBatchGroup {
