@@ -237,3 +237,73 @@ def test_summary_reports_how_much_of_the_path_the_current_limits_allow():
     assert np.isnan(share["noisy_fixed", 1.0])
     nominal = summary.set_index(["trajectory", "mass_kg"])["error_nominal_mean_m"]
     assert np.isnan(nominal["spiral", 1.0]) and nominal["noisy_fixed", 1.0] >= 0
+
+
+def _alone(robot, trajectory, seed, act, steps):
+    """One run stepped alone, as the harness stepped runs before it batched them: a core
+    env reset with the run's seed, ``act(outputs)`` giving each step's actions."""
+    env = marl.envs.spec.EnvSpec.build(robot, "collaborative", trajectory, steps).core_env(0)
+    out = env.buffers()
+    env.reset(seed)
+    records = {name: [] for name in ("tracking_error", "ee_position", "current", "tension", "action", "saturated")}
+    while True:
+        env.step(act(out))
+        for name, values in records.items():
+            values.append(out[name].copy())
+        if out["terminated"] or out["truncated"]:
+            return {name: np.array(values) for name, values in records.items()}, bool(out["terminated"])
+
+
+def test_batched_runs_equal_runs_stepped_alone():
+    """Every run of a batched evaluation (PID rows of one batch with different seeds and
+    pose noise, PID rows that terminate early, a Python controller beside them) records
+    what the same run stepped alone reports, bit for bit."""
+    evaluation = run_evaluation(
+        ["pid", naive()], "cdpr4", ["spiral", "noisy_fixed"], masses=[1.0, 2.0], seeds=[0, 4], pose_noise=[0.0, 0.003],
+        max_cycles=700, progress=False,
+    )  # fmt: skip
+    assert len(evaluation.runs) == 2 * 2 * 2 * 2 * 2
+    assert {run.status for run in evaluation.runs} == {"completed", "terminated"}
+    law = CableLengthController()
+    for run in evaluation.runs:
+        robot = marl.Robot("cdpr4", mass=run.mass_kg)
+        if run.controller == "pid":
+            settings = {"pose_noise_std": run.pose_noise_m} if run.pose_noise_m else None
+            pid = marl._core.PidController(robot._core, settings, run.seed)
+
+            def act(out, pid=pid):
+                return pid.act(out["cable_length"], out["winding_speed"], out["target_position"].copy())
+        else:
+
+            def act(out):
+                return law(out["observation"]).reshape(-1).astype(np.float64)
+
+        records, terminated = _alone(robot, run.trajectory, run.seed, act, 700)
+        assert run.status == ("terminated" if terminated else "completed"), run.run_id
+        for name, values in records.items():
+            recorded = getattr(run, name)
+            assert recorded.dtype == values.dtype and recorded.flags.c_contiguous, (run.run_id, name)
+            np.testing.assert_array_equal(recorded, values, err_msg=f"{run.run_id} {name}")
+
+
+def test_a_controller_with_state_runs_its_runs_one_after_another():
+    """A controller that is not stateless is reset for one run and stepped to its end
+    before the next run's reset; a stateless one is stepped with all of its runs."""
+    events = []
+
+    class Counting(Controller):
+        name = "counting"
+
+        def reset(self, robot, *, seeds=(0,), pose_noise_std=0.0):
+            events.append(("reset", seeds))
+
+        def act(self, batch):
+            events.append(("act", batch.batch_size))
+            return np.zeros((1, 4))
+
+    run_evaluation(Counting(), "cdpr4", "spiral", seeds=[1, 2], max_cycles=3, progress=False)
+    assert events == [("reset", (1,)), *[("act", 1)] * 3, ("reset", (2,)), *[("act", 1)] * 3]
+    Counting.stateless = True
+    events.clear()
+    run_evaluation(Counting(), "cdpr4", "spiral", seeds=[1, 2], max_cycles=3, progress=False)
+    assert events == [("reset", (1,)), ("reset", (2,)), *[("act", 1)] * 6]
