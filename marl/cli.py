@@ -45,29 +45,24 @@ from pathlib import Path
 from tqdm import tqdm
 
 import marl
-from marl.rollout import CableLengthController, rollout, summarize
+from marl.rollout import CableLengthController, draw_last_frame, rollout
 
 __all__ = ["main"]
 
 
 def _rollout_command(args: argparse.Namespace) -> int:
-    trajectory = {"kind": args.trajectory}
-    if args.trajectory == "spiral":
-        trajectory["j_max"] = args.j_max
-    controller = CableLengthController(gain=args.gain)
-    envs = [
-        marl.parallel_env(robot=robot, trajectory=trajectory, max_cycles=args.steps, render_mode="rgb_array")
-        for robot in args.robots
-    ]
+    evaluation = rollout(
+        args.robots, args.trajectory, CableLengthController(gain=args.gain), j_max=args.j_max, steps=args.steps,
+        seed=args.seed, progress=not args.quiet,
+    )  # fmt: skip
     out = Path(args.out)  # written once every robot and setting is known to be valid
-    out.mkdir(parents=True, exist_ok=True)
+    # The harness's metric names (marl.eval.metrics.METRIC_COLUMNS).
+    columns = ["robot", "trajectory", "steps", "error_mean_m", "error_median_m", "error_p95_m", "error_max_m"]
+    columns += ["current_mean_a", "saturation_share", "terminated"]
     rows = []
-    with tqdm(total=sum(env.episode_length for env in envs), desc="rollout", unit="step", disable=args.quiet) as bar:
-        for env in envs:
-            bar.set_postfix_str(env.robot.name)
-            result = rollout(env, controller, seed=args.seed, picture=out / f"rollout_{env.robot.name}.png", progress=bar)
-            rows.append(summarize(result) | {"picture": str(result.picture)})
-            env.close()
+    for robot, run, summary in zip(args.robots, evaluation.runs, evaluation.summary.to_dict("records")):
+        picture = draw_last_frame(run, marl.Robot(robot), out / f"rollout_{run.robot}.png")
+        rows.append({c: summary[c] for c in columns} | {"picture": str(picture)})
     header = f"{'robot':<14}{'steps':>6}{'mean':>9}{'median':>9}{'p95':>9}{'max':>9}{'|I| A':>8}{'sat.':>7}  ended early"
     print(f"\nTracking error (m) of the naive cable-length controller (gain {args.gain}) on '{args.trajectory}':")
     print(header)
@@ -75,7 +70,7 @@ def _rollout_command(args: argparse.Namespace) -> int:
         print(
             f"{r['robot']:<14}{r['steps']:>6}{r['error_mean_m']:>9.4f}{r['error_median_m']:>9.4f}"
             f"{r['error_p95_m']:>9.4f}{r['error_max_m']:>9.4f}{r['current_mean_a']:>8.2f}"
-            f"{r['saturated_share']:>7.2f}  {'yes' if r['terminated'] else 'no'}"
+            f"{r['saturation_share']:>7.2f}  {'yes' if r['terminated'] else 'no'}"
         )
     with open(out / "summary.csv", "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))

@@ -107,6 +107,7 @@ class Renderer:
         self._target_trace: deque[np.ndarray] = deque(maxlen=int(trace_length))
         self._latest: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._records = 0
+        self._first_step = 0
         self._last_frame = -math.inf  # when the window last showed a frame; -inf: never
         self._figure: Figure | None = None
         self._background: Any = None  # the static picture, for _blit
@@ -115,12 +116,14 @@ class Renderer:
 
     # -- state -----------------------------------------------------------------------
 
-    def reset(self) -> None:
-        """Forget the recorded states (a new episode begins)."""
+    def reset(self, first_step: int = 0) -> None:
+        """Forget the recorded states (a new episode begins); the next state recorded is
+        step ``first_step`` (1 for records that start after the first step)."""
         self._ee_trace.clear()
         self._target_trace.clear()
         self._latest = None
         self._records = 0
+        self._first_step = int(first_step)
 
     def record(self, ee_position: np.ndarray, target_position: np.ndarray, tension: np.ndarray) -> None:
         """Keep one state: end-effector centre and target (m, length ``dof``) and cable
@@ -359,7 +362,7 @@ class Renderer:
         self._set_points(self._target, target)
         self._set_points(self._ee_trail, np.asarray(self._ee_trace).reshape(-1, robot.dof))
         self._set_points(self._target_trail, np.asarray(self._target_trace).reshape(-1, robot.dof))
-        step = max(self._records - 1, 0)
+        step = self._first_step + max(self._records - 1, 0)
         self._title.set_text(f"{robot.name}   step {step}   t = {step * robot.dt:.2f} s")
 
 

@@ -1,24 +1,31 @@
-"""Roll out a per-cable controller on a robot and summarise how well it tracks.
+"""Roll out a per-cable controller on robots and draw where each run ended.
 
 The controller used by default, :class:`CableLengthController`, is a deliberately naive
 actuator-level law (a proportional controller on each cable's own length error, using
 only that cable's observation). It exists to exercise the env end to end and to show
 that one per-cable function drives robots with any number of cables; it is *not* the
 PID baseline of the thesis (that one estimates the pose and uses the Jacobian).
+
+A rollout is an evaluation (:func:`marl.eval.run_evaluation`) of that one controller,
+one run per robot: the same episodes, records and metrics (``marl.eval.metrics``) as
+``marl evaluate``.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass, field
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from marl.envs.cdpr import CDPRParallelEnv
+from marl.robot import Robot
 
-__all__ = ["CableLengthController", "RolloutResult", "rollout", "summarize"]
+if TYPE_CHECKING:  # marl.eval (pandas, scipy) is imported on first use, as everywhere
+    from marl.eval import Evaluation, Run
+
+__all__ = ["CableLengthController", "draw_last_frame", "rollout"]
 
 
 @dataclass(frozen=True)
@@ -32,88 +39,39 @@ class CableLengthController:
         return np.clip(self.gain * (observation[..., 3:4] - observation[..., 4:5]), -1.0, 1.0).astype(np.float32)
 
 
-@dataclass
-class RolloutResult:
-    """Per-step records of one episode."""
-
-    robot: str
-    trajectory: str
-    tracking_error: np.ndarray  # (steps,) m
-    ee_position: np.ndarray  # (steps, dof) m
-    target_position: np.ndarray  # (steps, dof) m
-    current: np.ndarray  # (steps, n) A
-    saturated: np.ndarray  # (steps, n) bool
-    terminated: bool
-    picture: Path | None = None
-    extra: dict[str, Any] = field(default_factory=dict)
-
-
 def rollout(
-    env: CDPRParallelEnv,
+    robots: str | Sequence[str],
+    trajectory: str = "spiral",
     controller: Callable[[np.ndarray], np.ndarray] | None = None,
     *,
+    j_max: int | None = 12,
+    steps: int = 1000,
     seed: int = 0,
-    picture: str | Path | None = None,
-    progress: Any = None,
-) -> RolloutResult:
-    """Run one episode of ``env`` with ``controller`` (a function of one agent's
-    observation returning its action; default :class:`CableLengthController`).
+    progress: bool = False,
+) -> Evaluation:
+    """One episode of ``controller`` (a function of the per-cable observations (B, n, d)
+    returning one action per cable; default :class:`CableLengthController`) on each
+    robot, at most ``steps`` control steps, through the evaluation harness: one run per
+    robot, in order, and their summary (``.summary``)."""
+    from marl.eval import CallableController, run_evaluation
 
-    With ``picture``, the env must have ``render_mode="rgb_array"``; the last frame
-    (robot, cables coloured by tension, traces) is written there as PNG. ``progress`` is
-    an optional tqdm-like bar updated once per step.
-    """
-    if picture is not None and env.render_mode != "rgb_array":
-        raise ValueError(f"writing a picture needs render_mode='rgb_array', the env has {env.render_mode!r}")
-    controller = controller or CableLengthController()
-    obs, infos = env.reset(seed=seed)
-    errors, positions, targets, currents, saturated = [], [], [], [], []
-    terminated = False
-    while env.agents:
-        actions = {agent: controller(obs[agent]) for agent in env.agents}
-        obs, _, terminations, _, infos = env.step(actions)
-        first = infos[env.possible_agents[0]]
-        errors.append(first["tracking_error"])
-        positions.append(first["ee_position"])
-        targets.append(first["target_position"])
-        currents.append([infos[a]["current"] for a in env.possible_agents])
-        saturated.append([infos[a]["saturated"] for a in env.possible_agents])
-        terminated = terminated or any(terminations.values())
-        if progress is not None:
-            progress.update(1)
-    written = None
-    if picture is not None:
-        from matplotlib.image import imsave
-
-        written = Path(picture)
-        written.parent.mkdir(parents=True, exist_ok=True)
-        imsave(written, env.render())
-    return RolloutResult(
-        robot=env.robot.name,
-        trajectory=env.trajectory,
-        tracking_error=np.asarray(errors),
-        ee_position=np.asarray(positions),
-        target_position=np.asarray(targets),
-        current=np.asarray(currents),
-        saturated=np.asarray(saturated, dtype=bool),
-        terminated=terminated,
-        picture=written,
-    )
+    law = CallableController(controller or CableLengthController(), per_cable=True, name="cable_length")
+    return run_evaluation(law, robots, trajectory, j_max=j_max, max_cycles=steps, seeds=seed, progress=progress)
 
 
-def summarize(result: RolloutResult) -> dict[str, Any]:
-    """Tracking statistics of a rollout: error mean/median/p95/max (m), mean |current|
-    (A), share of saturated commands, steps and whether the episode ended early."""
-    e = result.tracking_error
-    return {
-        "robot": result.robot,
-        "trajectory": result.trajectory,
-        "steps": int(e.size),
-        "error_mean_m": float(e.mean()),
-        "error_median_m": float(np.median(e)),
-        "error_p95_m": float(np.percentile(e, 95)),
-        "error_max_m": float(e.max()),
-        "current_mean_a": float(np.abs(result.current).mean()),
-        "saturated_share": float(result.saturated.mean()),
-        "terminated": result.terminated,
-    }
+def draw_last_frame(run: Run, robot: Robot, path: str | Path) -> Path:
+    """Write the last step of ``run`` (on ``robot``) as a PNG: the robot, its cables
+    coloured by tension, the recent end-effector and target traces."""
+    from matplotlib.image import imsave
+
+    from marl.render import Renderer
+
+    renderer = Renderer(robot, "rgb_array")
+    renderer.reset(first_step=1)  # a run records the state after each step
+    for ee, target, tension in zip(run.ee_position, run.target_position, run.tension):
+        renderer.record(ee, target, tension)  # the renderer keeps the recent ones
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    imsave(path, renderer.render())
+    renderer.close()
+    return path

@@ -19,9 +19,17 @@ def test_rollout_writes_summary_and_pictures(tmp_path, capsys):
     with open(tmp_path / "summary.csv") as f:
         rows = list(csv.DictReader(f))
     assert [r["robot"] for r in rows] == ["cdpr4", "cdpr12"]
-    for row in rows:
+    # A rollout is a harness run: its metrics, under the harness's names.
+    from marl.eval import CallableController, evaluate
+    from marl.rollout import CableLengthController
+
+    law = CallableController(CableLengthController(), per_cable=True)
+    summary = evaluate(law, ["cdpr4", "cdpr12"], "spiral", j_max=12, max_cycles=120, progress=False)
+    for row, (_, expected) in zip(rows, summary.iterrows()):
         assert int(row["steps"]) == 120
         assert 0.0 < float(row["error_mean_m"]) < 0.2
+        for column in ("error_mean_m", "error_p95_m", "current_mean_a", "saturation_share"):
+            assert float(row[column]) == expected[column], column
         image = matplotlib.image.imread(tmp_path / f"rollout_{row['robot']}.png")
         assert image.ndim == 3 and np.ptp(image[..., :3]) > 0.5  # not blank
 
