@@ -42,8 +42,6 @@ import shlex
 import sys
 from pathlib import Path
 
-from tqdm import tqdm
-
 import marl
 from marl.rollout import CableLengthController, draw_last_frame, rollout
 

@@ -345,10 +345,11 @@ def _observation_batch(out: dict[str, np.ndarray]) -> ObservationBatch:
 
 
 def _run_together(members: list[_Member], bar: tqdm) -> None:
-    """Every run of ``members`` from its seed to its episode's end, all rows stepped in one
-    core call per step (``_core.BatchGroup``, which records the outputs a run keeps): the
-    core's PIDs act inside it, the other controllers' actions come from their ``act`` on
-    their run's batch of one."""
+    """Every run of ``members`` from its seed to its episode's end through one
+    ``_core.BatchGroup``, which records the outputs a run keeps: first every PID run in one
+    core call (the core's PIDs acting inside it, one task per run), then the other
+    controllers' runs together, one core call per step, their actions from each
+    controller's ``act`` on its run's batch of one."""
     if not members:
         return
     group = _core.BatchGroup(record=_RECORDED)
@@ -357,8 +358,10 @@ def _run_together(members: list[_Member], bar: tqdm) -> None:
         spec = member.spec
         group.add(spec.robot._core, spec.reward_mode, spec.trajectory, spec.max_cycles, len(member.runs), pid)
     group.reset([[run.seed for run in member.runs] for member in members])
+    group.run_pid_episodes()
+    bar.update(sum(len(member.runs) for member in members if member.core_pid))
     views = {k: group.buffers(k) for k, member in enumerate(members) if not member.core_pid}
-    running = sum(len(member.runs) for member in members)
+    running = len(views)
     while running:
         actions: list[np.ndarray | None] = [None] * len(members)
         for k, out in views.items():
@@ -369,19 +372,17 @@ def _run_together(members: list[_Member], bar: tqdm) -> None:
         bar.update(running - still_running)
         running = still_running
     for k, member in enumerate(members):
-        history, steps, terminated = group.history(k), group.steps(k), group.buffers(k)["terminated"]
+        history, terminated = group.history(k), group.buffers(k)["terminated"]
         for row, run in enumerate(member.runs):
-            # Contiguous copies, as a run's own arrays.
-            cut = {name: np.ascontiguousarray(record[: steps[row], row]) for name, record in history.items()}
             run.status = "terminated" if terminated[row] else "completed"
-            run.tracking_error = cut["tracking_error"]
-            run.ee_position = cut["ee_position"]
-            run.target_position = cut["target_position"]
-            run.current = cut["current"]
-            run.tension = cut["tension"]
-            run.set_speed = cut["set_speed"]
-            run.action = cut["action"]
-            run.saturated = cut["saturated"]
+            run.tracking_error = history["tracking_error"][row]
+            run.ee_position = history["ee_position"][row]
+            run.target_position = history["target_position"][row]
+            run.current = history["current"][row]
+            run.tension = history["tension"][row]
+            run.set_speed = history["set_speed"][row]
+            run.action = history["action"][row]
+            run.saturated = history["saturated"][row]
 
 
 def _checked_actions(controller: Controller, actions: Any, n: int) -> np.ndarray:

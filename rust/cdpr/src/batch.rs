@@ -194,7 +194,10 @@ impl Batch {
 
     /// Reset env `i` where `seed_of(i)` is `Some(seed)` (with that seed, or none), leave
     /// the others.
-    fn reset_where(&mut self, seed_of: impl Fn(usize) -> Option<Option<u64>> + Sync) -> Result<&BatchOutputs, BatchError> {
+    fn reset_where(
+        &mut self,
+        seed_of: impl Fn(usize) -> Option<Option<u64>> + Sync,
+    ) -> Result<&BatchOutputs, BatchError> {
         let robot = Arc::clone(&self.robot);
         self.for_each_env(|i, env, mut out, _| match seed_of(i) {
             Some(seed) => env.reset(&robot, seed, &mut out),

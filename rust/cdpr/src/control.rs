@@ -375,7 +375,8 @@ impl PidBatch {
         };
         let n = first.robot.n_cables();
         if let Some(k) = controllers.iter().position(|c| c.robot.n_cables() != n) {
-            let message = format!("controller {k} is for {} cables, controller 0 for {n}", controllers[k].robot.n_cables());
+            let message =
+                format!("controller {k} is for {} cables, controller 0 for {n}", controllers[k].robot.n_cables());
             return Err(ConfigError::new("controllers", message));
         }
         let actions = vec![0.0; controllers.len() * n];

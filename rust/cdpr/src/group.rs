@@ -1,18 +1,20 @@
 //! Batches of different robots and trajectories stepped together: the evaluation
-//! harness runs every run of an evaluation, the PID's included, in one call per step.
+//! harness runs every run of an evaluation, the PID's included, through one group.
 //!
 //! A [`BatchGroup`] holds member [`Batch`]es (each one robot variant and one set of env
 //! options, without `auto_reset`) and, per member, either a [`PidBatch`] (one PID per
 //! row, acting in the core on the row's own outputs) or none (the caller gives the
 //! actions). [`BatchGroup::step`] steps every running row of every member in one rayon
-//! pass over all rows: a PID row's tension QP costs tens of env steps, and an evaluation's
-//! batches are small (one per robot variant and trajectory), so rows, not batches, are the
-//! unit of work. Rows whose episode ended are left alone: their outputs stay those of the
-//! step that ended it.
+//! pass over all rows; [`BatchGroup::run_pid_episodes`] runs every PID-driven row to the
+//! end of its episode in one call, one task per row, so that rows neither wait for each
+//! other between steps nor evict each other's solver from the cache. Rows, not batches,
+//! are the unit of work: a PID row's tension QP costs tens of env steps, and an
+//! evaluation's batches are small (one per robot variant and trajectory). Rows whose
+//! episode ended are left alone: their outputs stay those of the step that ended it.
 //!
-//! A group records the outputs it is asked to after every step ([`History`]: one growing
-//! buffer per field, time-major), so that a caller reads whole episodes once instead of
-//! copying every step's buffers.
+//! Each row records the outputs the group was asked to keep after each of its steps
+//! ([`RowHistory`]), so that a caller reads whole episodes once instead of copying every
+//! step's buffers.
 //!
 //! Every row is an [`EnvState`] stepped by [`EnvState::step`], as a single env's, and a
 //! PID row's actions come from [`PidController::act`] on the measurements a single
@@ -26,7 +28,7 @@ use crate::batch::{global_pool_usable, Batch};
 use crate::control::{ControlError, PidBatch, PidController};
 use crate::env::{check_actions, EnvOptions, EnvState, Phase};
 use crate::error::{BatchError, ConfigError, EnvError};
-use crate::outputs::{BatchOutputs, FieldData, OutputField, OutputsMut, OUTPUT_FIELDS};
+use crate::outputs::{FieldData, OutputField, OutputsMut, OUTPUT_FIELDS};
 use crate::robot::Robot;
 
 /// Why a group could not be built or stepped; names the member batch and env at fault.
@@ -86,38 +88,50 @@ impl HistoryData {
     }
 }
 
-/// The recorded outputs of a member batch: per field, one block of every row's entries
-/// (a [`BatchOutputs`] buffer) per step in which any of its rows ran. The rows start
-/// together, so row `i`'s episode is the first `steps` blocks of its entries, `steps`
-/// being its env's step count ([`EnvState::steps`]); later blocks repeat its last outputs.
+/// The recorded outputs of one row since its reset: per recorded field (in table order),
+/// the row's entries after each of its steps, `[steps, ...]` flattened.
 #[derive(Debug, Clone, PartialEq)]
-pub struct History {
-    fields: Vec<(&'static OutputField, HistoryData)>,
+pub struct RowHistory {
+    /// (index in [`OUTPUT_FIELDS`], entries), by index.
+    fields: Vec<(usize, HistoryData)>,
     steps: usize,
 }
 
-impl History {
-    fn new(fields: &[&'static OutputField]) -> Self {
-        Self { fields: fields.iter().map(|f| (*f, HistoryData::empty(f))).collect(), steps: 0 }
+impl RowHistory {
+    /// An empty history of the fields at `indices` of [`OUTPUT_FIELDS`], with room for
+    /// `steps` steps of rows like `out`.
+    fn new(indices: &[usize], out: &OutputsMut<'_>, steps: usize) -> Self {
+        let fields = out
+            .fields()
+            .enumerate()
+            .filter(|(i, _)| indices.contains(i))
+            .map(|(i, (field, row))| {
+                let mut data = HistoryData::empty(field);
+                data.reserve(steps * row.len());
+                (i, data)
+            })
+            .collect();
+        Self { fields, steps: 0 }
     }
 
-    fn append(&mut self, outputs: &BatchOutputs) {
-        for (field, data) in outputs.fields() {
-            if let Some((_, buffer)) = self.fields.iter_mut().find(|(f, _)| std::ptr::eq(*f, field)) {
+    fn append(&mut self, out: &OutputsMut<'_>) {
+        let mut buffers = self.fields.iter_mut().peekable();
+        for (index, (_, data)) in out.fields().enumerate() {
+            if let Some((_, buffer)) = buffers.next_if(|(i, _)| *i == index) {
                 buffer.extend(data);
             }
         }
         self.steps += 1;
     }
 
-    /// Blocks recorded (steps in which a row of the batch ran).
+    /// Steps recorded (the row's steps since its reset).
     pub fn steps(&self) -> usize {
         self.steps
     }
 
-    /// Each recorded field with its blocks, `[steps, num_envs, ...]` flattened.
+    /// Each recorded field with its entries, `[steps, ...]` flattened, in table order.
     pub fn fields(&self) -> impl Iterator<Item = (&'static OutputField, FieldData<'_>)> {
-        self.fields.iter().map(|(f, data)| (*f, data.as_field_data()))
+        self.fields.iter().map(|(i, data)| (&OUTPUT_FIELDS[*i], data.as_field_data()))
     }
 }
 
@@ -125,9 +139,8 @@ impl History {
 struct Member {
     batch: Batch,
     pid: Option<PidBatch>,
-    history: History,
-    /// Whether a row of the batch ran in the step under way.
-    stepping: bool,
+    /// One per row, since its last reset.
+    histories: Vec<RowHistory>,
 }
 
 /// Batches of any robots and options, each row driven by its PID or by given actions,
@@ -135,8 +148,8 @@ struct Member {
 #[derive(Debug, Default)]
 pub struct BatchGroup {
     members: Vec<Member>,
-    /// The fields every member records after each step.
-    record: Vec<&'static OutputField>,
+    /// Indices in [`OUTPUT_FIELDS`] of the outputs every row records, ascending.
+    record: Vec<usize>,
 }
 
 /// What drives one row in a step.
@@ -145,7 +158,7 @@ enum Drive<'a> {
     Given(&'a [f64]),
 }
 
-/// One row of one member, borrowed for one step.
+/// One row of one member, borrowed for a step or an episode.
 struct Row<'a> {
     member: usize,
     index: usize,
@@ -153,23 +166,26 @@ struct Row<'a> {
     options: &'a EnvOptions,
     env: &'a mut EnvState,
     out: OutputsMut<'a>,
+    history: &'a mut RowHistory,
     drive: Drive<'a>,
 }
 
 impl BatchGroup {
-    /// An empty group whose members record the outputs named in `record` (names of
+    /// An empty group whose rows record the outputs named in `record` (names of
     /// [`OUTPUT_FIELDS`]) after every step.
     pub fn new(record: &[&str]) -> Result<Self, GroupError> {
-        let record = record
+        let mut indices = record
             .iter()
             .map(|name| {
-                OUTPUT_FIELDS.iter().find(|f| f.name == *name).ok_or_else(|| {
+                OUTPUT_FIELDS.iter().position(|f| f.name == *name).ok_or_else(|| {
                     let names: Vec<_> = OUTPUT_FIELDS.iter().map(|f| f.name).collect();
                     ConfigError::new("record", format!("unknown output `{name}`; the outputs are {}", names.join(", ")))
                 })
             })
-            .collect::<Result<_, _>>()?;
-        Ok(Self { members: Vec::new(), record })
+            .collect::<Result<Vec<_>, _>>()?;
+        indices.sort_unstable();
+        indices.dedup();
+        Ok(Self { members: Vec::new(), record: indices })
     }
 
     /// Add a member batch (without `auto_reset`: a row that ends must stay ended), with a
@@ -177,12 +193,19 @@ impl BatchGroup {
     pub fn push(&mut self, batch: Batch, pid: Option<PidBatch>) -> Result<usize, GroupError> {
         let member = self.members.len();
         if batch.batch_options().auto_reset {
-            return Err(ConfigError::new("auto_reset", format!("batch {member}: a group steps batches without auto_reset")).into());
+            return Err(ConfigError::new(
+                "auto_reset",
+                format!("batch {member}: a group steps batches without auto_reset"),
+            )
+            .into());
         }
         if let Some(pid) = &pid {
             let robot = batch.robot();
             let first = &pid.controllers()[0];
-            if pid.len() != batch.num_envs() || first.robot().n_cables() != robot.n_cables() || first.robot().dof != robot.dof {
+            if pid.len() != batch.num_envs()
+                || first.robot().n_cables() != robot.n_cables()
+                || first.robot().dof != robot.dof
+            {
                 let message = format!(
                     "batch {member}: {} PIDs for {}-cable robots, for {} envs of {} cables (one PID per env, same cables)",
                     pid.len(),
@@ -193,13 +216,7 @@ impl BatchGroup {
                 return Err(ConfigError::new("pid", message).into());
             }
         }
-        let mut history = History::new(&self.record);
-        let dims = batch.outputs().dims();
-        let steps = batch.envs()[0].episode_length(batch.options().max_cycles);
-        for (field, data) in &mut history.fields {
-            data.reserve(steps * batch.num_envs() * field.shape.width(&dims));
-        }
-        self.members.push(Member { batch, pid, history, stepping: false });
+        self.members.push(Member { batch, pid, histories: Vec::new() });
         Ok(member)
     }
 
@@ -220,9 +237,9 @@ impl BatchGroup {
         self.members[member].pid.as_ref()
     }
 
-    /// What member `member` recorded since its last reset.
-    pub fn history(&self, member: usize) -> &History {
-        &self.members[member].history
+    /// What each row of member `member` recorded since its reset (none before a reset).
+    pub fn histories(&self, member: usize) -> &[RowHistory] {
+        &self.members[member].histories
     }
 
     /// Reset row `i` of member `k` with exactly `seeds[k][i]` (see [`Batch::reset_seeded`])
@@ -237,7 +254,10 @@ impl BatchGroup {
             if let Some(pid) = &mut m.pid {
                 pid.reset();
             }
-            m.history = History::new(&self.record);
+            let steps = m.batch.envs()[0].episode_length(m.batch.options().max_cycles);
+            let (_, _, mut rows) = m.batch.rows_mut();
+            let Some((_, out)) = rows.next() else { continue };
+            m.histories = vec![RowHistory::new(&self.record, &out, steps); seeds.len()];
         }
         Ok(())
     }
@@ -245,39 +265,60 @@ impl BatchGroup {
     /// Step every running row of every member: a member with a PID acts from its rows'
     /// outputs (its entry of `actions` must be `None`), any other takes its entry,
     /// `[num_envs, n_cables]` normalised actions (the rows that ended included; theirs are
-    /// ignored), or `None` once none of its rows is running. Given actions and the rows' states are checked before any row moves; a
-    /// PID that cannot act fails the call with the rows stepped so far moved. Returns how
-    /// many rows are still running.
+    /// ignored), or `None` once none of its rows is running. Given actions and the rows'
+    /// states are checked before any row moves; a PID that cannot act fails the call with
+    /// the rows stepped so far moved. Returns how many rows are still running.
     pub fn step(&mut self, actions: &[Option<&[f64]>]) -> Result<usize, GroupError> {
         self.check(actions)?;
+        let rows = self.running_rows(|member| actions[member]);
+        for_each_row(rows, step_row)?;
+        Ok(self.running())
+    }
+
+    /// Run every running row of every member with a PID to the end of its episode, one
+    /// task per row (see the module docs); the other members' rows do not move.
+    pub fn run_pid_episodes(&mut self) -> Result<(), GroupError> {
+        for (member, m) in self.members.iter().enumerate().filter(|(_, m)| m.pid.is_some()) {
+            if let Some(i) = m.batch.envs().iter().position(|env| env.phase() == Phase::NotReset) {
+                return Err(GroupError::Batch { member, source: BatchError::env(i, EnvError::NotReset) });
+            }
+        }
+        let rows = self.running_rows(|_| None);
+        for_each_row(rows, |row| {
+            while row.env.phase() == Phase::Running {
+                step_row(row)?;
+            }
+            Ok(())
+        })
+    }
+
+    /// Rows running in some member.
+    fn running(&self) -> usize {
+        self.members.iter().flat_map(|m| m.batch.envs()).filter(|env| env.phase() == Phase::Running).count()
+    }
+
+    /// The running rows of every member with a PID, and of every other member whose
+    /// `given(member)` actions are there.
+    fn running_rows<'a>(&'a mut self, given: impl Fn(usize) -> Option<&'a [f64]>) -> Vec<Row<'a>> {
         let mut rows = Vec::with_capacity(self.members.iter().map(|m| m.batch.num_envs()).sum());
-        for (member, (m, given)) in self.members.iter_mut().zip(actions).enumerate() {
-            m.stepping = m.batch.envs().iter().any(|env| env.phase() == Phase::Running);
+        for (member, m) in self.members.iter_mut().enumerate() {
             let n = m.batch.robot().n_cables();
             let (robot, options, envs) = m.batch.rows_mut();
-            let row = |index, env, out, drive| Row { member, index, robot, options, env, out, drive };
-            match (&mut m.pid, given) {
-                (Some(pid), _) => rows.extend(
-                    envs.zip(pid.rows_mut()).enumerate().map(|(i, ((env, out), (c, a)))| row(i, env, out, Drive::Pid(c, a))),
-                ),
-                (None, Some(given)) => rows.extend(
-                    envs.zip(given.chunks_exact(n)).enumerate().map(|(i, ((env, out), a))| row(i, env, out, Drive::Given(a))),
-                ),
-                (None, None) => {} // no running row (`check`)
+            let row =
+                |(index, ((env, out), history)), drive| Row { member, index, robot, options, env, out, history, drive };
+            let envs = envs.zip(m.histories.iter_mut()).enumerate();
+            match (&mut m.pid, given(member)) {
+                (Some(pid), _) => {
+                    rows.extend(envs.zip(pid.rows_mut()).map(|(r, (c, a))| row(r, Drive::Pid(c, a))));
+                }
+                (None, Some(given)) => {
+                    rows.extend(envs.zip(given.chunks_exact(n)).map(|(r, a)| row(r, Drive::Given(a))))
+                }
+                (None, None) => {}
             }
         }
         rows.retain(|row| row.env.phase() == Phase::Running);
-        if global_pool_usable() {
-            rows.into_par_iter().with_min_len(1).try_for_each(step_row)?;
-        } else {
-            rows.into_iter().try_for_each(step_row)?;
-        }
-        let mut running = 0;
-        for m in self.members.iter_mut().filter(|m| m.stepping) {
-            m.history.append(m.batch.outputs());
-            running += m.batch.envs().iter().filter(|env| env.phase() == Phase::Running).count();
-        }
-        Ok(running)
+        rows
     }
 
     /// The checks of [`Self::step`] before anything moves.
@@ -302,7 +343,10 @@ impl BatchGroup {
                 (None, Some(given)) => {
                     let expected = m.batch.num_envs() * n;
                     if given.len() != expected {
-                        return Err(batch_error(BatchError::batch(EnvError::ActionCount { expected, got: given.len() })));
+                        return Err(batch_error(BatchError::batch(EnvError::ActionCount {
+                            expected,
+                            got: given.len(),
+                        })));
                     }
                 }
                 (Some(_), None) => {}
@@ -313,7 +357,8 @@ impl BatchGroup {
                     Phase::Over => {}
                     Phase::Running => {
                         if let Some(given) = given {
-                            check_actions(n, &given[i * n..(i + 1) * n]).map_err(|e| batch_error(BatchError::env(i, e)))?;
+                            check_actions(n, &given[i * n..(i + 1) * n])
+                                .map_err(|e| batch_error(BatchError::env(i, e)))?;
                         }
                     }
                 }
@@ -323,18 +368,32 @@ impl BatchGroup {
     }
 }
 
-/// One row's step: its PID's actions (checked as any actions are) or the given ones.
-fn step_row(row: Row<'_>) -> Result<(), GroupError> {
-    let Row { member, index, robot, options, env, mut out, drive } = row;
-    let actions: &[f64] = match drive {
+/// `f` on every row, in parallel where rayon's pool is usable; stops at the first error.
+fn for_each_row(
+    rows: Vec<Row<'_>>,
+    f: impl Fn(&mut Row<'_>) -> Result<(), GroupError> + Sync,
+) -> Result<(), GroupError> {
+    if global_pool_usable() {
+        rows.into_par_iter().with_min_len(1).try_for_each(|mut row| f(&mut row))
+    } else {
+        rows.into_iter().try_for_each(|mut row| f(&mut row))
+    }
+}
+
+/// One row's step: its PID's actions (checked as any actions are) or the given ones; then
+/// the row records what it keeps.
+fn step_row(row: &mut Row<'_>) -> Result<(), GroupError> {
+    let (member, index) = (row.member, row.index);
+    let actions: &[f64] = match &mut row.drive {
         Drive::Pid(pid, actions) => {
-            pid.act_on(&out, actions).map_err(|source| GroupError::Control { member, env: index, source })?;
-            check_actions(robot.n_cables(), actions)
+            pid.act_on(&row.out, actions).map_err(|source| GroupError::Control { member, env: index, source })?;
+            check_actions(row.robot.n_cables(), actions)
                 .map_err(|e| GroupError::Batch { member, source: BatchError::env(index, e) })?;
             actions
         }
         Drive::Given(actions) => actions,
     };
-    env.step(robot, options, actions, &mut out);
+    row.env.step(row.robot, row.options, actions, &mut row.out);
+    row.history.append(&row.out);
     Ok(())
 }

@@ -119,6 +119,21 @@ pub enum FieldData<'a> {
     Bool(&'a [bool]),
 }
 
+impl FieldData<'_> {
+    /// Entries of the buffer.
+    pub fn len(&self) -> usize {
+        match self {
+            FieldData::F32(d) => d.len(),
+            FieldData::F64(d) => d.len(),
+            FieldData::Bool(d) => d.len(),
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
 impl<'a> From<&'a [f32]> for FieldData<'a> {
     fn from(data: &'a [f32]) -> Self {
         FieldData::F32(data)
@@ -171,6 +186,14 @@ macro_rules! as_row_ref {
         $rows
     };
 }
+macro_rules! row_slice {
+    (Scalar, $row:expr) => {
+        std::slice::from_ref(&*$row)
+    };
+    ($shape:ident, $row:expr) => {
+        &$row[..]
+    };
+}
 macro_rules! copy_row {
     (Scalar, $dst:expr, $src:expr) => {
         *$dst = *$src
@@ -213,6 +236,12 @@ macro_rules! output_fields {
             /// Copy every output of `other` (same robot) into `self`.
             pub fn copy_from(&mut self, other: &OutputsMut<'_>) {
                 $( copy_row!($shape, self.$name, other.$name); )+
+            }
+
+            /// Every output of this row with its field, in table order (a scalar as a
+            /// slice of one).
+            pub fn fields(&self) -> impl Iterator<Item = (&'static OutputField, FieldData<'_>)> {
+                OUTPUT_FIELDS.iter().zip([$( FieldData::from(row_slice!($shape, self.$name)), )+])
             }
         }
 

@@ -1,11 +1,13 @@
 //! Batches stepped together (group.rs): each row, PID-driven or given its actions, equals a
 //! single env (and a single PID) with the same seeds, bit for bit, across rows that end
-//! early; the recorded history holds each row's episode; bad setups and calls are refused.
+//! early, stepped together or run to their ends (`run_pid_episodes`); each row's history
+//! holds its episode; bad setups and calls are refused.
 
 mod common;
 
 use std::sync::Arc;
 
+use cdpr::env::Phase;
 use cdpr::group::{BatchGroup, GroupError};
 use cdpr::outputs::FieldData;
 use cdpr::{
@@ -15,6 +17,7 @@ use cdpr::{
 use common::arc_robot;
 
 const RECORD: [&str; 4] = ["tracking_error", "ee_position", "action", "terminated"];
+const RECORDED_IN_TABLE_ORDER: [&str; 4] = ["ee_position", "tracking_error", "action", "terminated"];
 
 fn options(trajectory: TrajectoryKind, max_cycles: usize) -> EnvOptions {
     EnvOptions { reward_mode: RewardMode::Collaborative, trajectory, max_cycles, seed: 0 }
@@ -73,22 +76,20 @@ fn f64s(data: FieldData<'_>) -> &[f64] {
 
 /// Each row of member `member`'s history, as a single env's steps.
 fn recorded(group: &BatchGroup, member: usize) -> Vec<Steps> {
-    let batch = group.batch(member);
-    let (rows, n) = (batch.num_envs(), batch.robot().n_cables());
-    let history = group.history(member);
-    let fields: Vec<_> = history.fields().collect();
-    assert_eq!(fields.iter().map(|(f, _)| f.name).collect::<Vec<_>>(), RECORD);
-    let error = f64s(fields[0].1);
-    let ee = f64s(fields[1].1);
-    let action = f64s(fields[2].1);
-    let FieldData::Bool(terminated) = fields[3].1 else { panic!("terminated is bool") };
-    (0..rows)
-        .map(|i| {
-            (0..batch.envs()[i].steps())
+    let n = group.batch(member).robot().n_cables();
+    group
+        .histories(member)
+        .iter()
+        .map(|history| {
+            let fields: Vec<_> = history.fields().collect();
+            // In table order, whatever the order asked for.
+            assert_eq!(fields.iter().map(|(f, _)| f.name).collect::<Vec<_>>(), RECORDED_IN_TABLE_ORDER);
+            let (ee, error, action) = (f64s(fields[0].1), f64s(fields[1].1), f64s(fields[2].1));
+            let FieldData::Bool(terminated) = fields[3].1 else { panic!("terminated is bool") };
+            (0..history.steps())
                 .map(|t| {
-                    let b = t * rows + i;
-                    let p = &ee[3 * b..3 * b + 3];
-                    (error[b], [p[0], p[1], p[2]], action[n * b..n * (b + 1)].to_vec(), terminated[b])
+                    let p = &ee[3 * t..3 * t + 3];
+                    (error[t], [p[0], p[1], p[2]], action[n * t..n * (t + 1)].to_vec(), terminated[t])
                 })
                 .collect()
         })
@@ -114,14 +115,18 @@ fn every_row_equals_a_single_env_and_pid_with_the_same_seeds() {
     let seeds: [&[u64]; 3] = [&[0, 5], &[0, 5], &[2, 9, 4]];
     group.reset(&seeds).unwrap();
 
-    let mut step = 0;
-    loop {
-        let given: Vec<f64> = (0..3).flat_map(|row| (0..8).map(move |k| given_action(step, row, k))).collect();
-        let running = group.step(&[None, None, Some(&given)]).unwrap();
+    // A few steps together, then the PID rows to their ends in one call, then the rest.
+    let given =
+        |step: usize| -> Vec<f64> { (0..3).flat_map(|row| (0..8).map(move |k| given_action(step, row, k))).collect() };
+    for step in 0..5 {
+        assert_eq!(group.step(&[None, None, Some(&given(step))]).unwrap(), 7);
+    }
+    group.run_pid_episodes().unwrap();
+    assert!(group.batch(0).envs().iter().chain(group.batch(1).envs()).all(|env| env.phase() == Phase::Over));
+    assert_eq!(group.batch(2).envs()[0].steps(), 5, "run_pid_episodes moves no row without a PID");
+    let mut step = 5;
+    while group.step(&[None, None, Some(&given(step))]).unwrap() > 0 {
         step += 1;
-        if running == 0 {
-            break;
-        }
     }
 
     let mut episodes = Vec::new();
@@ -142,7 +147,7 @@ fn every_row_equals_a_single_env_and_pid_with_the_same_seeds() {
     }
     assert!(episodes[2..].iter().all(|row| row.len() == length(&light) && !row.last().unwrap().3));
     assert_ne!(episodes[0], episodes[1], "the pose noise and seed change a PID row");
-    assert_eq!(group.history(0).steps(), episodes[0].len().max(episodes[1].len()));
+    assert_eq!(group.histories(0)[1].steps(), episodes[1].len());
 }
 
 #[test]
@@ -163,6 +168,8 @@ fn bad_setups_and_calls_are_refused_and_name_the_batch() {
     group.push(batch(&robot, spiral, 1, false), None).unwrap();
     let not_reset = group.step(&[None, Some(&[0.0; 4])]).unwrap_err();
     assert!(matches!(not_reset, GroupError::Batch { member: 0, ref source } if source.source == EnvError::NotReset));
+    let not_reset = group.run_pid_episodes().unwrap_err();
+    assert!(matches!(not_reset, GroupError::Batch { member: 0, ref source } if source.source == EnvError::NotReset));
     group.reset(&[&[0], &[0]]).unwrap();
     let given_to_pid = group.step(&[Some(&[0.0; 4]), Some(&[0.0; 4])]).unwrap_err();
     assert!(given_to_pid.to_string().contains("batch 0 is driven by its PID"), "{given_to_pid}");
@@ -173,6 +180,6 @@ fn bad_setups_and_calls_are_refused_and_name_the_batch() {
     let short = group.step(&[None, Some(&[0.0; 3])]).unwrap_err();
     assert!(short.to_string().contains("expected 4 actions"), "{short}");
     // Nothing moved.
-    assert!(group.history(0).steps() == 0 && group.batch(0).envs()[0].steps() == 0);
+    assert!(group.histories(0)[0].steps() == 0 && group.batch(0).envs()[0].steps() == 0);
     assert_eq!(group.step(&[None, Some(&[0.0; 4])]).unwrap(), 2);
 }

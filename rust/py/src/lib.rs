@@ -12,8 +12,8 @@ use cdpr::batch::env_seed;
 use cdpr::checks::CheckReport;
 use cdpr::collision::CollisionModel;
 use cdpr::control::{ControlError, PidBatch, DEFAULT_PID_YAML};
-use cdpr::group::{BatchGroup, GroupError};
 use cdpr::feasibility::{self, feasible_by_lp, ForceBox, WrenchModel};
+use cdpr::group::{BatchGroup, GroupError};
 use cdpr::outputs::{central_observation_dim, state_dim, FieldData, OUTPUT_FIELDS};
 use cdpr::robot::{to_coords, Aabb};
 use cdpr::workspace::{self, FeasibilityMethod, Grid, AXIS_NAMES};
@@ -840,7 +840,9 @@ impl PyBatchGroup {
             let pid = match pid {
                 Some(rows) => Some(
                     PidBatch::new(
-                        rows.iter().map(|(overrides, seed)| new_pid(robot, overrides.as_ref(), *seed)).collect::<PyResult<_>>()?,
+                        rows.iter()
+                            .map(|(overrides, seed)| new_pid(robot, overrides.as_ref(), *seed))
+                            .collect::<PyResult<_>>()?,
                     )
                     .map_err(config_err)?,
                 ),
@@ -864,7 +866,8 @@ impl PyBatchGroup {
     /// Returns how many envs are still running.
     fn step(&mut self, py: Python<'_>, actions: Vec<Option<PyReadonlyArray2<'_, f64>>>) -> PyResult<usize> {
         guard(|| {
-            let given = actions.iter().map(|a| a.as_ref().map(|a| a.as_slice()).transpose()).collect::<Result<Vec<_>, _>>()?;
+            let given =
+                actions.iter().map(|a| a.as_ref().map(|a| a.as_slice()).transpose()).collect::<Result<Vec<_>, _>>()?;
             let inner = &mut self.inner;
             py.detach(|| inner.step(&given)).map_err(group_err)
         })
@@ -880,34 +883,42 @@ impl PyBatchGroup {
         })
     }
 
-    /// What batch `member` recorded since its reset, by output name: arrays (steps,
-    /// num_envs, ...) (copies); env i's episode is its first `steps(member)[i]` steps.
-    fn history<'py>(&self, py: Python<'py>, member: usize) -> PyResult<Bound<'py, PyDict>> {
+    /// Run every running env of every batch with PIDs to the end of its episode, one
+    /// task per env (the other batches do not move). Releases the GIL.
+    fn run_pid_episodes(&mut self, py: Python<'_>) -> PyResult<()> {
         guard(|| {
-            let batch = self.member(member)?;
-            let (dims, envs) = (batch.outputs().dims(), batch.num_envs());
-            let history = self.inner.history(member);
-            let dict = PyDict::new(py);
-            for (field, data) in history.fields() {
-                let (mut shape, mut strides) = field.shape.view(&dims);
-                let width = field.shape.width(&dims);
-                shape.splice(0..0, [history.steps(), envs]);
-                strides.splice(0..0, [envs * width, width]);
-                let array = match data {
-                    FieldData::F32(d) => owned_array(py, field.name, d, &shape, &strides)?.into_any(),
-                    FieldData::F64(d) => owned_array(py, field.name, d, &shape, &strides)?.into_any(),
-                    FieldData::Bool(d) => owned_array(py, field.name, d, &shape, &strides)?.into_any(),
-                };
-                dict.set_item(field.name, array)?;
-            }
-            Ok(dict)
+            let inner = &mut self.inner;
+            py.detach(|| inner.run_pid_episodes()).map_err(group_err)
         })
     }
 
-    /// Steps taken in each env of batch `member` since its reset.
-    fn steps<'py>(&self, py: Python<'py>, member: usize) -> PyResult<Bound<'py, PyArray1<u64>>> {
-        let batch = self.member(member)?;
-        Ok(PyArray1::from_iter(py, batch.envs().iter().map(|e| e.steps() as u64)))
+    /// What each env of batch `member` recorded since its reset: by output name, one
+    /// array (steps, ...) per env (copies), its episode's steps so far.
+    fn history<'py>(&self, py: Python<'py>, member: usize) -> PyResult<Bound<'py, PyDict>> {
+        guard(|| {
+            let dims = self.member(member)?.outputs().dims();
+            let histories = self.inner.histories(member);
+            let dict = PyDict::new(py);
+            let Some(first) = histories.first() else { return Ok(dict) };
+            let lists: Vec<_> = first.fields().map(|_| PyList::empty(py)).collect();
+            for history in histories {
+                for ((field, data), list) in history.fields().zip(&lists) {
+                    let (mut shape, mut strides) = field.shape.view(&dims);
+                    shape.insert(0, history.steps());
+                    strides.insert(0, field.shape.width(&dims));
+                    let array = match data {
+                        FieldData::F32(d) => owned_array(py, field.name, d, &shape, &strides)?.into_any(),
+                        FieldData::F64(d) => owned_array(py, field.name, d, &shape, &strides)?.into_any(),
+                        FieldData::Bool(d) => owned_array(py, field.name, d, &shape, &strides)?.into_any(),
+                    };
+                    list.append(array)?;
+                }
+            }
+            for ((field, _), list) in first.fields().zip(lists) {
+                dict.set_item(field.name, list)?;
+            }
+            Ok(dict)
+        })
     }
 
     fn __len__(&self) -> usize {
@@ -931,7 +942,10 @@ fn owned_array<'py, T: Element + Clone>(
 impl PyBatchGroup {
     fn member(&self, member: usize) -> PyResult<&Batch> {
         if member >= self.inner.len() {
-            return Err(PyValueError::new_err(format!("batch {member} out of range: the group has {}", self.inner.len())));
+            return Err(PyValueError::new_err(format!(
+                "batch {member} out of range: the group has {}",
+                self.inner.len()
+            )));
         }
         Ok(self.inner.batch(member))
     }
