@@ -114,10 +114,11 @@ class Batch:
     reward_mode: str
 
 class BatchGroup:
-    """Batches of different robots and trajectories (no auto-reset) stepped in one call,
-    each env driven by its PID in the core or by given actions (the evaluation harness)."""
+    """Batches of different robots and trajectories (no auto-reset) stepped together, each
+    env driven by its PID in the core or by given actions, each env recording the outputs
+    named in `record` after each of its steps (the evaluation harness)."""
 
-    def __init__(self) -> None: ...
+    def __init__(self, record: list[str] = ...) -> None: ...
     def add(
         self,
         robot: Robot,
@@ -131,12 +132,18 @@ class BatchGroup:
         its index."""
     def reset(self, seeds: list[list[int]]) -> None:
         """Reset env i of batch k with exactly seeds[k][i] (not env_seed), and every PID."""
-    def step(self, actions: list[npt.NDArray[np.float64] | None]) -> None:
+    def run_pid_episodes(self) -> None:
+        """Run every env of every batch with PIDs to the end of its episode, one task per
+        env; the other batches do not move. Releases the GIL."""
+    def step(self, actions: list[npt.NDArray[np.float64] | None]) -> int:
         """Step every running env: actions[k] is None for a batch its PIDs drive (or whose
         envs have all ended), else float64 (num_envs, n_cables), C-contiguous. Envs whose
-        episode ended are not stepped. Releases the GIL."""
+        episode ended are not stepped. Returns how many envs still run. Releases the GIL."""
     def buffers(self, member: int) -> dict[str, npt.NDArray[Any]]:
         """As Batch.buffers(), for batch `member`."""
+    def history(self, member: int) -> dict[str, list[npt.NDArray[Any]]]:
+        """By recorded output name, one array (steps, *shape) per env of batch `member`:
+        what it reported after each step since its reset (copies)."""
     def __len__(self) -> int: ...
 
 def env_seed(seed: int, index: int) -> int: ...

@@ -7,13 +7,14 @@ an :class:`Evaluation` holding the per-step records; :func:`evaluate` does the s
 returns the summary table, writing every artefact when given a folder.
 
 Episodes are stepped through the core directly, not the PettingZoo dict layer: every run
-of an evaluation is a row of one ``marl._core.BatchGroup``, stepped together in one core
-call per step. A PID's runs on one robot variant and trajectory share a batch, their PIDs
-acting inside the core's step; any other controller's run is a batch of one whose actions
-come from the controller's ``act`` (:class:`marl.eval.ObservationBatch` of one env; see
-:class:`_Member` for why not more). Controllers with state (``stateless = False``) run one
-run at a time. The core records each run's outputs; a run's records equal those of the
-same run stepped alone.
+of an evaluation is a row of one ``marl._core.BatchGroup``. A PID's runs on one robot
+variant and trajectory share a batch, their PIDs acting inside the core: all PID runs go
+to their ends in one core call, one task per run. Any other controller's run is a batch of
+one whose actions come from the controller's ``act`` (:class:`marl.eval.ObservationBatch`
+of one env; see :class:`_Member` for why not more); those runs step together, one core
+call per step. Controllers with state (``stateless = False``) run one run at a time. The
+core records each run's outputs; a run's records equal those of the same run stepped
+alone (tests/test_eval.py).
 """
 
 from __future__ import annotations
