@@ -408,3 +408,39 @@ def test_huge_actions_clip_and_non_finite_ones_name_the_agent():
     single.step(np.array([1e300, -1e300, 0.0, 0.0]))
     with pytest.raises(ValueError, match="cable 1"):
         single.step(np.array([0.0, np.nan, 0.0, 0.0]))
+
+
+def test_a_batch_group_refuses_bad_input_with_the_batch_named():
+    """The harness's core group (marl._core.BatchGroup): every bad call raises a clear
+    Python exception naming the output, batch or env; none moves an env."""
+    from marl import _core
+
+    robot = marl.Robot("cdpr4")
+    with pytest.raises(marl.ConfigError, match="unknown output `tracking_eror`"):
+        _core.BatchGroup(record=["tracking_eror"])
+    group = _core.BatchGroup(record=["tracking_error"])
+    with pytest.raises(marl.ConfigError, match="pid: .*kp"):
+        group.add(robot._core, "collaborative", "spiral", 20, 1, [({"kp": -1.0}, 0)])
+    with pytest.raises(marl.ConfigError, match="1 PIDs .* 2 envs"):
+        group.add(robot._core, "collaborative", "spiral", 20, 2, [(None, 0)])
+    assert group.add(robot._core, "collaborative", "spiral", 20, 1, [(None, 0)]) == 0
+    assert group.add(robot._core, "collaborative", "spiral", 20, 2) == 1
+    actions = np.zeros((2, 4))
+    with pytest.raises(marl.EnvStateError, match="batch 0: env 0: step\\(\\) called before reset"):
+        group.step([None, actions])
+    with pytest.raises(marl.ConfigError, match="one list of seeds per batch"):
+        group.reset([[0]])
+    group.reset([[0], [1, 2]])
+    with pytest.raises(marl.ConfigError, match="batch 0 is driven by its PID"):
+        group.step([actions[:1], actions])
+    with pytest.raises(marl.ConfigError, match="batch 1 has no PID"):
+        group.step([None, None])
+    with pytest.raises(ValueError, match="batch 1: action of env 1, agent cable_2 is not finite"):
+        group.step([None, np.array([[0.0] * 4, [0.0, 0.0, np.nan, 0.0]])])
+    with pytest.raises(ValueError, match="batch 1: expected 8 actions"):
+        group.step([None, np.zeros((1, 4))])
+    with pytest.raises(ValueError, match="batch 5 out of range"):
+        group.buffers(5)
+    assert [len(errors) for errors in group.history(1)["tracking_error"]] == [0, 0]  # nothing moved
+    assert group.step([None, actions]) == 3
+    assert [len(errors) for errors in group.history(1)["tracking_error"]] == [1, 1]
