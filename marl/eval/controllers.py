@@ -104,7 +104,7 @@ class Controller(ABC):
     #: None: any. The harness runs it on robots built with that layout.
     observation_layout: str | None = None
     #: Whether ``act`` depends on nothing but the batch it is given (no state kept from
-    #: ``reset`` or earlier calls besides compatibility checks): the harness then steps
+    #: ``reset`` or earlier calls but what is the same for every run): the harness then steps
     #: every run of the controller together, calling ``act`` once per run and step.
     #: Otherwise (the default) it runs them one after another.
     stateless: bool = False
@@ -239,12 +239,21 @@ def _eval_mode(module: Any) -> Any:
         return module
 
 
-def _run_module(module: Any, inputs: np.ndarray) -> np.ndarray:
-    """Evaluate a torch module on a float32 array without gradients."""
+def _placement(module: Any) -> tuple[Any, Any]:
+    """(device, float dtype) of a torch module's first parameter: where its inputs go."""
     torch = _torch()
     parameter = next(iter(module.parameters()), None) if hasattr(module, "parameters") else None
     device = parameter.device if parameter is not None else "cpu"
     dtype = parameter.dtype if parameter is not None and parameter.is_floating_point() else torch.float32
+    return device, dtype
+
+
+def _run_module(module: Any, inputs: np.ndarray, placement: tuple[Any, Any]) -> np.ndarray:
+    """Evaluate a torch module on a float32 array without gradients, its inputs on the
+    module's ``placement`` (:func:`_placement`, looked up once per run: walking the
+    module's parameters costs a tenth of a small policy's step)."""
+    torch = _torch()
+    device, dtype = placement
     with torch.no_grad():
         out = module(torch.as_tensor(inputs, device=device, dtype=dtype))
     return out.detach().to("cpu", torch.float64).numpy()
@@ -264,6 +273,7 @@ class ActuatorPolicy(Controller):
         self.module = _eval_mode(module)
         self.name = name
         self.observation_layout = observation_layout
+        self._placement: tuple[Any, Any] | None = None
 
     def reset(self, robot: Robot, *, seeds: Sequence[int] = (0,), pose_noise_std: float = 0.0) -> None:
         if self.observation_layout is not None and robot.observation_layout != self.observation_layout:
@@ -271,9 +281,10 @@ class ActuatorPolicy(Controller):
                 f"{self.name} reads the {self.observation_layout!r} observation layout; robot {robot.name!r} "
                 f"produces {robot.observation_layout!r} (build it with observation.layout: {self.observation_layout})"
             )
+        self._placement = _placement(self.module)
 
     def act(self, batch: ObservationBatch) -> np.ndarray:
-        out = _run_module(self.module, batch.observation)
+        out = _run_module(self.module, batch.observation, self._placement or _placement(self.module))
         if out.shape not in ((batch.batch_size, batch.n_cables, 1), (batch.batch_size, batch.n_cables)):
             raise ValueError(
                 f"{self.name}: the module maps observations {batch.observation.shape} to {out.shape}; "
@@ -326,6 +337,7 @@ class CentralPolicy(Controller):
                     )
         self.n_cables = int(n_cables)
         self.dof = int(dof)
+        self._placement: tuple[Any, Any] | None = None
 
     def reset(self, robot: Robot, *, seeds: Sequence[int] = (0,), pose_noise_std: float = 0.0) -> None:
         if (robot.n_cables, robot.dof) != (self.n_cables, self.dof):
@@ -335,9 +347,10 @@ class CentralPolicy(Controller):
                 f"{robot.name!r} has {robot.n_cables} cables and {robot.dof} DOF. A centralised policy "
                 "cannot drive another number of cables without retraining; use an actuator-level policy"
             )
+        self._placement = _placement(self.module)
 
     def act(self, batch: ObservationBatch) -> np.ndarray:
-        out = _run_module(self.module, batch.central_observation)
+        out = _run_module(self.module, batch.central_observation, self._placement or _placement(self.module))
         if out.shape != (batch.batch_size, self.n_cables):
             raise ValueError(f"{self.name}: the module returned shape {out.shape}, expected {(batch.batch_size, self.n_cables)}")
         return out
