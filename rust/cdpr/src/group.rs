@@ -47,26 +47,19 @@ pub enum GroupError {
 
 /// A recorded field's steps, by element type.
 #[derive(Debug, Clone, PartialEq)]
-pub enum HistoryData {
+enum HistoryData {
     F32(Vec<f32>),
     F64(Vec<f64>),
     Bool(Vec<bool>),
 }
 
 impl HistoryData {
-    fn empty(field: &OutputField) -> Self {
-        match field.dtype {
-            "f32" => HistoryData::F32(Vec::new()),
-            "bool" => HistoryData::Bool(Vec::new()),
-            _ => HistoryData::F64(Vec::new()),
-        }
-    }
-
-    fn reserve(&mut self, entries: usize) {
-        match self {
-            HistoryData::F32(v) => v.reserve(entries),
-            HistoryData::F64(v) => v.reserve(entries),
-            HistoryData::Bool(v) => v.reserve(entries),
+    /// An empty buffer of `data`'s element type, with room for `entries`.
+    fn with_capacity_like(data: FieldData<'_>, entries: usize) -> Self {
+        match data {
+            FieldData::F32(_) => HistoryData::F32(Vec::with_capacity(entries)),
+            FieldData::F64(_) => HistoryData::F64(Vec::with_capacity(entries)),
+            FieldData::Bool(_) => HistoryData::Bool(Vec::with_capacity(entries)),
         }
     }
 
@@ -79,7 +72,7 @@ impl HistoryData {
         }
     }
 
-    pub fn as_field_data(&self) -> FieldData<'_> {
+    fn as_field_data(&self) -> FieldData<'_> {
         match self {
             HistoryData::F32(v) => FieldData::F32(v),
             HistoryData::F64(v) => FieldData::F64(v),
@@ -105,11 +98,7 @@ impl RowHistory {
             .fields()
             .enumerate()
             .filter(|(i, _)| indices.contains(i))
-            .map(|(i, (field, row))| {
-                let mut data = HistoryData::empty(field);
-                data.reserve(steps * row.len());
-                (i, data)
-            })
+            .map(|(i, (_, row))| (i, HistoryData::with_capacity_like(row, steps * row.len())))
             .collect();
         Self { fields, steps: 0 }
     }
