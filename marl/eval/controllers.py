@@ -103,6 +103,11 @@ class Controller(ABC):
     #: The ``observation.layout`` the controller reads (``"thesis"``, ``"anticipation"``);
     #: None: any. The harness runs it on robots built with that layout.
     observation_layout: str | None = None
+    #: Whether ``act`` depends on nothing but the batch it is given (no state kept from
+    #: ``reset`` or earlier calls but what is the same for every run): the harness then steps
+    #: every run of the controller together, calling ``act`` once per run and step.
+    #: Otherwise (the default) it runs them one after another.
+    stateless: bool = False
 
     @abstractmethod
     def reset(self, robot: Robot, *, seeds: Sequence[int] = (0,), pose_noise_std: float = 0.0) -> None: ...
@@ -131,6 +136,10 @@ class PIDController(Controller):
 
     Raises:
         marl.ConfigError: an unknown setting or an invalid value (named), at ``reset``.
+
+    The evaluation harness does not call ``act``: it runs the same core PIDs inside the
+    core's step (``marl._core.BatchGroup``), from :meth:`core_settings`; a subclass that
+    overrides ``act`` is run through its ``act``, one run at a time.
     """
 
     uses_pose_estimate = True
@@ -142,11 +151,17 @@ class PIDController(Controller):
         self._cores: list[_core.PidController] = []
         self._dof = 0
 
-    def reset(self, robot: Robot, *, seeds: Sequence[int] = (0,), pose_noise_std: float = 0.0) -> None:
+    def core_settings(self, pose_noise_std: float = 0.0) -> dict[str, Any] | None:
+        """The overrides of the shipped settings a core PID gets under a condition's
+        pose-estimation error (None: the shipped settings)."""
         settings = dict(self.settings)
         if pose_noise_std and "pose_noise_std" not in settings:
             settings["pose_noise_std"] = float(pose_noise_std)
-        self._cores = [_core.PidController(robot._core, settings or None, int(seed)) for seed in seeds]
+        return settings or None
+
+    def reset(self, robot: Robot, *, seeds: Sequence[int] = (0,), pose_noise_std: float = 0.0) -> None:
+        settings = self.core_settings(pose_noise_std)
+        self._cores = [_core.PidController(robot._core, settings, int(seed)) for seed in seeds]
         self._dof = robot.dof
 
     def act(self, batch: ObservationBatch) -> np.ndarray:
@@ -184,8 +199,12 @@ class CallableController(Controller):
     With ``per_cable=False`` (default) ``fn(batch)`` receives the whole
     :class:`ObservationBatch` and returns (B, n) actions. With ``per_cable=True``
     ``fn(observation)`` receives the per-cable observations (B, n, 6) and returns
-    (B, n, 1) or (B, n): one law shared by every winch.
+    (B, n, 1) or (B, n): one law shared by every winch. ``fn`` must be a function of what
+    it is given (the harness interleaves runs); wrap a law with memory in a
+    :class:`Controller` of its own.
     """
+
+    stateless = True
 
     def __init__(self, fn: Callable[..., Any], *, per_cable: bool = False, name: str | None = None) -> None:
         if not callable(fn):
@@ -221,12 +240,21 @@ def _eval_mode(module: Any) -> Any:
         return module
 
 
-def _run_module(module: Any, inputs: np.ndarray) -> np.ndarray:
-    """Evaluate a torch module on a float32 array without gradients."""
+def _placement(module: Any) -> tuple[Any, Any]:
+    """(device, float dtype) of a torch module's first parameter: where its inputs go."""
     torch = _torch()
     parameter = next(iter(module.parameters()), None) if hasattr(module, "parameters") else None
     device = parameter.device if parameter is not None else "cpu"
     dtype = parameter.dtype if parameter is not None and parameter.is_floating_point() else torch.float32
+    return device, dtype
+
+
+def _run_module(module: Any, inputs: np.ndarray, placement: tuple[Any, Any]) -> np.ndarray:
+    """Evaluate a torch module on a float32 array without gradients, its inputs on the
+    module's ``placement`` (:func:`_placement`, looked up once per run: walking the
+    module's parameters costs a tenth of a small policy's step)."""
+    torch = _torch()
+    device, dtype = placement
     with torch.no_grad():
         out = module(torch.as_tensor(inputs, device=device, dtype=dtype))
     return out.detach().to("cpu", torch.float64).numpy()
@@ -239,11 +267,14 @@ class ActuatorPolicy(Controller):
     ``observation_layout`` names the layout the module reads (d = 6 for ``"thesis"``,
     7 for ``"anticipation"``); a robot of another layout is refused."""
 
+    stateless = True
+
     def __init__(self, module: Any, *, name: str = "actuator_policy", observation_layout: str | None = None) -> None:
         _torch()
         self.module = _eval_mode(module)
         self.name = name
         self.observation_layout = observation_layout
+        self._placement: tuple[Any, Any] | None = None
 
     def reset(self, robot: Robot, *, seeds: Sequence[int] = (0,), pose_noise_std: float = 0.0) -> None:
         if self.observation_layout is not None and robot.observation_layout != self.observation_layout:
@@ -251,9 +282,10 @@ class ActuatorPolicy(Controller):
                 f"{self.name} reads the {self.observation_layout!r} observation layout; robot {robot.name!r} "
                 f"produces {robot.observation_layout!r} (build it with observation.layout: {self.observation_layout})"
             )
+        self._placement = _placement(self.module)
 
     def act(self, batch: ObservationBatch) -> np.ndarray:
-        out = _run_module(self.module, batch.observation)
+        out = _run_module(self.module, batch.observation, self._placement or _placement(self.module))
         if out.shape not in ((batch.batch_size, batch.n_cables, 1), (batch.batch_size, batch.n_cables)):
             raise ValueError(
                 f"{self.name}: the module maps observations {batch.observation.shape} to {out.shape}; "
@@ -285,6 +317,8 @@ class CentralPolicy(Controller):
             last weight matrices when omitted.
     """
 
+    stateless = True
+
     def __init__(self, module: Any, *, n_cables: int | None = None, dof: int | None = None, name: str = "central_policy") -> None:
         _torch()
         self.module = _eval_mode(module)
@@ -304,6 +338,7 @@ class CentralPolicy(Controller):
                     )
         self.n_cables = int(n_cables)
         self.dof = int(dof)
+        self._placement: tuple[Any, Any] | None = None
 
     def reset(self, robot: Robot, *, seeds: Sequence[int] = (0,), pose_noise_std: float = 0.0) -> None:
         if (robot.n_cables, robot.dof) != (self.n_cables, self.dof):
@@ -313,9 +348,10 @@ class CentralPolicy(Controller):
                 f"{robot.name!r} has {robot.n_cables} cables and {robot.dof} DOF. A centralised policy "
                 "cannot drive another number of cables without retraining; use an actuator-level policy"
             )
+        self._placement = _placement(self.module)
 
     def act(self, batch: ObservationBatch) -> np.ndarray:
-        out = _run_module(self.module, batch.central_observation)
+        out = _run_module(self.module, batch.central_observation, self._placement or _placement(self.module))
         if out.shape != (batch.batch_size, self.n_cables):
             raise ValueError(f"{self.name}: the module returned shape {out.shape}, expected {(batch.batch_size, self.n_cables)}")
         return out

@@ -6,10 +6,15 @@ controller on every combination (the full product of the lists it is given) and 
 an :class:`Evaluation` holding the per-step records; :func:`evaluate` does the same and
 returns the summary table, writing every artefact when given a folder.
 
-Episodes are stepped through the core (``marl._core.Env``) directly, not the PettingZoo
-dict layer; one env per condition, a batch of one, read by output name. The controllers already take a batch
-(:class:`marl.eval.ObservationBatch`), so a batched core can replace the loop in
-:func:`_run_episode` without touching them.
+Episodes are stepped through the core directly, not the PettingZoo dict layer: every run
+of an evaluation is a row of one ``marl._core.BatchGroup``. A PID's runs on one robot
+variant and trajectory share a batch, their PIDs acting inside the core: all PID runs go
+to their ends in one core call, one task per run. Any other controller's run is a batch of
+one whose actions come from the controller's ``act`` (:class:`marl.eval.ObservationBatch`
+of one env; see :class:`_Member` for why not more); those runs step together, one core
+call per step. Controllers with state (``stateless = False``) run one run at a time. The
+core records each run's outputs; a run's records equal those of the same run stepped
+alone (tests/test_eval.py).
 """
 
 from __future__ import annotations
@@ -19,6 +24,7 @@ import os
 import sys
 import time
 from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -30,7 +36,7 @@ from marl import _core
 from marl._util import deep_merge
 from marl.envs.spec import EnvSpec, check_integer, check_seed
 from marl.eval.artifacts import Evaluation
-from marl.eval.controllers import Controller, IncompatibleRobotError, ObservationBatch, as_controller
+from marl.eval.controllers import Controller, IncompatibleRobotError, ObservationBatch, PIDController, as_controller
 from marl.eval.records import Run
 from marl.robot import Robot
 
@@ -157,53 +163,61 @@ def run_evaluation(
         for layout in layouts:
             if layout not in by_layout:
                 by_layout[layout] = Robot(robot_name, **deep_merge(overrides, {"observation": {"layout": layout}}))
-        envs = {
-            layout: {t: EnvSpec.build(r, _REWARD_MODE, t, _episode_cap(r, t, max_cycles)).core_env(0) for t in trajectory_list}
-            for layout, r in by_layout.items()
-        }
+        specs = {}
+        for layout, r in by_layout.items():
+            specs[layout] = {t: EnvSpec.build(r, _REWARD_MODE, t, _episode_cap(r, t, max_cycles)) for t in trajectory_list}
+            for spec in specs[layout].values():
+                spec.core_env(0)  # the robot's own checks of the trajectory (a recorded track's file, ...)
         infeasible = {t: _path_infeasible_share(robot, t) for t in trajectory_list}
-        variants.append((robot, by_layout, envs, anchors, infeasible))
+        variants.append((robot, by_layout, specs, anchors, infeasible))
 
     jobs = [
-        (controller, by_layout[layout], envs[layout], trajectory, noise, seed, anchors, infeasible[trajectory])
-        for robot, by_layout, envs, anchors, infeasible in variants
+        (controller, by_layout[layout], specs[layout][trajectory], noise, seed, anchors, infeasible[trajectory])
+        for robot, by_layout, specs, anchors, infeasible in variants
         for trajectory in trajectory_list
         for noise in noise_list
         for seed in seed_list
         for controller in resolved
         for layout in [controller.observation_layout or robot.observation_layout]
     ]
-    runs: list[Run] = []
+    runs = [
+        Run(
+            controller=controller.name,
+            robot=robot.name,
+            n_cables=robot.n_cables,
+            dof=robot.dof,
+            trajectory=spec.trajectory,
+            j_max=int(robot.config["trajectories"]["spiral"]["j_max"]) if spec.trajectory == "spiral" else None,
+            mass_kg=robot.mass,
+            dynamics=robot.dynamics,
+            pose_noise_m=noise,
+            seed=seed,
+            dt=robot.dt,
+            anchor_error_m=anchors,
+            nominal_point=_nominal_point(robot) if spec.trajectory == "noisy_fixed" else None,
+            path_infeasible_share=infeasible_share,
+        )
+        for controller, robot, spec, noise, seed, anchors, infeasible_share in jobs
+    ]
     started = time.perf_counter()
     with tqdm(total=len(jobs), desc="evaluate", unit="run", disable=not progress, file=sys.stderr) as bar:
-        for controller, robot, envs, trajectory, noise, seed, anchors, infeasible_share in jobs:
-            run = Run(
-                controller=controller.name,
-                robot=robot.name,
-                n_cables=robot.n_cables,
-                dof=robot.dof,
-                trajectory=trajectory,
-                j_max=int(robot.config["trajectories"]["spiral"]["j_max"]) if trajectory == "spiral" else None,
-                mass_kg=robot.mass,
-                dynamics=robot.dynamics,
-                pose_noise_m=noise,
-                seed=seed,
-                dt=robot.dt,
-                anchor_error_m=anchors,
-                nominal_point=_nominal_point(robot) if trajectory == "noisy_fixed" else None,
-                path_infeasible_share=infeasible_share,
-            )
-            bar.set_postfix_str(run.run_id, refresh=False)
-            try:
-                controller.reset(robot, seeds=(seed,), pose_noise_std=noise)
-            except IncompatibleRobotError as error:
-                if on_incompatible == "raise":
-                    raise
-                run.status, run.message = "incompatible", str(error)
-            else:
-                _run_episode(controller, envs[trajectory], run)
-            runs.append(run)
-            bar.update(1)
+        for wave in _waves(jobs, runs):
+            members = []
+            for member in wave:
+                if member.core_pid:
+                    members.append(member)
+                    continue
+                (run,) = member.runs
+                try:
+                    member.controller.reset(member.spec.robot, seeds=(run.seed,), pose_noise_std=run.pose_noise_m)
+                except IncompatibleRobotError as error:
+                    if on_incompatible == "raise":
+                        raise
+                    run.status, run.message = "incompatible", str(error)
+                    bar.update(1)
+                else:
+                    members.append(member)
+            _run_together(members, bar)
     elapsed = time.perf_counter() - started
 
     config = {
@@ -275,62 +289,115 @@ def _episode_cap(robot: Robot, trajectory: str, max_cycles: int | None) -> int:
     return len(path) - 1 if path is not None else _UNBOUNDED_STEPS
 
 
-#: The per-cable outputs a run records each step (besides the end effector's).
-_RECORDED_PER_CABLE = ("current", "tension", "set_speed", "action", "saturated")
+#: The outputs a run records each step.
+_RECORDED = ("tracking_error", "ee_position", "target_position", "current", "tension", "set_speed", "action", "saturated")
 
 
-def _run_episode(controller: Controller, env: _core.Env, run: Run) -> None:
-    """One episode of ``controller`` on ``env`` (reset with the run's seed), recorded in
-    ``run``."""
-    n, dof = run.n_cables, run.dof
-    steps = env.episode_length
-    out = env.buffers()  # views, refilled in place by every reset and step
-    error = np.empty(steps)
-    ee = np.empty((steps, dof))
-    target = np.empty((steps, dof))
-    per_cable = {name: np.empty((steps, n), dtype=out[name].dtype) for name in _RECORDED_PER_CABLE}
-    env.reset(run.seed)
-    done = 0
-    terminated = False
-    while done < steps:
-        # Copies: a controller may keep what it was given.
-        batch = ObservationBatch(
-            observation=out["observation"][None].copy(),
-            central_observation=out["central_observation"][None].copy(),
-            cable_length=out["cable_length"][None].copy(),
-            current=out["current"][None].copy(),
-            set_speed=out["set_speed"][None].copy(),
-            winding_speed=out["winding_speed"][None].copy(),
-            target_position=out["target_position"][None].copy(),
-        )
-        env.step(_checked_actions(controller, controller.act(batch), n))
-        error[done] = out["tracking_error"]
-        ee[done] = out["ee_position"]
-        target[done] = out["target_position"]
-        for name, record in per_cable.items():
-            record[done] = out[name]
-        done += 1
-        terminated, truncated = out["terminated"].item(), out["truncated"].item()
-        if terminated or truncated:
-            break
-    run.status = "terminated" if terminated else "completed"
-    run.tracking_error = error[:done]
-    run.ee_position = ee[:done]
-    run.target_position = target[:done]
-    run.current = per_cable["current"][:done]
-    run.tension = per_cable["tension"][:done]
-    run.set_speed = per_cable["set_speed"][:done]
-    run.action = per_cable["action"][:done]
-    run.saturated = per_cable["saturated"][:done]
+@dataclass
+class _Member:
+    """Runs that one core batch steps: every run of a PID on one robot variant and
+    trajectory (one row each, the core's PIDs driving them), or one run of any other
+    controller (whose ``act`` gets that run's batch of one: torch's matrix products round
+    differently for other batch sizes, so a batch of several would change its numbers)."""
+
+    controller: Controller
+    spec: EnvSpec
+    runs: list[Run]
+
+    @property
+    def core_pid(self) -> bool:
+        return _runs_in_core(self.controller)
+
+
+def _runs_in_core(controller: Controller) -> bool:
+    """Whether the core's PID can stand in for ``controller``: a PIDController whose
+    ``act`` is the shipped one (a subclass that overrides ``act`` runs through it)."""
+    return isinstance(controller, PIDController) and type(controller).act is PIDController.act
+
+
+def _waves(jobs: list[tuple], runs: list[Run]) -> list[list[_Member]]:
+    """The members stepped together, wave by wave: the PIDs' and stateless controllers'
+    in the first; a controller with state runs one run per wave."""
+    pid_members: dict[tuple[int, int], _Member] = {}
+    waves: list[list[_Member]] = [[]]
+    stateful_runs: dict[int, int] = {}
+    for (controller, _, spec, *_), run in zip(jobs, runs):
+        if _runs_in_core(controller):
+            key = (id(controller), id(spec))
+            if key not in pid_members:
+                pid_members[key] = _Member(controller, spec, [])
+                waves[0].append(pid_members[key])
+            pid_members[key].runs.append(run)
+            continue
+        wave = 0
+        if not controller.stateless:
+            wave = stateful_runs[id(controller)] = stateful_runs.get(id(controller), -1) + 1
+        while len(waves) <= wave:
+            waves.append([])
+        waves[wave].append(_Member(controller, spec, [run]))
+    return waves
+
+
+def _observation_batch(out: dict[str, np.ndarray]) -> ObservationBatch:
+    """What a controller sees before the next step (copies: it may keep them)."""
+    return ObservationBatch(
+        observation=out["observation"].copy(),
+        central_observation=out["central_observation"].copy(),
+        cable_length=out["cable_length"].copy(),
+        current=out["current"].copy(),
+        set_speed=out["set_speed"].copy(),
+        winding_speed=out["winding_speed"].copy(),
+        target_position=out["target_position"].copy(),
+    )
+
+
+def _run_together(members: list[_Member], bar: tqdm) -> None:
+    """Every run of ``members`` from its seed to its episode's end through one
+    ``_core.BatchGroup``, which records the outputs a run keeps: first every PID run in one
+    core call (the core's PIDs acting inside it, one task per run), then the other
+    controllers' runs together, one core call per step, their actions from each
+    controller's ``act`` on its run's batch of one."""
+    if not members:
+        return
+    group = _core.BatchGroup(record=_RECORDED)
+    for member in members:
+        pid = [(member.controller.core_settings(run.pose_noise_m), run.seed) for run in member.runs] if member.core_pid else None
+        spec = member.spec
+        group.add(spec.robot._core, spec.reward_mode, spec.trajectory, spec.max_cycles, len(member.runs), pid)
+    group.reset([[run.seed for run in member.runs] for member in members])
+    group.run_pid_episodes()
+    bar.update(sum(len(member.runs) for member in members if member.core_pid))
+    views = {k: group.buffers(k) for k, member in enumerate(members) if not member.core_pid}
+    running = len(views)
+    while running:
+        actions: list[np.ndarray | None] = [None] * len(members)
+        for k, out in views.items():
+            if not (out["terminated"][0] or out["truncated"][0]):
+                controller = members[k].controller
+                actions[k] = _checked_actions(controller, controller.act(_observation_batch(out)), members[k].spec.robot.n_cables)
+        still_running = group.step(actions)
+        bar.update(running - still_running)
+        running = still_running
+    for k, member in enumerate(members):
+        history, terminated = group.history(k), group.buffers(k)["terminated"]
+        for row, run in enumerate(member.runs):
+            run.status = "terminated" if terminated[row] else "completed"
+            run.tracking_error = history["tracking_error"][row]
+            run.ee_position = history["ee_position"][row]
+            run.target_position = history["target_position"][row]
+            run.current = history["current"][row]
+            run.tension = history["tension"][row]
+            run.set_speed = history["set_speed"][row]
+            run.action = history["action"][row]
+            run.saturated = history["saturated"][row]
 
 
 def _checked_actions(controller: Controller, actions: Any, n: int) -> np.ndarray:
-    """The controller's (1, n) actions as a contiguous float64 (n,) array, or a clear error."""
+    """The controller's (1, n) actions as a contiguous float64 array, or a clear error."""
     array = np.asarray(actions, dtype=np.float64)
     if array.shape != (1, n):
         raise ValueError(f"controller {controller.name!r} returned actions of shape {array.shape}, expected (1, {n})")
     if not np.isfinite(array).all():
         bad = np.flatnonzero(~np.isfinite(array[0])).tolist()
         raise ValueError(f"controller {controller.name!r} returned non-finite actions for cables {bad}: {array[0, bad].tolist()}")
-    return np.ascontiguousarray(array[0])
-
+    return np.ascontiguousarray(array)

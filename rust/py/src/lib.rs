@@ -11,8 +11,9 @@ use std::sync::Arc;
 use cdpr::batch::env_seed;
 use cdpr::checks::CheckReport;
 use cdpr::collision::CollisionModel;
-use cdpr::control::{ControlError, DEFAULT_PID_YAML};
+use cdpr::control::{ControlError, PidBatch, DEFAULT_PID_YAML};
 use cdpr::feasibility::{self, feasible_by_lp, ForceBox, WrenchModel};
+use cdpr::group::{BatchGroup, GroupError};
 use cdpr::outputs::{central_observation_dim, state_dim, FieldData, OUTPUT_FIELDS};
 use cdpr::robot::{to_coords, Aabb};
 use cdpr::workspace::{self, FeasibilityMethod, Grid, AXIS_NAMES};
@@ -93,12 +94,17 @@ fn env_err_in(context: &str, e: EnvError) -> PyErr {
 
 /// A batch error, naming the env (and, for actions, the agent) at fault.
 fn batch_err(e: BatchError) -> PyErr {
+    batch_err_in("", e)
+}
+
+/// `batch_err` with a message that starts with `context`.
+fn batch_err_in(context: &str, e: BatchError) -> PyErr {
     match (e.env, e.source) {
         (Some(env), EnvError::NonFiniteAction { cable, value }) => {
-            PyValueError::new_err(format!("action of env {env}, agent cable_{cable} is not finite ({value})"))
+            PyValueError::new_err(format!("{context}action of env {env}, agent cable_{cable} is not finite ({value})"))
         }
-        (Some(env), source) => env_err_in(&format!("env {env}: "), source),
-        (None, source) => env_err(source),
+        (Some(env), source) => env_err_in(&format!("{context}env {env}: "), source),
+        (None, source) => env_err_in(context, source),
     }
 }
 
@@ -628,16 +634,24 @@ struct PyPidController {
     robot: Py<PyRobot>,
 }
 
+/// The shipped PID settings with `overrides`, validated.
+fn pid_settings(overrides: Option<&Bound<'_, PyDict>>) -> PyResult<PidConfig> {
+    let overrides = overrides.map(|d| to_value(d.as_any(), "")).transpose()?;
+    PidConfig::shipped(overrides.as_ref()).map_err(|e| ConfigError::new_err(format!("pid: {e}")))
+}
+
+/// A PID for `robot` with the shipped settings and `overrides`, seeded `seed`.
+fn new_pid(robot: &PyRobot, overrides: Option<&Bound<'_, PyDict>>, seed: u64) -> PyResult<PidController> {
+    PidController::new(Arc::clone(&robot.inner), pid_settings(overrides)?, seed).map_err(|e| ConfigError::new_err(format!("pid: {e}")))
+}
+
 #[pymethods]
 impl PyPidController {
     #[new]
     #[pyo3(signature = (robot, overrides=None, seed=0))]
     fn new(robot: Bound<'_, PyRobot>, overrides: Option<&Bound<'_, PyDict>>, seed: u64) -> PyResult<Self> {
         guard(|| {
-            let overrides = overrides.map(|d| to_value(d.as_any(), "")).transpose()?;
-            let config =
-                PidConfig::shipped(overrides.as_ref()).map_err(|e| ConfigError::new_err(format!("pid: {e}")))?;
-            Self::with_config(robot, config, seed)
+            Self::with_config(robot, pid_settings(overrides)?, seed)
         })
     }
 
@@ -937,6 +951,165 @@ impl PyBatch {
     }
 }
 
+/// A group error, naming the batch (and env, and agent) at fault.
+fn group_err(e: GroupError) -> PyErr {
+    match e {
+        GroupError::Config(c) => config_err(c),
+        GroupError::Batch { member, source } => batch_err_in(&format!("batch {member}: "), source),
+        GroupError::Control { .. } => PyValueError::new_err(e.to_string()),
+    }
+}
+
+/// Batches of different robots and trajectories stepped together, each row driven by its
+/// PID in the core or by given actions (see `cdpr::group`): the evaluation harness.
+#[pyclass(name = "BatchGroup", module = "marl._core")]
+struct PyBatchGroup {
+    inner: BatchGroup,
+}
+
+#[pymethods]
+impl PyBatchGroup {
+    /// An empty group whose batches record the outputs named in `record` after every step.
+    #[new]
+    #[pyo3(signature = (record=Vec::new()))]
+    fn new(record: Vec<String>) -> PyResult<Self> {
+        guard(|| {
+            let names: Vec<&str> = record.iter().map(String::as_str).collect();
+            Ok(Self { inner: BatchGroup::new(&names).map_err(group_err)? })
+        })
+    }
+
+    /// Add a batch of `num_envs` envs of `robot` (no auto-reset); with `pid`, one
+    /// `(overrides or None, seed)` per env: the PID that drives it. Returns its index.
+    #[pyo3(signature = (robot, reward_mode, trajectory, max_cycles, num_envs, pid=None))]
+    fn add(
+        &mut self,
+        robot: &PyRobot,
+        reward_mode: &str,
+        trajectory: &str,
+        max_cycles: i64,
+        num_envs: usize,
+        pid: Option<Vec<(Option<Bound<'_, PyDict>>, u64)>>,
+    ) -> PyResult<usize> {
+        guard(|| {
+            let options = EnvOptions::parse(reward_mode, trajectory, max_cycles, 0).map_err(config_err)?;
+            let batch_options = BatchOptions { num_envs, auto_reset: false, num_threads: Some(1) };
+            let batch = Batch::new(Arc::clone(&robot.inner), options, batch_options, robot.config_dir.as_deref())
+                .map_err(env_err)?;
+            let pid = match pid {
+                Some(rows) => Some(
+                    PidBatch::new(
+                        rows.iter()
+                            .map(|(overrides, seed)| new_pid(robot, overrides.as_ref(), *seed))
+                            .collect::<PyResult<_>>()?,
+                    )
+                    .map_err(config_err)?,
+                ),
+                None => None,
+            };
+            self.inner.push(batch, pid).map_err(group_err)
+        })
+    }
+
+    /// Reset env i of batch k with exactly `seeds[k][i]`, and every PID.
+    fn reset(&mut self, py: Python<'_>, seeds: Vec<Vec<u64>>) -> PyResult<()> {
+        guard(|| {
+            let seeds: Vec<&[u64]> = seeds.iter().map(Vec::as_slice).collect();
+            let inner = &mut self.inner;
+            py.detach(|| inner.reset(&seeds)).map_err(group_err)
+        })
+    }
+
+    /// Step every running env of every batch: `actions[k]` is None for a batch driven by
+    /// its PIDs, else float64 actions of shape (num_envs, n_cables), C-contiguous.
+    /// Returns how many envs are still running.
+    fn step(&mut self, py: Python<'_>, actions: Vec<Option<PyReadonlyArray2<'_, f64>>>) -> PyResult<usize> {
+        guard(|| {
+            let given =
+                actions.iter().map(|a| a.as_ref().map(|a| a.as_slice()).transpose()).collect::<Result<Vec<_>, _>>()?;
+            let inner = &mut self.inner;
+            py.detach(|| inner.step(&given)).map_err(group_err)
+        })
+    }
+
+    /// Zero-copy numpy views of batch `member`'s output buffers, by name (as
+    /// `Batch.buffers()`); overwritten in place by every reset and step.
+    fn buffers<'py>(slf: &Bound<'py, Self>, member: usize) -> PyResult<Bound<'py, PyDict>> {
+        guard(|| {
+            let this = slf.borrow();
+            let batch = this.member(member)?;
+            output_views(slf.as_any(), batch.outputs(), true)
+        })
+    }
+
+    /// Run every running env of every batch with PIDs to the end of its episode, one
+    /// task per env (the other batches do not move). Releases the GIL.
+    fn run_pid_episodes(&mut self, py: Python<'_>) -> PyResult<()> {
+        guard(|| {
+            let inner = &mut self.inner;
+            py.detach(|| inner.run_pid_episodes()).map_err(group_err)
+        })
+    }
+
+    /// What each env of batch `member` recorded since its reset: by output name, one
+    /// array (steps, ...) per env (copies), its episode's steps so far.
+    fn history<'py>(&self, py: Python<'py>, member: usize) -> PyResult<Bound<'py, PyDict>> {
+        guard(|| {
+            let dims = self.member(member)?.outputs().dims();
+            let histories = self.inner.histories(member);
+            let dict = PyDict::new(py);
+            let Some(first) = histories.first() else { return Ok(dict) };
+            let lists: Vec<_> = first.fields().map(|_| PyList::empty(py)).collect();
+            for history in histories {
+                for ((field, data), list) in history.fields().zip(&lists) {
+                    let (mut shape, mut strides) = field.shape.view(&dims);
+                    shape.insert(0, history.steps());
+                    strides.insert(0, field.shape.width(&dims));
+                    let array = match data {
+                        FieldData::F32(d) => owned_array(py, field.name, d, &shape, &strides)?.into_any(),
+                        FieldData::F64(d) => owned_array(py, field.name, d, &shape, &strides)?.into_any(),
+                        FieldData::Bool(d) => owned_array(py, field.name, d, &shape, &strides)?.into_any(),
+                    };
+                    list.append(array)?;
+                }
+            }
+            for ((field, _), list) in first.fields().zip(lists) {
+                dict.set_item(field.name, list)?;
+            }
+            Ok(dict)
+        })
+    }
+
+    fn __len__(&self) -> usize {
+        self.inner.len()
+    }
+}
+
+/// A numpy array holding a copy of `data` seen with the given shape and element strides.
+fn owned_array<'py, T: Element + Clone>(
+    py: Python<'py>,
+    name: &str,
+    data: &[T],
+    shape: &[usize],
+    strides: &[usize],
+) -> PyResult<Bound<'py, PyArrayDyn<T>>> {
+    let array = ArrayView::from_shape(IxDyn(shape).strides(IxDyn(strides)), data)
+        .map_err(|e| PyRuntimeError::new_err(format!("history of `{name}`: cannot view it as {shape:?}: {e}")))?;
+    Ok(array.to_owned().into_pyarray(py))
+}
+
+impl PyBatchGroup {
+    fn member(&self, member: usize) -> PyResult<&Batch> {
+        if member >= self.inner.len() {
+            return Err(PyValueError::new_err(format!(
+                "batch {member} out of range: the group has {}",
+                self.inner.len()
+            )));
+        }
+        Ok(self.inner.batch(member))
+    }
+}
+
 /// Seed of env `index` in a batch seeded `seed` (SplitMix64; see `cdpr::batch::env_seed`).
 #[pyfunction(name = "env_seed")]
 fn py_env_seed(seed: u64, index: usize) -> u64 {
@@ -1088,6 +1261,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(default_pid_yaml, m)?)?;
     m.add_function(wrap_pyfunction!(pid_config, m)?)?;
     m.add_class::<PyBatch>()?;
+    m.add_class::<PyBatchGroup>()?;
     m.add_function(wrap_pyfunction!(py_env_seed, m)?)?;
     m.add("ConfigError", m.py().get_type::<ConfigError>())?;
     m.add("EnvStateError", m.py().get_type::<EnvStateError>())?;
