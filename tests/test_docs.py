@@ -1,5 +1,6 @@
 """Docs stay true: the README's example runs, and CI runs the README's test command."""
 
+import os
 import re
 from pathlib import Path
 
@@ -72,3 +73,25 @@ def test_comparison_tables_are_what_their_commands_print():
     for line, arguments in commands:
         start, end = pages.table_span(text, line)
         assert text[start:end].strip() == pages.comparison_table(arguments), f"docs/results.md's table after `{line}` differs from what it prints"
+
+
+def test_robustness_page_is_what_its_report_command_writes(tmp_path):
+    """docs/robustness.md is `marl report` run on the committed result folders its header
+    names: rerun, it writes the same page."""
+    import shlex
+
+    from marl.cli import main
+
+    page = (ROOT / "docs" / "robustness.md").read_text()
+    command = re.search(r"^Command: `(marl report .*)`$", page, flags=re.MULTILINE).group(1)
+    words = shlex.split(command)[1:]  # without "marl"
+    assert all((ROOT / folder).is_dir() for folder in words[words.index("--results") + 1 : words.index("--robots")])
+    out = tmp_path / "robustness.md"
+    words[words.index("--out") + 1] = str(out)
+    cwd = os.getcwd()
+    try:
+        os.chdir(ROOT)
+        assert main(words) == 0
+    finally:
+        os.chdir(cwd)
+    assert out.read_text().replace(str(out), "docs/robustness.md") == page
