@@ -147,6 +147,14 @@ pub struct PidController {
     robot: Arc<Robot>,
     config: PidConfig,
     bias: Vec3,
+    memory: PidMemory,
+    qp: TensionQp,
+}
+
+/// What a [`PidController`] carries from step to step, and all of it that its snapshot
+/// saves beside the tension QP's data ([`crate::snapshot`]).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct PidMemory {
     seed: u64,
     noise_rng: ChaCha8Rng,
     /// int(e) dt, m s.
@@ -158,7 +166,6 @@ pub struct PidController {
     commanded_current: Vec<f64>,
     qp_fallbacks: usize,
     kinematic_speed: Vec<f64>,
-    qp: TensionQp,
 }
 
 /// The snapshot of a [`PidController`] ([`crate::snapshot`]): its state, less the robot
@@ -168,16 +175,7 @@ struct PidSnapshot {
     robot: RobotId,
     /// The settings as YAML, to refuse a snapshot of a controller with others.
     config: String,
-    seed: u64,
-    noise_rng: ChaCha8Rng,
-    integral: Vec3,
-    previous_error: Option<Vec3>,
-    previous_target: Option<Vec3>,
-    pose_estimate: Vec3,
-    velocity_command: Vec3,
-    commanded_current: Vec<f64>,
-    qp_fallbacks: usize,
-    kinematic_speed: Vec<f64>,
+    memory: PidMemory,
     qp_set_up: Option<QpData>,
 }
 
@@ -185,35 +183,11 @@ impl PidController {
     /// Everything this controller carries between steps, as bytes ([`crate::snapshot`]).
     pub fn save_state(&self) -> Result<Vec<u8>, SnapshotError> {
         // Destructured, so that a new field does not compile until it is saved (or rebuilt).
-        let Self {
-            robot,
-            config,
-            bias: _,
-            seed,
-            noise_rng,
-            integral,
-            previous_error,
-            previous_target,
-            pose_estimate,
-            velocity_command,
-            commanded_current,
-            qp_fallbacks,
-            kinematic_speed,
-            qp,
-        } = self;
+        let Self { robot, config, bias: _, memory, qp } = self;
         snapshot::encode(&PidSnapshot {
             robot: RobotId::of(robot)?,
             config: pid_yaml(config)?,
-            seed: *seed,
-            noise_rng: noise_rng.clone(),
-            integral: *integral,
-            previous_error: *previous_error,
-            previous_target: *previous_target,
-            pose_estimate: *pose_estimate,
-            velocity_command: *velocity_command,
-            commanded_current: commanded_current.clone(),
-            qp_fallbacks: *qp_fallbacks,
-            kinematic_speed: kinematic_speed.clone(),
+            memory: memory.clone(),
             qp_set_up: qp.set_up.clone(),
         })
     }
@@ -228,8 +202,8 @@ impl PidController {
             return Err(SnapshotError::Mismatch("it was saved with other PID settings".into()));
         }
         let n = self.robot.n_cables();
-        check_len("commanded_current", saved.commanded_current.len(), n)?;
-        check_len("kinematic_speed", saved.kinematic_speed.len(), n)?;
+        check_len("commanded_current", saved.memory.commanded_current.len(), n)?;
+        check_len("kinematic_speed", saved.memory.kinematic_speed.len(), n)?;
         let qp = match saved.qp_set_up {
             None => TensionQp::default(),
             Some(data) => {
@@ -239,16 +213,7 @@ impl PidController {
                 TensionQp::set_up(data)
             }
         };
-        self.seed = saved.seed;
-        self.noise_rng = saved.noise_rng;
-        self.integral = saved.integral;
-        self.previous_error = saved.previous_error;
-        self.previous_target = saved.previous_target;
-        self.pose_estimate = saved.pose_estimate;
-        self.velocity_command = saved.velocity_command;
-        self.commanded_current = saved.commanded_current;
-        self.qp_fallbacks = saved.qp_fallbacks;
-        self.kinematic_speed = saved.kinematic_speed;
+        self.memory = saved.memory;
         self.qp = qp;
         Ok(())
     }
@@ -276,16 +241,18 @@ impl PidController {
             robot,
             config,
             bias,
-            seed,
-            noise_rng: ChaCha8Rng::seed_from_u64(seed),
-            integral: Vec3::zeros(),
-            previous_error: None,
-            previous_target: None,
-            pose_estimate: Vec3::zeros(),
-            velocity_command: Vec3::zeros(),
-            commanded_current: vec![0.0; n],
-            qp_fallbacks: 0,
-            kinematic_speed: vec![0.0; n],
+            memory: PidMemory {
+                seed,
+                noise_rng: ChaCha8Rng::seed_from_u64(seed),
+                integral: Vec3::zeros(),
+                previous_error: None,
+                previous_target: None,
+                pose_estimate: Vec3::zeros(),
+                velocity_command: Vec3::zeros(),
+                commanded_current: vec![0.0; n],
+                qp_fallbacks: 0,
+                kinematic_speed: vec![0.0; n],
+            },
             qp: TensionQp::default(),
         };
         controller.reset(None);
@@ -296,14 +263,14 @@ impl PidController {
     /// the noise stream from it, else from the seed given last.
     pub fn reset(&mut self, seed: Option<u64>) {
         if let Some(seed) = seed {
-            self.seed = seed;
+            self.memory.seed = seed;
         }
-        self.noise_rng = ChaCha8Rng::seed_from_u64(self.seed);
-        self.noise_rng.set_stream(3);
-        self.integral = Vec3::zeros();
-        self.previous_error = None;
-        self.previous_target = None;
-        self.qp_fallbacks = 0;
+        self.memory.noise_rng = ChaCha8Rng::seed_from_u64(self.memory.seed);
+        self.memory.noise_rng.set_stream(3);
+        self.memory.integral = Vec3::zeros();
+        self.memory.previous_error = None;
+        self.memory.previous_target = None;
+        self.memory.qp_fallbacks = 0;
     }
 
     pub fn robot(&self) -> &Arc<Robot> {
@@ -316,23 +283,23 @@ impl PidController {
 
     /// The pose estimate of the last `act` (forward kinematics plus bias and noise).
     pub fn pose_estimate(&self) -> Vec3 {
-        self.pose_estimate
+        self.memory.pose_estimate
     }
 
     /// The end-effector velocity command of the last `act`, m/s.
     pub fn velocity_command(&self) -> Vec3 {
-        self.velocity_command
+        self.memory.velocity_command
     }
 
     /// Currents K_motor (u - v) the last command asks for at the measured winding speeds, A.
     pub fn commanded_current(&self) -> &[f64] {
-        &self.commanded_current
+        &self.memory.commanded_current
     }
 
     /// Steps of this episode where the QP solver failed and the correction fell back to
     /// clipping each cable's current separately.
     pub fn qp_fallbacks(&self) -> usize {
-        self.qp_fallbacks
+        self.memory.qp_fallbacks
     }
 
     /// One control step: from the measured cable lengths (m) and winding speeds (rps) and
@@ -368,45 +335,47 @@ impl PidController {
         estimate += self.bias;
         if self.config.pose_noise_std > 0.0 {
             for &axis in axes(robot.dof) {
-                let z: f64 = StandardNormal.sample(&mut self.noise_rng);
+                let z: f64 = StandardNormal.sample(&mut self.memory.noise_rng);
                 estimate[axis] += self.config.pose_noise_std * z;
             }
         }
-        self.pose_estimate = estimate;
+        self.memory.pose_estimate = estimate;
 
         // (ii) PID on the position error -> end-effector velocity command.
         let c = &self.config;
         let error = target - estimate;
-        self.integral += error * dt;
-        let integral_term = self.integral * c.ki;
+        self.memory.integral += error * dt;
+        let integral_term = self.memory.integral * c.ki;
         if integral_term.norm() > c.integral_limit {
-            self.integral *= c.integral_limit / integral_term.norm();
+            self.memory.integral *= c.integral_limit / integral_term.norm();
         }
-        let error_rate = self.previous_error.map_or(Vec3::zeros(), |previous| (error - previous) / dt);
-        let target_velocity = self.previous_target.map_or(Vec3::zeros(), |previous| (target - previous) / dt);
-        self.previous_error = Some(error);
-        self.previous_target = Some(*target);
-        let mut velocity = error * c.kp + self.integral * c.ki + error_rate * c.kd + target_velocity * c.feedforward;
+        let error_rate = self.memory.previous_error.map_or(Vec3::zeros(), |previous| (error - previous) / dt);
+        let target_velocity = self.memory.previous_target.map_or(Vec3::zeros(), |previous| (target - previous) / dt);
+        self.memory.previous_error = Some(error);
+        self.memory.previous_target = Some(*target);
+        let mut velocity =
+            error * c.kp + self.memory.integral * c.ki + error_rate * c.kd + target_velocity * c.feedforward;
         if velocity.norm() > c.max_speed {
             velocity *= c.max_speed / velocity.norm();
         }
-        self.velocity_command = velocity;
+        self.memory.velocity_command = velocity;
 
         // (iii) Jacobian: winding speeds (rps, positive reeling in) u_kin = -J V / (2 pi r).
         let j = jacobian(&robot, &estimate);
         let axes = axes(robot.dof);
         for k in 0..n {
             let cable_speed: f64 = axes.iter().enumerate().map(|(col, &axis)| j[(k, col)] * velocity[axis]).sum();
-            self.kinematic_speed[k] = -cable_speed * robot.rps_per_mps;
+            self.memory.kinematic_speed[k] = -cable_speed * robot.rps_per_mps;
         }
 
         // (iv) tension control: the smallest correction that keeps the currents in bounds.
         let correction = self.tension_correction(&j, winding_speed);
         let motor = &robot.config.motor;
         for k in 0..n {
-            let set_speed = (self.kinematic_speed[k] + correction[k]).clamp(-motor.speed_limit, motor.speed_limit);
+            let set_speed =
+                (self.memory.kinematic_speed[k] + correction[k]).clamp(-motor.speed_limit, motor.speed_limit);
             actions[k] = set_speed / motor.speed_limit;
-            self.commanded_current[k] = motor.speed_gain * (set_speed - winding_speed[k]);
+            self.memory.commanded_current[k] = motor.speed_gain * (set_speed - winding_speed[k]);
         }
         Ok(())
     }
@@ -429,7 +398,7 @@ impl PidController {
         let mut lo = vec![0.0; n];
         let mut hi = vec![0.0; n];
         for k in 0..n {
-            let u = self.kinematic_speed[k];
+            let u = self.memory.kinematic_speed[k];
             let v = winding_speed[k];
             // Current limits as bounds on delta; the speed limits too where both can hold.
             let (cur_lo, cur_hi) =
@@ -447,7 +416,7 @@ impl PidController {
             // The solver's tolerance may leave delta a hair outside its bounds.
             Some(delta) => delta.iter().zip(lo.iter().zip(&hi)).map(|(d, (l, h))| d.clamp(*l, *h)).collect(),
             None => {
-                self.qp_fallbacks += 1;
+                self.memory.qp_fallbacks += 1;
                 projection
             }
         }
