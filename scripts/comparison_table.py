@@ -10,7 +10,12 @@ controller; the statistics docs/results.md compares on.
 
 ``--pool-seeds``: one row per robot, path and controller, each statistic the mean over
 the seeds' runs, and the status the number of runs that ended early out of all (the
-Mann-Whitney test pools the seeds' per-step errors already).
+Mann-Whitney test pools the seeds' per-step errors already). ``--mass KG``: only the runs
+at that end-effector mass. ``--by-mass``: instead, one row per robot, path and controller
+with its mean error (cm) at each mass, ``(ended early)`` marking runs that did.
+
+    python scripts/comparison_table.py results/pid --mass 1.0
+    python scripts/comparison_table.py results/pid --by-mass
 """
 
 from __future__ import annotations
@@ -48,11 +53,20 @@ def parser() -> argparse.ArgumentParser:
     parser.add_argument("results", nargs="+", type=Path, help="folders holding summary.csv")
     parser.add_argument("--pool-seeds", action="store_true", help="one row per robot, path and controller (means over seeds)")
     parser.add_argument("--robots", nargs="+", default=None, help="only these robots")
+    parser.add_argument("--mass", type=float, default=None, help="only the runs at this end-effector mass (kg)")
+    parser.add_argument("--by-mass", action="store_true", help="mean error (cm) per mass, one column each")
     return parser
 
 
-def comparison_table(folders: list[Path], pool_seeds: bool = False, robots: list[str] | None = None) -> str:
-    """The markdown table of ``folders`` (see the module docs)."""
+def table(args: argparse.Namespace) -> str:
+    """The table the command line ``args`` asks for."""
+    if args.by_mass:
+        return mass_table(args.results, args.robots)
+    return comparison_table(args.results, args.pool_seeds, args.robots, args.mass)
+
+
+def _summaries(folders: list[Path]) -> pd.DataFrame:
+    """The runs of ``folders``' summary.csv files with their Mann-Whitney marks."""
     frames = []
     for folder in folders:
         frame = pd.read_csv(folder / "summary.csv")
@@ -61,9 +75,34 @@ def comparison_table(folders: list[Path], pool_seeds: bool = False, robots: list
         frame.loc[frame["trajectory"] == "recorded", "trajectory"] = folder.name
         frames.append(frame)
     summary = pd.concat(frames, ignore_index=True)
-    summary = summary[summary["status"] != "incompatible"].copy()
+    return summary[summary["status"] != "incompatible"].copy()
+
+
+def _ordered(summary: pd.DataFrame) -> pd.DataFrame:
+    """Rows by robot (in the order the folders list them), then path."""
+    order = {name: i for i, name in enumerate(dict.fromkeys(summary["robot"]))}
+    return summary.sort_values(["robot", "trajectory"], key=lambda c: c.map(order) if c.name == "robot" else c, kind="stable")
+
+
+def mass_table(folders: list[Path], robots: list[str] | None = None) -> str:
+    """Mean tracking error (cm) of every robot, path and controller, one column per mass."""
+    summary = _summaries(folders)
     if robots:
         summary = summary[summary["robot"].isin(robots)]
+    cells = (100 * summary["error_mean_m"]).map(lambda cm: f"{cm:.2f}") + summary["terminated"].map({True: " (ended early)", False: ""})
+    wide = summary.assign(cell=cells).pivot_table(index=["robot", "trajectory", "controller"], columns="mass_kg", values="cell", aggfunc="first", sort=False)
+    wide.columns = [f"m = {mass:g} kg" for mass in wide.columns]
+    wide = _ordered(wide.reset_index()).rename(columns={"trajectory": "path"})
+    return markdown_table(wide)
+
+
+def comparison_table(folders: list[Path], pool_seeds: bool = False, robots: list[str] | None = None, mass: float | None = None) -> str:
+    """The markdown table of ``folders`` (see the module docs)."""
+    summary = _summaries(folders)
+    if robots:
+        summary = summary[summary["robot"].isin(robots)]
+    if mass is not None:
+        summary = summary[summary["mass_kg"] == mass]
     if pool_seeds:
         keys = ["robot", "trajectory", "controller"]
         stats = ["error_median_m", "error_mean_m", "error_p95_m", "error_max_m", "error_over_5cm_share", "current_mean_a", "saturation_share", "smoothness_rps"]
@@ -79,14 +118,12 @@ def comparison_table(folders: list[Path], pool_seeds: bool = False, robots: list
     summary["current_mean_a"] = summary["current_mean_a"].round(2)
     summary["saturation_pct"] = (100 * summary["saturation_share"]).round(1)
     summary["smoothness_rps"] = summary["smoothness_rps"].round(2)
-    order = {name: i for i, name in enumerate(dict.fromkeys(summary["robot"]))}
-    summary = summary.sort_values(["robot", "trajectory"], key=lambda c: c.map(order) if c.name == "robot" else c, kind="stable")
-    return markdown_table(summary[list(COLUMNS)].rename(columns=COLUMNS))
+    return markdown_table(_ordered(summary)[list(COLUMNS)].rename(columns=COLUMNS))
 
 
 def main() -> None:
     args = parser().parse_args()
-    print(comparison_table(args.results, args.pool_seeds, args.robots))
+    print(table(args))
 
 
 if __name__ == "__main__":

@@ -55,7 +55,8 @@ def comparison_table(arguments: list[str]) -> str:
     script = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(script)
     args = script.parser().parse_args(arguments)
-    return script.comparison_table([ROOT / folder for folder in args.results], args.pool_seeds, args.robots)
+    args.results = [ROOT / folder for folder in args.results]
+    return script.table(args)
 
 
 def table_span(text: str, line: str) -> tuple[int, int]:
