@@ -145,6 +145,8 @@ def _train_command(args: argparse.Namespace) -> int:
         overrides.update(collector="process", workers=args.workers)
     if args.observation is not None:
         overrides = deep_merge(overrides, {"env_overrides": {"observation": {"layout": args.observation}}})
+    if args.init_from is not None:
+        overrides.update(init_from=args.init_from)
     config = load_config(args.algo, args.preset, overrides)
     out = Path(args.out or f"runs/{args.algo}_{args.preset}_{args.policy}_{args.robot}_{args.reward_mode}_s{args.seed}")
     result = train(config, out, resume=args.resume, progress=not args.quiet)
@@ -217,6 +219,7 @@ def _add_train_parsers(commands) -> None:
     # extend: a repeated --set adds to the earlier ones instead of replacing them.
     tr.add_argument("--set", nargs="*", action="extend", default=[], metavar="KEY=VALUE", help="override any training setting, e.g. actor_lr=1e-4 env_overrides.mass=1.45; may be repeated (default: none)")
     tr.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint (default: a new run)")
+    tr.add_argument("--init-from", default=None, metavar="RUN", help="start from the networks of the run folder RUN (its last resume/ state; not its optimiser or counters): fine-tuning, e.g. with another reward (default: new networks from --seed)")
     tr.add_argument("--quiet", action="store_true", help="no progress bar (default: shown)")
     tr.set_defaults(run=_train_command)
 

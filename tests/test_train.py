@@ -143,6 +143,28 @@ def test_resume_continues_without_losing_finished_iterations(tmp_path):
         train(smoke("ddpg", total_frames=4096, actor_lr=1e-3), run, resume=True, progress=False)
 
 
+def test_init_from_starts_with_an_earlier_runs_networks(tmp_path):
+    """A fine-tuning run starts from the earlier run's last networks (its first policy
+    equals the earlier final one, whatever its own seed), not from its optimiser or
+    counters; a run whose networks do not fit is refused before anything is written."""
+    earlier = train(smoke("ppo", total_frames=1024), tmp_path / "earlier", progress=False)
+    tuned = smoke("ppo", total_frames=512, seed=7, init_from=str(tmp_path / "earlier"), actor_lr=1e-12, critic_lr=1e-12,
+                  env_overrides={"reward": {"alpha": [1.0, 0.0, 0.01, 0.5]}})
+    result = train(tuned, tmp_path / "tuned", progress=False)
+    assert result.frames == 512
+    observation = np.random.default_rng(0).uniform(-1, 1, (5, 4, 6)).astype(np.float32)
+    before = module_outputs(load_policy(earlier.final_checkpoint).module, observation)
+    after = module_outputs(load_policy(result.final_checkpoint).module, observation)
+    np.testing.assert_allclose(after, before, atol=1e-6)
+    fresh = module_outputs(load_policy(train(smoke("ppo", total_frames=512, seed=7), tmp_path / "fresh", progress=False).final_checkpoint).module, observation)
+    assert not np.allclose(fresh, before, atol=1e-3)
+    with pytest.raises(ValueError, match=r"init_from: .*hidden_units \(.*\)"):
+        train(smoke("ppo", total_frames=512, hidden_units=16, init_from=str(tmp_path / "earlier")), tmp_path / "wide", progress=False)
+    with pytest.raises(FileNotFoundError, match="init_from"):
+        train(smoke("ppo", total_frames=512, init_from=str(tmp_path / "none")), tmp_path / "lost", progress=False)
+    assert not (tmp_path / "wide").exists() and not (tmp_path / "lost").exists()
+
+
 def test_resume_after_a_kill_drops_rows_after_the_last_save(tmp_path):
     """A kill between two saves leaves metrics rows the resume state does not count, and
     a kill during a save leaves a partial folder: the resumed run continues from the last

@@ -106,6 +106,12 @@ class TrainConfig:
     init_log_std: float = -1.3
     entropy_coef: float = 0.0
     centralised_critic: bool = False
+    # -- start --
+    #: A run folder whose last ``resume/`` state gives the initial networks (actor, critics,
+    #: target networks; not the optimiser, the replay buffer or the counters): fine-tuning
+    #: from an earlier run, e.g. with another reward. Its algorithm, policy kind, network
+    #: shape and observation layout must match. None: networks drawn from ``seed``.
+    init_from: str | None = None
     # -- hygiene --
     validation_every: int = 10
     validation_trajectory: str = "spiral"
@@ -165,6 +171,8 @@ class TrainConfig:
                 f"frames_per_batch ({self.frames_per_batch}) must be a multiple of num_envs ({self.num_envs}): "
                 "each iteration advances every env by the same number of steps"
             )
+        if self.init_from is not None and not isinstance(self.init_from, str):
+            raise ValueError(f"init_from: must be the path of a run folder, got {self.init_from!r}")
         if not isinstance(self.env_overrides, dict):
             raise ValueError(f"env_overrides: must be a mapping of robot-config keys, got {self.env_overrides!r}")
         for name in ("training_trajectory", "validation_trajectory"):

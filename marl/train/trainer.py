@@ -281,6 +281,31 @@ def _load_resume(folder: Path, algorithm: Algorithm) -> dict[str, Any]:
     return state["counters"]
 
 
+#: The settings a run given as ``init_from`` must share with the new one: those that fix
+#: the networks' shapes and what their inputs mean.
+INIT_MATCH = ("algo", "policy", "hidden_units", "hidden_layers", "activation", "difference_gain", "residual_gain",
+              "centralised_critic", "robot")
+
+
+def _init_networks(config: TrainConfig, algorithm: Algorithm) -> None:
+    """Load the networks of the run ``config.init_from`` (its last resume state) into
+    ``algorithm``, after checking that the two runs' networks are interchangeable."""
+    source = Path(config.init_from)
+    state_folder = _resume_state(source)
+    if state_folder is None or not (source / "config.yaml").is_file():
+        raise FileNotFoundError(f"init_from: {source} holds no run with a complete resume/ state (a `marl train --out` folder)")
+    earlier = TrainConfig(**yaml.safe_load((source / "config.yaml").read_text()))
+    differ = [f"{name} ({getattr(earlier, name)!r} there, {getattr(config, name)!r} here)"
+              for name in INIT_MATCH if getattr(earlier, name) != getattr(config, name)]
+    layouts = [c.env_overrides.get("observation", {}).get("layout", "thesis") for c in (earlier, config)]
+    if layouts[0] != layouts[1]:
+        differ.append(f"env_overrides.observation.layout ({layouts[0]!r} there, {layouts[1]!r} here)")
+    if differ:
+        raise ValueError(f"init_from: the networks of {source} do not fit this run: {'; '.join(differ)}")
+    state = torch.load(state_folder / "state.pt", map_location="cpu", weights_only=True)
+    algorithm.loss.load_state_dict(state["algorithm"]["loss"])
+
+
 def _best_score(path: Path) -> float:
     """The validation score recorded in a checkpoint (inf when it has none)."""
     from marl.train.checkpoint import load_policy
@@ -315,11 +340,14 @@ def train(config: TrainConfig, out: str | os.PathLike[str], *, resume: bool = Fa
     _seed_everything(config.seed)
     env = make_training_env(config)  # validates the robot and its overrides: nothing is written before
     algorithm = make_algorithm(config, env.base_env)
+    if config.init_from is not None and not resume:
+        _init_networks(config, algorithm)
     out.mkdir(parents=True, exist_ok=True)
     (out / "config.yaml").write_text(yaml.safe_dump(config.to_dict(), sort_keys=False))
     counters = {"iteration": 0, "frames": 0, "wall_s": 0.0, "best_score": math.inf, "best_error_m": math.inf}
     if resume:
         counters = _load_resume(saved_state, algorithm)
+
         if (out / "best.pt").exists():
             # best.pt may have been written after the save: never replace it by a worse one.
             counters["best_score"] = min(counters["best_score"], _best_score(out / "best.pt"))
