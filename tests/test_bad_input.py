@@ -123,6 +123,53 @@ def test_broken_parallelogram_pair():
         marl.Robot("cdpr12", cables=cables)
 
 
+# -- Python values in a config (rust/py/src/convert.rs) ---------------------------------
+
+
+def test_numpy_values_convert_as_the_numbers_and_lists_they_hold():
+    wrench = {"min": [-1.0, 0.0], "max": [1.0, 2.0]}
+    as_numpy = {"min": np.array([-1.0, 0.0]), "max": (np.float32(1.0), np.int64(2))}
+    plain = marl.Robot("cdpr4", mass=2.0, checks={"required_wrench": wrench})
+    converted = marl.Robot("cdpr4", mass=np.float64(2.0), checks={"required_wrench": as_numpy})
+    assert converted.config == plain.config
+
+
+@pytest.mark.parametrize("value", [np.nan, np.inf])
+def test_a_non_finite_value_reaches_the_core_which_names_its_field(value):
+    """The converter passes NaN and inf on as they are (it rejects nothing by value), so
+    the core's validation reports the field, wherever in a nested value it sits."""
+    wrench = {"min": np.array([0.0, value]), "max": [1.0, 1.0]}
+    with pytest.raises(marl.ConfigError, match=re.escape("`checks.required_wrench.min")):
+        marl.Robot("cdpr4", checks={"required_wrench": wrench})
+    with pytest.raises(marl.ConfigError, match=re.escape("`trajectories.spiral.j_max`")):
+        marl.Robot("cdpr4", trajectories={"spiral": {"j_max": value}})
+
+
+def test_an_unconvertible_value_names_its_path():
+    with pytest.raises(marl.ConfigError, match=r"`trajectories.spiral.j_max`: cannot use a value of type object"):
+        marl.Robot("cdpr4", trajectories={"spiral": {"j_max": object()}})
+    obstacle = {"shape": "box", "min": [1.0, object()], "max": [2.0, 2.0]}
+    with pytest.raises(marl.ConfigError, match=re.escape("`obstacles[0].min[1]`: cannot use a value of type object")):
+        marl.Robot("cdpr4", obstacles=[obstacle])
+    with pytest.raises(marl.ConfigError, match=r"`trajectories.spiral`: keys must be strings, got 1"):
+        marl.Robot("cdpr4", trajectories={"spiral": {1: 3}})
+    with pytest.raises(marl.ConfigError, match=r"`kp`: cannot use a value of type object"):
+        marl._core.pid_config({"kp": object()})
+
+
+def test_single_pose_and_track_arguments_name_the_argument():
+    with pytest.raises(marl.ConfigError, match=r"`wrench.min`: must have 2 coordinates, got 3"):
+        marl.workspace.capacity_margin("cdpr4", [3.41, 1.3], wrench=([0, 0, 0], [1, 1]))
+    with pytest.raises(marl.ConfigError, match=r"`wrench.max`: must be finite, got NaN"):
+        marl.workspace.capacity_margin("cdpr4", [3.41, 1.3], wrench=([0, 0], [1, np.nan]))
+    with pytest.raises(marl.ConfigError, match=r"`wrench`: min \[1.0, 1.0\] must not exceed max"):
+        marl.workspace.wrench_feasible("cdpr4", [3.41, 1.3], wrench=([1, 1], [0, 0]))
+    with pytest.raises(marl.ConfigError, match=r"`dt`: must be positive and finite, got -0.01"):
+        marl._core.synthesize_insect_csv(1, 5.0, -0.01, [0, 0, 0], [1, 1, 1], 2.0, 20.0)
+    with pytest.raises(marl.ConfigError, match=r"`bounds_min`: \[0.0, 2.0, 0.0\] must be below bounds_max"):
+        marl._core.synthesize_insect_csv(1, 5.0, 0.01, [0, 2, 0], [1, 1, 1], 2.0, 20.0)
+
+
 def test_missing_yaml_file(tmp_path):
     with pytest.raises(marl.ConfigError, match=r"cannot read"):
         marl.Robot(tmp_path / "nope.yaml")
@@ -348,7 +395,7 @@ def test_bad_seed():
 
 def test_robot_methods_reject_bad_input():
     robot = marl.Robot("cdpr4")
-    with pytest.raises(ValueError, match=r"position must have 2 coordinates"):
+    with pytest.raises(ValueError, match=r"`position`: must have 2 coordinates"):
         robot.inverse_kinematics([1.0, 2.0, 3.0])
     with pytest.raises(ValueError, match=r"cable length 1 must be a finite non-negative number"):
         robot.forward_kinematics([1.0, np.nan, 1.0, 1.0])

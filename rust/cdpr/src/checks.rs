@@ -19,6 +19,12 @@ impl CheckReport {
     pub const UNCHECKED: Self = Self { collision: CollisionReport::UNCHECKED, wrench: WrenchReport::UNCHECKED };
 }
 
+/// Every check at end-effector centre `x`, whether or not the robot's config switches it
+/// on per step, with the robot's required wrench (a single-pose check).
+pub fn check_pose(robot: &Robot, x: &Vec3) -> Result<CheckReport, ConfigError> {
+    Ok(CheckReport { collision: CollisionModel::new(robot)?.check(x), wrench: WrenchModel::new(robot).check(x) })
+}
+
 /// The per-step checks of one robot, with their scratch (one per env).
 #[derive(Debug, Clone)]
 pub struct StepChecks {

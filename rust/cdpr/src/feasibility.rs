@@ -28,8 +28,9 @@
 
 use clarabel::solver::SolverStatus;
 
+use crate::error::ConfigError;
 use crate::kinematics::cable_direction;
-use crate::robot::{embed, Robot, Vec3};
+use crate::robot::{checked_point, embed, Robot, Vec3};
 use crate::statics::{solve_tensions, Objective, StaticsError};
 
 /// Facet normals shorter than this (from parallel cables) are skipped.
@@ -74,6 +75,18 @@ impl ForceBox {
     pub fn from_corners(min: &[f64], max: &[f64], dof: usize) -> Self {
         let (lo, hi) = (embed(min, dof), embed(max, dof));
         Self { centre: (lo + hi) / 2.0, half: (hi - lo) / 2.0 }
+    }
+
+    /// The box a caller gives as corners `(min, max)` in robot coordinates (each finite,
+    /// min <= max on every axis), or the robot's configured one for `None`.
+    pub fn given_or_configured(robot: &Robot, corners: Option<(&[f64], &[f64])>) -> Result<Self, ConfigError> {
+        let Some((min, max)) = corners else { return Ok(Self::of_robot(robot)) };
+        checked_point(min, robot.dof, "wrench.min")?;
+        checked_point(max, robot.dof, "wrench.max")?;
+        if min.iter().zip(max).any(|(lo, hi)| lo > hi) {
+            return Err(ConfigError::new("wrench", format!("min {min:?} must not exceed max {max:?} on any axis")));
+        }
+        Ok(Self::from_corners(min, max, robot.dof))
     }
 
     /// The robot's configured `checks.required_wrench` (zero when absent).

@@ -21,10 +21,13 @@
 //! env reports: a row reset with seed `s` and a PID seeded `s'` replays a single env
 //! reset with `s` driven by a single PID seeded `s'`, bit for bit.
 
+use std::path::Path;
+use std::sync::Arc;
+
 use rayon::prelude::*;
 use thiserror::Error;
 
-use crate::batch::{global_pool_usable, Batch};
+use crate::batch::{global_pool_usable, Batch, BatchOptions};
 use crate::control::{ControlError, PidBatch, PidController};
 use crate::env::{check_actions, EnvOptions, EnvState, Phase};
 use crate::error::{BatchError, ConfigError, EnvError};
@@ -207,6 +210,26 @@ impl BatchGroup {
         }
         self.members.push(Member { batch, pid, histories: Vec::new() });
         Ok(member)
+    }
+
+    /// Add a member of `num_envs` envs of `robot` with `options` (their seed unused: rows
+    /// are reset with exact seeds) and, with `pids`, one PID per env driving it; returns
+    /// its index. The batch runs without `auto_reset` and steps in the calling thread
+    /// (the group spreads the rows over threads itself); `config_dir` is where relative track files
+    /// are read from.
+    pub fn add(
+        &mut self,
+        robot: Arc<Robot>,
+        options: EnvOptions,
+        num_envs: usize,
+        pids: Option<Vec<PidController>>,
+        config_dir: Option<&Path>,
+    ) -> Result<usize, GroupError> {
+        let batch_options = BatchOptions { num_envs, auto_reset: false, num_threads: Some(1) };
+        let batch = Batch::new(robot, options, batch_options, config_dir)
+            .map_err(|source| GroupError::Batch { member: self.len(), source: BatchError::batch(source) })?;
+        let pid = pids.map(PidBatch::new).transpose()?;
+        self.push(batch, pid)
     }
 
     /// Member batches, in the order they were added.

@@ -57,6 +57,18 @@ pub fn embed(v: &[f64], dof: usize) -> Vec3 {
     }
 }
 
+/// A point a caller gives in robot coordinates, embedded in 3D: `field` names it in the
+/// error when it has not `dof` coordinates or one is not finite.
+pub fn checked_point(coords: &[f64], dof: usize, field: &str) -> Result<Vec3, ConfigError> {
+    if coords.len() != dof {
+        return Err(ConfigError::new(field, format!("must have {dof} coordinates, got {}", coords.len())));
+    }
+    if let Some(x) = coords.iter().find(|x| !x.is_finite()) {
+        return Err(ConfigError::new(field, format!("must be finite, got {x}")));
+    }
+    Ok(embed(coords, dof))
+}
+
 /// The 3D axes a robot moves along: x, z for planar robots, x, y, z for spatial ones.
 #[inline]
 pub fn axes(dof: usize) -> &'static [usize] {

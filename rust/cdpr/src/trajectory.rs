@@ -661,6 +661,36 @@ pub struct InsectParams {
     pub seed: u64,
 }
 
+impl InsectParams {
+    /// The parameters a caller gives, checked: durations and bounds positive and finite,
+    /// the box `bounds_min` .. `bounds_max` non-empty on every axis.
+    pub fn new(
+        seed: u64,
+        duration: f64,
+        dt: f64,
+        bounds_min: [f64; 3],
+        bounds_max: [f64; 3],
+        max_speed: f64,
+        max_acceleration: f64,
+    ) -> Result<Self, ConfigError> {
+        for (name, v) in
+            [("duration", duration), ("dt", dt), ("max_speed", max_speed), ("max_acceleration", max_acceleration)]
+        {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(ConfigError::new(name, format!("must be positive and finite, got {v}")));
+            }
+        }
+        let bounds = Aabb { min: Vec3::from(bounds_min), max: Vec3::from(bounds_max) };
+        if (0..3).any(|i| bounds.min[i].partial_cmp(&bounds.max[i]) != Some(std::cmp::Ordering::Less)) {
+            return Err(ConfigError::new(
+                "bounds_min",
+                format!("{bounds_min:?} must be below bounds_max {bounds_max:?} on every axis"),
+            ));
+        }
+        Ok(Self { duration, dt, bounds, max_speed, max_acceleration, seed })
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Flight {
     /// Nearly still around `anchor`, with a slight random drift.

@@ -138,6 +138,28 @@ impl FeasibilityMethod {
     }
 }
 
+/// Whether tensions within the limits hold `x` and produce every force of `required`,
+/// decided by `method`.
+pub fn wrench_feasible(
+    robot: &Robot,
+    x: &Vec3,
+    required: ForceBox,
+    method: FeasibilityMethod,
+) -> Result<bool, StaticsError> {
+    match method {
+        FeasibilityMethod::Lp => feasible_by_lp(robot, x, &required),
+        FeasibilityMethod::HyperplaneShifting => Ok(WrenchModel::with_required(robot, required).check(x).feasible),
+    }
+}
+
+/// The 3D axis (index into [`AXIS_NAMES`]) of a map's `plane`, by name.
+pub fn plane_axis(name: &str) -> Result<usize, ConfigError> {
+    AXIS_NAMES
+        .iter()
+        .position(|a| *a == name)
+        .ok_or_else(|| ConfigError::new("plane", format!("axis must be one of x, y, z, got {name:?}")))
+}
+
 /// Every check on every point of a grid (flat arrays in the grid's row-major order).
 #[derive(Debug, Clone, PartialEq)]
 pub struct WorkspaceMap {

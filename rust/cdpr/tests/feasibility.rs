@@ -4,10 +4,13 @@
 
 mod common;
 
+use cdpr::checks::check_pose;
+use cdpr::collision::CollisionModel;
 use cdpr::feasibility::{feasible_by_lp, ForceBox, WrenchModel};
-use cdpr::workspace::{analyze, FeasibilityMethod, Grid};
+use cdpr::robot::checked_point;
+use cdpr::workspace::{analyze, plane_axis, wrench_feasible, FeasibilityMethod, Grid};
 use cdpr::Vec3;
-use common::{random_point, rng, robot, ROBOTS};
+use common::{random_point, rng, robot, robot_with, ROBOTS};
 
 /// Poses where the two methods may disagree: the margin is within this of zero, N.
 const BOUNDARY: f64 = 1e-6;
@@ -288,4 +291,51 @@ fn path_feasibility_follows_the_force_the_path_needs() {
     // speed, so no mass can follow them.
     assert!(light <= nominal && nominal < heavy, "{light} {nominal} {heavy}");
     assert!(heavy > 300, "2 kg: {heavy} of 961 points infeasible");
+}
+
+/// A caller's force box, point and plane axis are checked and name the argument at fault;
+/// `None` is the robot's configured box.
+#[test]
+fn caller_arguments_are_checked() {
+    let robot = robot("cdpr8");
+    assert_eq!(ForceBox::given_or_configured(&robot, None).unwrap(), ForceBox::of_robot(&robot));
+    let (lo, hi) = ([-1.0, 0.0, -2.0], [1.0, 0.5, 2.0]);
+    assert_eq!(
+        ForceBox::given_or_configured(&robot, Some((&lo, &hi))).unwrap(),
+        ForceBox::from_corners(&lo, &hi, robot.dof)
+    );
+    let field = |min: &[f64], max: &[f64]| ForceBox::given_or_configured(&robot, Some((min, max))).unwrap_err().field;
+    assert_eq!(field(&[0.0, 0.0], &hi), "wrench.min");
+    assert_eq!(field(&lo, &[1.0, f64::NAN, 2.0]), "wrench.max");
+    assert_eq!(field(&hi, &lo), "wrench");
+
+    assert_eq!(checked_point(&[1.0, 2.0], 2, "position").unwrap(), Vec3::new(1.0, 0.0, 2.0));
+    let short = checked_point(&[1.0, 2.0], 3, "position").unwrap_err();
+    assert_eq!(short.to_string(), "`position`: must have 3 coordinates, got 2");
+    assert_eq!(checked_point(&[1.0, f64::INFINITY], 2, "target").unwrap_err().field, "target");
+
+    assert_eq!(plane_axis("y").unwrap(), 1);
+    assert_eq!(plane_axis("w").unwrap_err().to_string(), "`plane`: axis must be one of x, y, z, got \"w\"");
+}
+
+/// A single-pose check is every check, switched on or not, and feasibility at one pose
+/// is the method's answer.
+#[test]
+fn single_pose_checks_run_every_check() {
+    let robot =
+        robot_with("cdpr8_crossed", Some("{checks: {collisions: false, wrench_feasibility: false, terminate_on: []}}"));
+    let x = robot.start;
+    let report = check_pose(&robot, &x).unwrap();
+    assert_eq!(report.collision, CollisionModel::new(&robot).unwrap().check(&x));
+    assert_eq!(report.wrench, WrenchModel::new(&robot).check(&x));
+    let required = ForceBox::of_robot(&robot);
+    for method in [FeasibilityMethod::Lp, FeasibilityMethod::HyperplaneShifting] {
+        assert!(wrench_feasible(&robot, &x, required, method).unwrap(), "{method:?} at the start");
+    }
+    let mut top = robot.start;
+    top.z = robot.frame.max.z + 1.0;
+    assert_eq!(
+        wrench_feasible(&robot, &top, required, FeasibilityMethod::HyperplaneShifting).unwrap(),
+        feasible_by_lp(&robot, &top, &required).unwrap()
+    );
 }

@@ -183,3 +183,31 @@ fn bad_setups_and_calls_are_refused_and_name_the_batch() {
     assert!(group.histories(0)[0].steps() == 0 && group.batch(0).envs()[0].steps() == 0);
     assert_eq!(group.step(&[None, Some(&[0.0; 4])]).unwrap(), 2);
 }
+
+/// `add` builds the member a caller would push (a batch without auto_reset, stepped in
+/// the calling thread, with its PIDs): the same episodes, and errors that name the batch.
+#[test]
+fn an_added_member_equals_a_pushed_one() {
+    let robot = arc_robot("cdpr4", None);
+    let spiral = options(TrajectoryKind::Spiral, 30);
+    let pids = || vec![pid(&robot, 0.003, 1), pid(&robot, 0.0, 2)];
+    let mut pushed = BatchGroup::new(&RECORD).unwrap();
+    pushed.push(batch(&robot, spiral.clone(), 2, false), Some(PidBatch::new(pids()).unwrap())).unwrap();
+    let mut added = BatchGroup::new(&RECORD).unwrap();
+    assert_eq!(added.add(Arc::clone(&robot), spiral.clone(), 2, Some(pids()), None).unwrap(), 0);
+    assert_eq!(*added.batch(0).batch_options(), BatchOptions { num_envs: 2, auto_reset: false, num_threads: Some(1) });
+    for group in [&mut pushed, &mut added] {
+        group.reset(&[&[3, 4]]).unwrap();
+        group.run_pid_episodes().unwrap();
+    }
+    assert_eq!(recorded(&added, 0), recorded(&pushed, 0));
+
+    let empty = added.add(Arc::clone(&robot), spiral.clone(), 0, None, None).unwrap_err();
+    assert!(matches!(&empty, GroupError::Batch { member: 1, .. }), "{empty}");
+    assert!(empty.to_string().contains("`num_envs`"), "{empty}");
+    let count = added.add(Arc::clone(&robot), spiral, 2, Some(vec![pid(&robot, 0.0, 0)]), None).unwrap_err();
+    assert!(count.to_string().contains("1 PIDs") && count.to_string().contains("2 envs"), "{count}");
+    let none = added.add(Arc::clone(&robot), options(TrajectoryKind::Spiral, 30), 1, Some(Vec::new()), None);
+    assert!(matches!(none, Err(GroupError::Config(ref e)) if e.field == "controllers"), "{none:?}");
+    assert_eq!(added.len(), 1, "a refused member is not added");
+}

@@ -144,6 +144,25 @@ fn synthetic_insect_respects_its_bounds() {
     assert_ne!(synthesize_insect(&p1), synthesize_insect(&p2), "different seeds must give different tracks");
 }
 
+/// The parameters a caller gives are checked, naming the one at fault.
+#[test]
+fn insect_parameters_are_checked() {
+    let (lo, hi) = ([0.0; 3], [1.0; 3]);
+    let params = InsectParams::new(7, 5.0, 0.01, lo, hi, 2.0, 20.0).unwrap();
+    let bounds = Aabb { min: Vec3::from(lo), max: Vec3::from(hi) };
+    assert_eq!(
+        params,
+        InsectParams { duration: 5.0, dt: 0.01, bounds, max_speed: 2.0, max_acceleration: 20.0, seed: 7 }
+    );
+    let field = |r: Result<InsectParams, cdpr::ConfigError>| r.unwrap_err().field;
+    assert_eq!(field(InsectParams::new(7, 0.0, 0.01, lo, hi, 2.0, 20.0)), "duration");
+    assert_eq!(field(InsectParams::new(7, 5.0, f64::NAN, lo, hi, 2.0, 20.0)), "dt");
+    assert_eq!(field(InsectParams::new(7, 5.0, 0.01, lo, hi, f64::INFINITY, 20.0)), "max_speed");
+    assert_eq!(field(InsectParams::new(7, 5.0, 0.01, lo, hi, 2.0, -1.0)), "max_acceleration");
+    assert_eq!(field(InsectParams::new(7, 5.0, 0.01, lo, [1.0, 0.0, 1.0], 2.0, 20.0)), "bounds_min");
+    assert_eq!(field(InsectParams::new(7, 5.0, 0.01, [f64::NAN, 0.0, 0.0], hi, 2.0, 20.0)), "bounds_min");
+}
+
 /// The `insect` kind (the shipped track) fits every robot's target box.
 #[test]
 fn shipped_insect_track_fits_every_robot() {

@@ -3,7 +3,6 @@
 
 use std::sync::Arc;
 
-use cdpr::control::PidBatch;
 use cdpr::group::BatchGroup;
 use cdpr::outputs::FieldData;
 use cdpr::{Batch, BatchOptions, BatchOutputs, EnvOptions};
@@ -244,21 +243,11 @@ impl PyBatchGroup {
     ) -> PyResult<usize> {
         guard(|| {
             let options = EnvOptions::parse(reward_mode, trajectory, max_cycles, 0).map_err(config_err)?;
-            let batch_options = BatchOptions { num_envs, auto_reset: false, num_threads: Some(1) };
-            let batch = Batch::new(Arc::clone(&robot.inner), options, batch_options, robot.config_dir.as_deref())
-                .map_err(env_err)?;
-            let pid = match pid {
-                Some(rows) => Some(
-                    PidBatch::new(
-                        rows.iter()
-                            .map(|(overrides, seed)| new_pid(robot, overrides.as_ref(), *seed))
-                            .collect::<PyResult<_>>()?,
-                    )
-                    .map_err(config_err)?,
-                ),
-                None => None,
-            };
-            self.inner.push(batch, pid).map_err(group_err)
+            let pids = pid
+                .map(|rows| rows.iter().map(|(overrides, seed)| new_pid(robot, overrides.as_ref(), *seed)).collect())
+                .transpose()?;
+            let robot_dir = robot.config_dir.as_deref();
+            self.inner.add(Arc::clone(&robot.inner), options, num_envs, pids, robot_dir).map_err(group_err)
         })
     }
 

@@ -1,17 +1,23 @@
 //! Python values <-> config values (YAML), and coordinates <-> numpy arrays.
 
-use cdpr::robot::{to_coords, Aabb};
+use cdpr::robot::{checked_point, to_coords, Aabb};
 use cdpr::Vec3;
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray2};
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyBytes, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 use serde_norway::{Mapping, Value};
 
-use crate::errors::ConfigError;
+use crate::errors::{config_err, ConfigError};
 
-/// Python object -> YAML value, keeping NaN/inf so validation can name the field.
+/// Python object -> YAML value, keeping NaN/inf so validation can name the field; an
+/// error names the path of the value at fault (`trajectories.spiral.j_max`,
+/// `obstacles[0].min[1]`). Tested in tests/test_bad_input.py.
+///
+/// Not `pythonize::depythonize` (0.30, the release for pyo3 0.30): it passes NaN on as
+/// well, but it refuses numpy arrays and numpy integer, bool and float32 scalars (none of
+/// them a list, `int`, `bool` or `float`), which overrides built with numpy hold, and its
+/// errors name no path.
 pub(crate) fn to_value(obj: &Bound<'_, PyAny>, path: &str) -> PyResult<Value> {
     if obj.is_none() {
         return Ok(Value::Null);
@@ -88,14 +94,9 @@ pub(crate) fn from_value<'py>(py: Python<'py>, v: &Value) -> PyResult<Bound<'py,
     })
 }
 
+/// A point argument `what` in robot coordinates (checked by the core), in 3D.
 pub(crate) fn vec3_from(py_coords: &[f64], dof: usize, what: &str) -> PyResult<Vec3> {
-    if py_coords.len() != dof {
-        return Err(PyValueError::new_err(format!("{what} must have {dof} coordinates, got {}", py_coords.len())));
-    }
-    if let Some(x) = py_coords.iter().find(|x| !x.is_finite()) {
-        return Err(PyValueError::new_err(format!("{what} must be finite, got {x}")));
-    }
-    Ok(cdpr::robot::embed(py_coords, dof))
+    checked_point(py_coords, dof, what).map_err(config_err)
 }
 
 pub(crate) fn rows<'py>(py: Python<'py>, points: &[Vec3], dof: usize) -> Bound<'py, PyArray2<f64>> {

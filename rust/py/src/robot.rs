@@ -4,9 +4,8 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use cdpr::checks::CheckReport;
-use cdpr::collision::CollisionModel;
-use cdpr::feasibility::{self, feasible_by_lp, ForceBox, WrenchModel};
+use cdpr::checks;
+use cdpr::feasibility::{self, ForceBox, WrenchModel};
 use cdpr::robot::to_coords;
 use cdpr::workspace::{self, FeasibilityMethod};
 use cdpr::{kinematics, shipped, statics, trajectory, Robot, RobotConfig, TrajectoryKind, Vec3};
@@ -211,9 +210,7 @@ impl PyRobot {
     fn check_pose<'py>(&self, py: Python<'py>, position: Vec<f64>) -> PyResult<Bound<'py, PyDict>> {
         guard(|| {
             let x = vec3_from(&position, self.inner.dof, "position")?;
-            let mut collision = CollisionModel::new(&self.inner).map_err(config_err)?;
-            let report =
-                CheckReport { collision: collision.check(&x), wrench: WrenchModel::new(&self.inner).check(&x) };
+            let report = checks::check_pose(&self.inner, &x).map_err(config_err)?;
             let dict = PyDict::new(py);
             let c = &report.collision;
             dict.set_item("interference", c.interference)?;
@@ -237,15 +234,10 @@ impl PyRobot {
     ) -> PyResult<bool> {
         guard(|| {
             let x = vec3_from(&position, self.inner.dof, "position")?;
-            let required = self.force_box(wrench)?;
-            match FeasibilityMethod::parse(method).map_err(config_err)? {
-                FeasibilityMethod::Lp => {
-                    feasible_by_lp(&self.inner, &x, &required).map_err(|e| PyRuntimeError::new_err(e.to_string()))
-                }
-                FeasibilityMethod::HyperplaneShifting => {
-                    Ok(WrenchModel::with_required(&self.inner, required).check(&x).feasible)
-                }
-            }
+            let required = self.force_box(&wrench)?;
+            let method = FeasibilityMethod::parse(method).map_err(config_err)?;
+            workspace::wrench_feasible(&self.inner, &x, required, method)
+                .map_err(|e| PyRuntimeError::new_err(e.to_string()))
         })
     }
     /// Capacity margin (N) at `position` by hyperplane shifting, for required net force
@@ -254,7 +246,7 @@ impl PyRobot {
     fn capacity_margin(&self, position: Vec<f64>, wrench: Option<(Vec<f64>, Vec<f64>)>) -> PyResult<f64> {
         guard(|| {
             let x = vec3_from(&position, self.inner.dof, "position")?;
-            Ok(WrenchModel::with_required(&self.inner, self.force_box(wrench)?).check(&x).capacity_margin)
+            Ok(WrenchModel::with_required(&self.inner, self.force_box(&wrench)?).check(&x).capacity_margin)
         })
     }
     /// Translational stiffness (N/m) at `position`.
@@ -308,15 +300,9 @@ impl PyRobot {
 }
 
 impl PyRobot {
-    fn force_box(&self, wrench: Option<(Vec<f64>, Vec<f64>)>) -> PyResult<ForceBox> {
-        let Some((min, max)) = wrench else { return Ok(ForceBox::of_robot(&self.inner)) };
-        let dof = self.inner.dof;
-        for (name, v) in [("wrench min", &min), ("wrench max", &max)] {
-            vec3_from(v, dof, name)?;
-        }
-        if min.iter().zip(&max).any(|(lo, hi)| lo > hi) {
-            return Err(PyValueError::new_err(format!("wrench min {min:?} must not exceed max {max:?} on any axis")));
-        }
-        Ok(ForceBox::from_corners(&min, &max, dof))
+    /// The required force box of an optional `wrench` argument.
+    fn force_box(&self, wrench: &Option<(Vec<f64>, Vec<f64>)>) -> PyResult<ForceBox> {
+        let corners = wrench.as_ref().map(|(min, max)| (min.as_slice(), max.as_slice()));
+        ForceBox::given_or_configured(&self.inner, corners).map_err(config_err)
     }
 }

@@ -9,7 +9,7 @@ use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::errors::{config_err, guard, ConfigError};
+use crate::errors::{config_err, guard};
 use crate::robot::PyRobot;
 
 /// Every check on a grid over `robot`'s workspace (cdpr::workspace): a dict of the grid
@@ -29,12 +29,7 @@ pub(crate) fn workspace_map<'py>(
     guard(|| {
         let plane = match plane {
             None => None,
-            Some((name, value)) => {
-                let axis = AXIS_NAMES.iter().position(|a| *a == name).ok_or_else(|| {
-                    ConfigError::new_err(format!("`plane`: axis must be one of x, y, z, got {name:?}"))
-                })?;
-                Some((axis, value))
-            }
+            Some((name, value)) => Some((workspace::plane_axis(&name).map_err(config_err)?, value)),
         };
         let grid = Grid::new(&robot.inner, resolution, plane).map_err(config_err)?;
         let method = FeasibilityMethod::parse(method).map_err(config_err)?;
