@@ -158,6 +158,12 @@ impl Batch {
         self.envs.len()
     }
 
+    /// Steps an episode lasts at most (the same for every env: they follow copies of
+    /// one trajectory; see [`EnvState::episode_length`]).
+    pub fn episode_length(&self) -> usize {
+        self.envs[0].episode_length(self.options.max_cycles)
+    }
+
     /// The per-env states (episode step counters, phases, trajectories).
     pub fn envs(&self) -> &[EnvState] {
         &self.envs

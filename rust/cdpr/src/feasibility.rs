@@ -32,6 +32,7 @@ use crate::error::ConfigError;
 use crate::kinematics::cable_direction;
 use crate::robot::{checked_point, embed, Robot, Vec3};
 use crate::statics::{solve_tensions, Objective, StaticsError};
+use crate::trajectory::Trajectory;
 
 /// Facet normals shorter than this (from parallel cables) are skipped.
 const MIN_NORMAL: f64 = 1e-12;
@@ -243,6 +244,12 @@ pub fn feasible_by_lp(robot: &Robot, x: &Vec3, required: &ForceBox) -> Result<bo
         }
     }
     Ok(true)
+}
+
+/// [`path_feasibility`] of `trajectory`'s precomputed path at the robot's control period;
+/// `None` for a trajectory drawn during the episode.
+pub fn trajectory_feasibility(robot: &Robot, trajectory: &Trajectory) -> Option<Vec<bool>> {
+    trajectory.path().map(|points| path_feasibility(robot, points, robot.config.dt))
 }
 
 /// Which points of a timed path (one per control period `dt`) the cables can follow:

@@ -245,6 +245,14 @@ impl BatchGroup {
         &self.members[member].batch
     }
 
+    /// [`BatchGroup::batch`] of an index a caller gives: an error naming it when the group
+    /// has no such member.
+    pub fn member(&self, member: usize) -> Result<&Batch, GroupError> {
+        self.members.get(member).map(|m| &m.batch).ok_or_else(|| {
+            ConfigError::new("member", format!("batch {member} out of range: the group has {}", self.len())).into()
+        })
+    }
+
     pub fn pid(&self, member: usize) -> Option<&PidBatch> {
         self.members[member].pid.as_ref()
     }

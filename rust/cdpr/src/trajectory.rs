@@ -136,6 +136,11 @@ impl Trajectory {
         Self::build(robot, &robot.config.trajectories, kind, config_dir)
     }
 
+    /// [`Trajectory::new`] of the kind a caller names.
+    pub fn named(robot: &Robot, name: &str, config_dir: Option<&Path>) -> Result<Self, ConfigError> {
+        Self::new(robot, TrajectoryKind::parse(name)?, config_dir)
+    }
+
     fn build(
         robot: &Robot,
         cfg: &TrajectoriesConfig,

@@ -210,4 +210,10 @@ fn an_added_member_equals_a_pushed_one() {
     let none = added.add(Arc::clone(&robot), options(TrajectoryKind::Spiral, 30), 1, Some(Vec::new()), None);
     assert!(matches!(none, Err(GroupError::Config(ref e)) if e.field == "controllers"), "{none:?}");
     assert_eq!(added.len(), 1, "a refused member is not added");
+    let out_of_range = added.member(1).unwrap_err().to_string();
+    assert!(out_of_range.contains("batch 1 out of range: the group has 1"), "{out_of_range}");
+    assert_eq!(added.member(0).unwrap().episode_length(), 30);
+    let whole_spiral = batch(&robot, options(TrajectoryKind::Spiral, 5000), 2, false);
+    let single = Env::new(Arc::clone(&robot), options(TrajectoryKind::Spiral, 5000), None).unwrap();
+    assert_eq!(whole_spiral.episode_length(), single.episode_length());
 }

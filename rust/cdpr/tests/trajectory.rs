@@ -4,6 +4,7 @@ mod common;
 
 use std::f64::consts::PI;
 
+use cdpr::feasibility::{path_feasibility, trajectory_feasibility};
 use cdpr::robot::Aabb;
 use cdpr::trajectory::{parse_track_csv, resample, synthesize_insect, track_to_csv, InsectParams, Track, Trajectory};
 use cdpr::{TrajectoryKind, Vec3};
@@ -142,6 +143,19 @@ fn synthetic_insect_respects_its_bounds() {
     let p1 = InsectParams { duration: 5.0, dt: 0.01, bounds: b, max_speed: 2.0, max_acceleration: 20.0, seed: 1 };
     let p2 = InsectParams { seed: 2, ..p1.clone() };
     assert_ne!(synthesize_insect(&p1), synthesize_insect(&p2), "different seeds must give different tracks");
+}
+
+/// A trajectory by name is the kind's, and its path's force feasibility is the path's at
+/// the robot's control period.
+#[test]
+fn a_trajectory_by_name() {
+    let robot = robot("cdpr4");
+    let spiral = Trajectory::named(&robot, "spiral", None).unwrap();
+    assert_eq!(spiral.path(), Trajectory::new(&robot, TrajectoryKind::Spiral, None).unwrap().path());
+    assert!(Trajectory::named(&robot, "spirl", None).unwrap_err().to_string().contains("spirl"));
+    let feasible = trajectory_feasibility(&robot, &spiral).unwrap();
+    assert_eq!(feasible, path_feasibility(&robot, spiral.path().unwrap(), robot.config.dt));
+    assert_eq!(trajectory_feasibility(&robot, &Trajectory::named(&robot, "random", None).unwrap()), None);
 }
 
 /// The parameters a caller gives are checked, naming the one at fault.

@@ -194,7 +194,7 @@ impl PyBatch {
     }
     #[getter]
     fn episode_length(&self) -> usize {
-        self.inner.envs()[0].episode_length(self.inner.options().max_cycles)
+        self.inner.episode_length()
     }
     #[getter]
     fn max_cycles(&self) -> usize {
@@ -277,7 +277,7 @@ impl PyBatchGroup {
     fn buffers<'py>(slf: &Bound<'py, Self>, member: usize) -> PyResult<Bound<'py, PyDict>> {
         guard(|| {
             let this = slf.borrow();
-            let batch = this.member(member)?;
+            let batch = this.inner.member(member).map_err(group_err)?;
             output_views(slf.as_any(), batch.outputs(), true)
         })
     }
@@ -295,7 +295,7 @@ impl PyBatchGroup {
     /// array (steps, ...) per env (copies), its episode's steps so far.
     fn history<'py>(&self, py: Python<'py>, member: usize) -> PyResult<Bound<'py, PyDict>> {
         guard(|| {
-            let dims = self.member(member)?.outputs().dims();
+            let dims = self.inner.member(member).map_err(group_err)?.outputs().dims();
             let histories = self.inner.histories(member);
             let dict = PyDict::new(py);
             let Some(first) = histories.first() else { return Ok(dict) };
@@ -336,16 +336,4 @@ pub(crate) fn owned_array<'py, T: Element + Clone>(
     let array = ArrayView::from_shape(IxDyn(shape).strides(IxDyn(strides)), data)
         .map_err(|e| PyRuntimeError::new_err(format!("history of `{name}`: cannot view it as {shape:?}: {e}")))?;
     Ok(array.to_owned().into_pyarray(py))
-}
-
-impl PyBatchGroup {
-    fn member(&self, member: usize) -> PyResult<&Batch> {
-        if member >= self.inner.len() {
-            return Err(PyValueError::new_err(format!(
-                "batch {member} out of range: the group has {}",
-                self.inner.len()
-            )));
-        }
-        Ok(self.inner.batch(member))
-    }
 }

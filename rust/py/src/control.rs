@@ -132,9 +132,7 @@ impl PyPidController {
 #[pyo3(signature = (overrides=None))]
 pub(crate) fn pid_config<'py>(py: Python<'py>, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<Bound<'py, PyAny>> {
     guard(|| {
-        let overrides = overrides.map(|d| to_value(d.as_any(), "")).transpose()?;
-        let config = PidConfig::shipped(overrides.as_ref()).map_err(|e| ConfigError::new_err(format!("pid: {e}")))?;
-        let value = serde_norway::to_value(&config)
+        let value = serde_norway::to_value(pid_settings(overrides)?)
             .map_err(|e| PyRuntimeError::new_err(format!("cannot serialise PID config: {e}")))?;
         from_value(py, &value)
     })

@@ -7,8 +7,9 @@ use std::sync::Arc;
 use cdpr::checks;
 use cdpr::feasibility::{self, ForceBox, WrenchModel};
 use cdpr::robot::to_coords;
+use cdpr::trajectory::Trajectory;
 use cdpr::workspace::{self, FeasibilityMethod};
-use cdpr::{kinematics, shipped, statics, trajectory, Robot, RobotConfig, TrajectoryKind, Vec3};
+use cdpr::{kinematics, shipped, statics, Robot, RobotConfig, Vec3};
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
@@ -186,8 +187,7 @@ impl PyRobot {
     /// `random` / `noisy_fixed`.
     fn trajectory_path<'py>(&self, py: Python<'py>, trajectory: &str) -> PyResult<Option<Bound<'py, PyArray2<f64>>>> {
         guard(|| {
-            let kind = TrajectoryKind::parse(trajectory).map_err(config_err)?;
-            let t = trajectory::Trajectory::new(&self.inner, kind, self.config_dir.as_deref()).map_err(config_err)?;
+            let t = Trajectory::named(&self.inner, trajectory, self.config_dir.as_deref()).map_err(config_err)?;
             Ok(t.path().map(|p| rows(py, p, self.inner.dof)))
         })
     }
@@ -196,10 +196,8 @@ impl PyRobot {
     /// None for `random` / `noisy_fixed`.
     fn path_feasibility<'py>(&self, py: Python<'py>, trajectory: &str) -> PyResult<Option<Bound<'py, PyArray1<bool>>>> {
         guard(|| {
-            let kind = TrajectoryKind::parse(trajectory).map_err(config_err)?;
-            let t = trajectory::Trajectory::new(&self.inner, kind, self.config_dir.as_deref()).map_err(config_err)?;
-            Ok(t.path()
-                .map(|p| PyArray1::from_vec(py, feasibility::path_feasibility(&self.inner, p, self.inner.config.dt))))
+            let t = Trajectory::named(&self.inner, trajectory, self.config_dir.as_deref()).map_err(config_err)?;
+            Ok(feasibility::trajectory_feasibility(&self.inner, &t).map(|f| PyArray1::from_vec(py, f)))
         })
     }
     // -- pose checks (issue 3) --------------------------------------------------------
