@@ -21,10 +21,13 @@
 //! env reports: a row reset with seed `s` and a PID seeded `s'` replays a single env
 //! reset with `s` driven by a single PID seeded `s'`, bit for bit.
 
+use std::path::Path;
+use std::sync::Arc;
+
 use rayon::prelude::*;
 use thiserror::Error;
 
-use crate::batch::{global_pool_usable, Batch};
+use crate::batch::{global_pool_usable, Batch, BatchOptions};
 use crate::control::{ControlError, PidBatch, PidController};
 use crate::env::{check_actions, EnvOptions, EnvState, Phase};
 use crate::error::{BatchError, ConfigError, EnvError};
@@ -209,6 +212,26 @@ impl BatchGroup {
         Ok(member)
     }
 
+    /// Add a member of `num_envs` envs of `robot` with `options` (their seed unused: rows
+    /// are reset with exact seeds) and, with `pids`, one PID per env driving it; returns
+    /// its index. The batch runs without `auto_reset` and steps in the calling thread
+    /// (the group spreads the rows over threads itself); `config_dir` is where relative track files
+    /// are read from.
+    pub fn add(
+        &mut self,
+        robot: Arc<Robot>,
+        options: EnvOptions,
+        num_envs: usize,
+        pids: Option<Vec<PidController>>,
+        config_dir: Option<&Path>,
+    ) -> Result<usize, GroupError> {
+        let batch_options = BatchOptions { num_envs, auto_reset: false, num_threads: Some(1) };
+        let batch = Batch::new(robot, options, batch_options, config_dir)
+            .map_err(|source| GroupError::Batch { member: self.len(), source: BatchError::batch(source) })?;
+        let pid = pids.map(PidBatch::new).transpose()?;
+        self.push(batch, pid)
+    }
+
     /// Member batches, in the order they were added.
     pub fn len(&self) -> usize {
         self.members.len()
@@ -220,6 +243,14 @@ impl BatchGroup {
 
     pub fn batch(&self, member: usize) -> &Batch {
         &self.members[member].batch
+    }
+
+    /// [`BatchGroup::batch`] of an index a caller gives: an error naming it when the group
+    /// has no such member.
+    pub fn member(&self, member: usize) -> Result<&Batch, GroupError> {
+        self.members.get(member).map(|m| &m.batch).ok_or_else(|| {
+            ConfigError::new("member", format!("batch {member} out of range: the group has {}", self.len())).into()
+        })
     }
 
     pub fn pid(&self, member: usize) -> Option<&PidBatch> {
