@@ -11,7 +11,7 @@ controller; the statistics docs/results.md compares on.
 ``--pool-seeds``: one row per robot, path and controller, each statistic the mean over
 the seeds' runs, and the status the number of runs that ended early out of all (the
 Mann-Whitney test pools the seeds' per-step errors already). ``--mass KG``: only the runs
-at that end-effector mass. ``--by-mass``: instead, one row per robot, path and controller
+at that end-effector mass; ``--controllers A B``: only those controllers. ``--by-mass``: instead, one row per robot, path and controller
 with its mean error (cm) at each mass, ``(ended early)`` marking runs that did.
 
     python scripts/comparison_table.py results/pid --mass 1.0
@@ -53,6 +53,7 @@ def parser() -> argparse.ArgumentParser:
     parser.add_argument("results", nargs="+", type=Path, help="folders holding summary.csv")
     parser.add_argument("--pool-seeds", action="store_true", help="one row per robot, path and controller (means over seeds)")
     parser.add_argument("--robots", nargs="+", default=None, help="only these robots")
+    parser.add_argument("--controllers", nargs="+", default=None, help="only these controllers")
     parser.add_argument("--mass", type=float, default=None, help="only the runs at this end-effector mass (kg)")
     parser.add_argument("--by-mass", action="store_true", help="mean error (cm) per mass, one column each")
     return parser
@@ -62,7 +63,7 @@ def table(args: argparse.Namespace) -> str:
     """The table the command line ``args`` asks for."""
     if args.by_mass:
         return mass_table(args.results, args.robots)
-    return comparison_table(args.results, args.pool_seeds, args.robots, args.mass)
+    return comparison_table(args.results, args.pool_seeds, args.robots, args.mass, args.controllers)
 
 
 def _summaries(folders: list[Path]) -> pd.DataFrame:
@@ -96,11 +97,16 @@ def mass_table(folders: list[Path], robots: list[str] | None = None) -> str:
     return markdown_table(wide)
 
 
-def comparison_table(folders: list[Path], pool_seeds: bool = False, robots: list[str] | None = None, mass: float | None = None) -> str:
+def comparison_table(
+    folders: list[Path], pool_seeds: bool = False, robots: list[str] | None = None, mass: float | None = None,
+    controllers: list[str] | None = None,
+) -> str:
     """The markdown table of ``folders`` (see the module docs)."""
     summary = _summaries(folders)
     if robots:
         summary = summary[summary["robot"].isin(robots)]
+    if controllers:
+        summary = summary[summary["controller"].isin(controllers)]
     if mass is not None:
         summary = summary[summary["mass_kg"] == mass]
     if pool_seeds:
