@@ -79,6 +79,7 @@ class PidController:
         cable_length: npt.NDArray[np.float64],
         winding_speed: npt.NDArray[np.float64],
         target_position: npt.NDArray[np.float64],
+        fault_kind: npt.NDArray[np.float64] | None = None,
     ) -> npt.NDArray[np.float64]: ...
     pose_estimate: npt.NDArray[np.float64]
     velocity_command: npt.NDArray[np.float64]

@@ -80,6 +80,7 @@ def _rollout_command(args: argparse.Namespace) -> int:
 
 def _evaluate_command(args: argparse.Namespace) -> int:
     from marl.eval import controller_from_spec, run_evaluation
+    from marl.eval.faults import NO_FAULT
 
     controllers = [controller_from_spec(spec, trust_pickle=args.trust_pickle) for spec in args.controller]
     evaluation = run_evaluation(
@@ -89,6 +90,7 @@ def _evaluate_command(args: argparse.Namespace) -> int:
         masses=args.mass,
         dynamics=args.dynamics,
         pose_noise=args.pose_noise,
+        faults=args.fault or NO_FAULT,
         seeds=args.seed,
         j_max=args.j_max,
         max_cycles=args.max_cycles,
@@ -250,6 +252,7 @@ def _add_evaluate_parsers(commands) -> None:
     ev.add_argument("--mass", nargs="+", type=float, default=None, metavar="KG", help="end-effector masses (default: each robot's own)")
     ev.add_argument("--dynamics", nargs="+", default=None, metavar="MODEL", help="dynamics models, passed to the robot config (default: the robot's)")
     ev.add_argument("--pose-noise", nargs="+", type=float, default=[0.0], metavar="M", help="std of the PID's pose-estimation error, m (default 0)")
+    ev.add_argument("--fault", action="append", default=None, metavar="SPEC", help="a cable-failure condition cable_K:KIND@TIME (KIND break, stuck, weak or weak=FACTOR; several failures joined by ','; 'none': no failure); repeat for more conditions (default: none; docs/faults.md)")
     ev.add_argument("--seed", "--seeds", nargs="+", type=int, default=[0], help="env seeds (default 0)")
     ev.add_argument("--j-max", type=int, default=None, help="spiral turns (default: the robot config's, 24)")
     ev.add_argument("--max-cycles", type=int, default=None, help="episode length cap in steps (default: paths run to their end, noisy_fixed 1000 steps)")

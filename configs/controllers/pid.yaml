@@ -19,3 +19,4 @@ current_margin: 1.0e-6    # A: the QP keeps commanded currents this far inside [
 force_weight: 1.0e4       # QP weight of a change of the net cable force (vs. |correction|^2, rps^2)
 pose_noise_std: 0.0       # m: Gaussian error of the pose estimate, per axis (robustness tests)
 pose_bias: null           # m: constant error of the pose estimate (dof coordinates), or null
+known_faults: false       # drop broken and stuck cables (the env's fault_kind) from the Jacobian and the QP

@@ -11,6 +11,11 @@ thesis, every entry normalised to [-1, 1]):
 and sets its own winch speed with an action in [-1, 1] (x ``speed_limit`` rps), which
 the core saturates so that the motor current stays within its limits. Because nothing
 depends on the number of cables, one policy can drive any robot.
+
+A cable that breaks (the robot config's ``faults:`` section, docs/faults.md) ends its
+agent's episode: it gets ``terminations[agent] = True`` and leaves ``env.agents``, its info
+says why and when (``alive`` False, ``fault_kind`` 1, ``fault_time`` in s), and the other
+agents go on until the remaining cables cannot hold the pose.
 """
 
 from __future__ import annotations
@@ -214,7 +219,7 @@ class CDPRParallelEnv(CoreViews, ParallelEnv):
             {key: value[k] for key, value in episode.items() if key not in ROBOT_INFO_KEYS}
             for k in range(self.robot.n_cables)
         ]
-        observations, _, infos = self._unpack()
+        observations, _, infos = self._unpack(self.agents)
         if self._renderer is not None:
             self._renderer.reset()
             record_frame(self._renderer, self._buffers)
@@ -231,13 +236,18 @@ class CDPRParallelEnv(CoreViews, ParallelEnv):
             self._core.step(self._actions)
         except RuntimeError as error:
             raise in_use_error(error, self) from None
-        observations, rewards, infos = self._unpack()
+        live = self.agents
+        observations, rewards, infos = self._unpack(live)
         terminated, truncated = self._buffers["terminated"].item(), self._buffers["truncated"].item()
-        terminations = dict.fromkeys(self.agents, terminated)
-        truncations = dict.fromkeys(self.agents, truncated)
+        alive = self._buffers["alive"]
+        # An agent whose cable broke at this step terminates; the others go on.
+        terminations = {agent: terminated or not alive[self._index[agent]] for agent in live}
+        truncations = dict.fromkeys(live, truncated)
         if terminated or truncated:
             self.agents = []
             self._episode_over = True
+        else:
+            self.agents = [agent for agent in live if alive[self._index[agent]]]
         if self._renderer is not None:
             record_frame(self._renderer, self._buffers)
             if self.render_mode == "human":
@@ -248,10 +258,18 @@ class CDPRParallelEnv(CoreViews, ParallelEnv):
         """Copy the per-agent actions into one float64 array, with clear errors."""
         if not isinstance(actions, Mapping):
             raise TypeError(f"actions must be a dict mapping agent names to actions, got {type(actions).__name__}")
-        if len(actions) != len(self.agents) or any(a not in self._index for a in actions):
+        some_left = len(self.agents) != len(self.possible_agents)
+        if (
+            len(actions) != len(self.agents)
+            or any(a not in self._index for a in actions)
+            or (some_left and set(actions) != set(self.agents))
+        ):
             unknown = [a for a in actions if a not in self._index]
             if unknown:
                 raise ValueError(f"actions for unknown agents {unknown}; agents are {self.possible_agents}")
+            left = [a for a in actions if a not in self.agents]
+            if left:
+                raise ValueError(f"actions for agents that have left (their cable broke): {left}")
             missing = [a for a in self.agents if a not in actions]
             if missing:
                 raise ValueError(f"missing actions for live agents {missing} (every live cable must act each step)")
@@ -267,20 +285,23 @@ class CDPRParallelEnv(CoreViews, ParallelEnv):
             bad = [self.possible_agents[k] for k in np.flatnonzero(~np.isfinite(buffer))]
             raise ValueError(f"actions of {bad} are not finite: {buffer[~np.isfinite(buffer)].tolist()}")
 
-    def _unpack(self):
-        """Observations, rewards and infos of the last reset/step, as objects of their own
-        (the buffers are overwritten by the next step)."""
-        b, agents = self._buffers, self.possible_agents
-        observations = dict(zip(agents, b["observation"].copy()))
-        rewards = dict(zip(agents, b["reward"].tolist()))
+    def _unpack(self, agents: list[str]):
+        """Observations, rewards and infos of the last reset/step for ``agents`` (those
+        live at its start), as objects of their own (the buffers are overwritten by the
+        next step)."""
+        b = self._buffers
+        index = [self._index[agent] for agent in agents]
+        observations = dict(zip(agents, b["observation"][index]))
+        rewards = dict(zip(agents, b["reward"][index].tolist()))
         template = self._info_template
         template.update(zip(self._robot_keys, [v.copy() if v.ndim else v.item() for v in self._robot_views]))
         cable_keys = self._cable_keys
+        rows = list(zip(*[v.tolist() for v in self._cable_views]))
         infos = {}
-        for agent, values, episode in zip(agents, zip(*[v.tolist() for v in self._cable_views]), self._episode):
+        for agent, k in zip(agents, index):
             info = template.copy()
-            info.update(zip(cable_keys, values))
-            info.update(episode)
+            info.update(zip(cable_keys, rows[k]))
+            info.update(self._episode[k])
             infos[agent] = info
         return observations, rewards, infos
 

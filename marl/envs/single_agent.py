@@ -114,7 +114,8 @@ class CDPRSingleAgentEnv(CoreViews, gymnasium.Env):
             record_frame(self._renderer, b)
             if self.render_mode == "human":
                 self._renderer.render()
-        reward = b["reward"].item(0)  # collaborative: every cable carries the same reward
+        # Collaborative: every live cable carries the same reward (a broken one's is masked).
+        reward = b["reward"].item(int(np.argmax(b["alive"])))
         observation = b["central_observation"].copy()
         return observation, reward, b["terminated"].item(), b["truncated"].item(), self._info()
 

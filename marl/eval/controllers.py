@@ -63,6 +63,8 @@ class ObservationBatch:
         set_speed: (B, n) set speeds the motors received over the last step, rps.
         winding_speed: (B, n) measured winding speeds, rps (positive when reeling in).
         target_position: (B, dof) the target of this step, m.
+        fault_kind: (B, n) each cable's failure (0 none, 1 break, 2 stuck, 3 weak;
+            docs/faults.md), or None: what a controller that knows the failures reads.
 
     The raw measurements (cable lengths, currents, speeds, target) are what the PID
     baseline uses; they are noise-free (the pose-estimation robustness test adds its
@@ -76,6 +78,7 @@ class ObservationBatch:
     set_speed: np.ndarray
     winding_speed: np.ndarray
     target_position: np.ndarray
+    fault_kind: np.ndarray | None = None
 
     @property
     def batch_size(self) -> int:
@@ -131,7 +134,8 @@ class PIDController(Controller):
         name: label in the artefacts.
         **settings: overrides of the shipped settings (``configs/controllers/pid.yaml``):
             ``kp``, ``ki``, ``kd``, ``feedforward``, ``integral_limit``, ``max_speed``,
-            ``current_margin``, ``force_weight``, ``pose_noise_std``, ``pose_bias``.
+            ``current_margin``, ``force_weight``, ``pose_noise_std``, ``pose_bias``,
+            ``known_faults`` (drop failed cables from the Jacobian and the QP).
             A ``pose_noise_std`` given here wins over the evaluation condition's.
 
     Raises:
@@ -169,7 +173,12 @@ class PIDController(Controller):
             raise ValueError(f"{self.name}: reset for {len(self._cores)} envs, got a batch of {batch.batch_size}")
         return np.stack(
             [
-                core.act(batch.cable_length[b], batch.winding_speed[b], batch.target_position[b])
+                core.act(
+                    batch.cable_length[b],
+                    batch.winding_speed[b],
+                    batch.target_position[b],
+                    None if batch.fault_kind is None else batch.fault_kind[b],
+                )
                 for b, core in enumerate(self._cores)
             ]
         )
@@ -373,7 +382,7 @@ def as_controller(obj: Any, name: str | None = None) -> Controller:
     raise TypeError(f"cannot use a {type(obj).__name__} as a controller: pass a marl.eval.Controller, 'pid' or a callable")
 
 
-CONTROLLER_KINDS = ("pid", "pid_ff", "actuator:PATH", "central:PATH", "callable:MODULE:ATTR")
+CONTROLLER_KINDS = ("pid", "pid_ff", "pid_known", "actuator:PATH", "central:PATH", "callable:MODULE:ATTR")
 
 
 def controller_from_spec(spec: str, *, trust_pickle: bool = False) -> Controller:
@@ -381,6 +390,7 @@ def controller_from_spec(spec: str, *, trust_pickle: bool = False) -> Controller
 
     - ``pid``: the PID baseline with the shipped gains;
     - ``pid_ff``: the same PID with the target's velocity fed forward (``feedforward: 1``);
+    - ``pid_known``: the PID told which cables failed (``known_faults: true``, docs/faults.md);
     - ``actuator:PATH``: a policy checkpoint of ``marl train`` (``best.pt``) or a
       ``torch.export`` archive (``.pt2``), shared by every cable; a pickled module
       (``torch.save(module)``) only with ``trust_pickle=True`` (``--trust-pickle``):
@@ -396,6 +406,8 @@ def controller_from_spec(spec: str, *, trust_pickle: bool = False) -> Controller
         return PIDController(name=label or "pid")
     if kind == "pid_ff":
         return PIDController(name=label or "pid_ff", feedforward=1.0)
+    if kind == "pid_known":
+        return PIDController(name=label or "pid_known", known_faults=True)
     if head in ("actuator", "central") and rest:
         default = Path(rest).stem
         if _is_policy_checkpoint(rest):

@@ -1,7 +1,7 @@
 """The evaluation harness: every controller on every condition, through one code path.
 
 A *condition* is one robot variant (name, end-effector mass, dynamics model, anchor
-error), one trajectory, one pose-estimation error and one seed. :func:`run_evaluation` runs every
+error, cable failures), one trajectory, one pose-estimation error and one seed. :func:`run_evaluation` runs every
 controller on every combination (the full product of the lists it is given) and returns
 an :class:`Evaluation` holding the per-step records; :func:`evaluate` does the same and
 returns the summary table, writing every artefact when given a folder.
@@ -37,6 +37,7 @@ from marl._util import deep_merge
 from marl.envs.spec import EnvSpec, check_integer, check_seed
 from marl.eval.artifacts import Evaluation
 from marl.eval.controllers import Controller, IncompatibleRobotError, ObservationBatch, PIDController, as_controller
+from marl.eval.faults import NO_FAULT, failure_time, fault_id, fault_overrides
 from marl.eval.records import Run
 from marl.robot import Robot
 
@@ -95,6 +96,7 @@ def run_evaluation(
     dynamics: str | Sequence[str] | None = None,
     pose_noise: float | Sequence[float] = 0.0,
     anchor_error: float | Sequence[float] = 0.0,
+    faults: str | Sequence[str] = NO_FAULT,
     seeds: int | Sequence[int] = 0,
     j_max: int | None = None,
     max_cycles: int | None = None,
@@ -117,6 +119,9 @@ def run_evaluation(
         anchor_error: calibration errors, m: the simulated robot's anchors move by up to
             this per coordinate (``randomize.anchor_error``, drawn from the run's seed)
             while controllers and targets use the nominal ones.
+        faults: cable-failure conditions, each ``cable_K:KIND@TIME`` (KIND ``break``,
+            ``stuck`` or ``weak``; several joined by ``,``) or ``"none"``
+            (:mod:`marl.eval.faults`, docs/faults.md).
         seeds: env seeds (targets of ``noisy_fixed``, observation noise, pose noise).
         j_max: spiral turns (default: the robot config's, 24 for the shipped robots).
         max_cycles: episode length cap, steps. Default: a path trajectory (spiral,
@@ -149,15 +154,18 @@ def run_evaluation(
     if any(not np.isfinite(p) or p < 0 for p in noise_list):
         raise ValueError(f"pose_noise must be finite and >= 0, got {noise_list}")
     anchor_list = [float(a) for a in _as_list(anchor_error, "anchor_error")]
+    fault_list = [str(f) for f in _as_list(faults, "faults")]
+    fault_settings = {f: fault_overrides(f) for f in fault_list}  # parse errors before any robot is built
 
     # Build (and so validate) every robot variant and env before running anything; a
     # controller that reads another observation layout gets the same robot with that layout.
     layouts = sorted({c.observation_layout for c in resolved if c.observation_layout is not None})
     variants = []
-    for robot_name, mass, model, anchors in itertools.product(
-        _as_list(robots, "robots"), _as_list(masses, "masses"), _as_list(dynamics, "dynamics"), anchor_list
+    for robot_name, mass, model, anchors, fault in itertools.product(
+        _as_list(robots, "robots"), _as_list(masses, "masses"), _as_list(dynamics, "dynamics"), anchor_list, fault_list
     ):
         overrides = deep_merge(robot_overrides or {}, _robot_overrides(mass, model, j_max, anchors))
+        overrides = deep_merge(overrides, fault_settings[fault])
         robot = Robot(robot_name, **overrides)
         by_layout = {robot.observation_layout: robot}
         for layout in layouts:
@@ -169,11 +177,11 @@ def run_evaluation(
             for spec in specs[layout].values():
                 spec.core_env(0)  # the robot's own checks of the trajectory (a recorded track's file, ...)
         infeasible = {t: _path_infeasible_share(robot, t) for t in trajectory_list}
-        variants.append((robot, by_layout, specs, anchors, infeasible))
+        variants.append((robot, by_layout, specs, anchors, infeasible, fault))
 
     jobs = [
-        (controller, by_layout[layout], specs[layout][trajectory], noise, seed, anchors, infeasible[trajectory])
-        for robot, by_layout, specs, anchors, infeasible in variants
+        (controller, by_layout[layout], specs[layout][trajectory], noise, seed, anchors, infeasible[trajectory], fault)
+        for robot, by_layout, specs, anchors, infeasible, fault in variants
         for trajectory in trajectory_list
         for noise in noise_list
         for seed in seed_list
@@ -196,8 +204,10 @@ def run_evaluation(
             anchor_error_m=anchors,
             nominal_point=_nominal_point(robot) if spec.trajectory == "noisy_fixed" else None,
             path_infeasible_share=infeasible_share,
+            fault=fault,
+            fault_time_s=failure_time(fault),
         )
-        for controller, robot, spec, noise, seed, anchors, infeasible_share in jobs
+        for controller, robot, spec, noise, seed, anchors, infeasible_share, fault in jobs
     ]
     started = time.perf_counter()
     with tqdm(total=len(jobs), desc="evaluate", unit="run", disable=not progress, file=sys.stderr) as bar:
@@ -229,6 +239,7 @@ def run_evaluation(
         "dynamics": sorted({robot.dynamics for robot, *_ in variants}),
         "pose_noise_m": noise_list,
         "anchor_error_m": anchor_list,
+        "faults": fault_list,
         "seeds": seed_list,
         "j_max": j_max,
         "max_cycles": max_cycles,
@@ -236,8 +247,8 @@ def run_evaluation(
         "reward_mode": _REWARD_MODE,
     }
     robot_yaml = {
-        f"{robot.name}__m{robot.mass:g}__{robot.dynamics}" + (f"__ae{anchors:g}" if anchors else ""): robot.to_yaml()
-        for robot, _, _, anchors, _ in variants
+        f"{robot.name}__m{robot.mass:g}__{robot.dynamics}" + (f"__ae{anchors:g}" if anchors else "") + fault_id(fault): robot.to_yaml()
+        for robot, _, _, anchors, _, fault in variants
     }
     return Evaluation(runs=runs, config=config, robot_yaml=robot_yaml, elapsed_s=elapsed)
 
@@ -348,6 +359,7 @@ def _observation_batch(out: dict[str, np.ndarray]) -> ObservationBatch:
         set_speed=out["set_speed"].copy(),
         winding_speed=out["winding_speed"].copy(),
         target_position=out["target_position"].copy(),
+        fault_kind=out["fault_kind"].copy(),
     )
 
 

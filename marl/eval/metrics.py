@@ -30,7 +30,11 @@ METRIC_COLUMNS = {
     "error_max_m": "largest tracking error, m",
     "error_over_5cm_share": f"share of steps with a tracking error above {ERROR_THRESHOLD_M * 100:g} cm",
     "error_nominal_mean_m": "noisy_fixed only: mean distance to the target's noise-free point, m",
+    "error_before_fault_median_m": "median tracking error up to the first cable failure, m (NaN without one)",
+    "error_after_fault_median_m": "median tracking error after the first cable failure, m (NaN without one, or "
+    "when the run ended before it)",
     "current_mean_a": "mean |i| over steps and cables, A",
+    "current_peak_a": "largest |i| of a step and cable, A",
     "energy_a2s": "energy proxy: sum over steps and cables of i^2 dt, A^2 s",
     "saturation_share": "share of (step, cable) commands the current limits changed",
     "zero_tension_share": "share of (step, cable) measurements with zero tension (a cable not pulling)",
@@ -53,6 +57,9 @@ def summarize_run(run: Run) -> dict[str, Any]:
             | {"path_infeasible_share": run.path_infeasible_share}
         )
     current = run.current
+    # Step s reports the state at s dt; a failure at T acts in the step that starts at T.
+    after = np.arange(1, e.size + 1) * run.dt > run.fault_time_s + 1e-9 * run.dt
+    failed = not np.isnan(run.fault_time_s)
     smoothness = float(np.abs(np.diff(run.set_speed, axis=0)).mean()) if len(run.set_speed) > 1 else 0.0
     return row | {
         "steps": int(e.size),
@@ -67,7 +74,10 @@ def summarize_run(run: Run) -> dict[str, Any]:
             if run.nominal_point is not None
             else float("nan")
         ),
+        "error_before_fault_median_m": float(np.median(e[~after])) if failed and (~after).any() else float("nan"),
+        "error_after_fault_median_m": float(np.median(e[after])) if failed and after.any() else float("nan"),
         "current_mean_a": float(np.abs(current).mean()),
+        "current_peak_a": float(np.abs(current).max()),
         "energy_a2s": float((current**2).sum() * run.dt),
         "saturation_share": float(run.saturated.mean()),
         "zero_tension_share": float((run.tension <= 0.0).mean()),

@@ -13,6 +13,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from marl.eval.faults import NO_FAULT, fault_id
+
 __all__ = ["Run"]
 
 
@@ -40,6 +42,10 @@ class Run:
     #: Share of the target path's points whose acceleration needs more force than the
     #: current limits give (the core's path feasibility); NaN for targets without a path.
     path_infeasible_share: float = float("nan")
+    #: The cable-failure condition (``cable_3:break@2.0``, :mod:`marl.eval.faults`) and
+    #: when its first failure happens, s (NaN for ``none``).
+    fault: str = NO_FAULT
+    fault_time_s: float = float("nan")
     status: str = "completed"  # completed | terminated | incompatible
     message: str = ""
     tracking_error: np.ndarray = field(default_factory=lambda: np.zeros(0))
@@ -67,6 +73,7 @@ class Run:
             "dynamics": self.dynamics,
             "pose_noise_m": self.pose_noise_m,
             "anchor_error_m": self.anchor_error_m,
+            "fault": self.fault,
             "seed": self.seed,
             "status": self.status,
         }
@@ -78,7 +85,7 @@ class Run:
         anchors = f"__ae{self.anchor_error_m:g}" if self.anchor_error_m else ""
         return (
             f"{self.controller}__{self.robot}__{trajectory}__m{self.mass_kg:g}__{self.dynamics}"
-            f"__pn{self.pose_noise_m:g}{anchors}__s{self.seed}"
+            f"__pn{self.pose_noise_m:g}{anchors}{fault_id(self.fault)}__s{self.seed}"
         )
 
     def steps_frame(self) -> pd.DataFrame:

@@ -25,6 +25,7 @@ from pathlib import Path
 import pandas as pd
 
 from marl.eval.artifacts import markdown_table
+from marl.eval.faults import NO_FAULT
 from marl.eval.metrics import ERROR_THRESHOLD_M
 from marl.robot import Robot
 
@@ -56,6 +57,8 @@ class Row:
     #: Only runs whose target path the current limits allow at (at least) 95 % of its
     #: points (``path_infeasible_share`` <= 0.05).
     feasible_only: bool = False
+    #: Runs with a cable failure (``fault`` other than ``none``); the other rows have none.
+    fault: bool = False
     dynamics: str = "ideal"
     trajectories: tuple[str, ...] = TRACKING
 
@@ -63,6 +66,7 @@ class Row:
         rows = df["trajectory"].isin(self.trajectories) & (df["dynamics"] == self.dynamics)
         rows &= (df["pose_noise_m"] > 0) if self.pose_noise else (df["pose_noise_m"] == 0)
         rows &= (df["anchor_error_m"] > 0) if self.anchor_error else (df["anchor_error_m"] == 0)
+        rows &= (df["fault"] != NO_FAULT) if self.fault else (df["fault"] == NO_FAULT)
         if self.robots == "trained":
             rows &= df["robot"] == trained.name
         else:
@@ -111,6 +115,13 @@ ROWS = (
         "(controllers know the nominal anchors) on spiral, cardioid, insect",
         anchor_error=True,
     ),
+    Row(
+        "cable failure",
+        "the trained robot at its own mass with a cable failing during the run (`marl evaluate --fault`) on "
+        "spiral, cardioid, insect; the numbers give the share of runs that finished and the median error before "
+        "and after the failure",
+        fault=True,
+    ),
 )
 
 
@@ -130,6 +141,8 @@ def load_results(folders: Sequence[str | os.PathLike[str]]) -> pd.DataFrame:
             frame["path_infeasible_share"] = float("nan")
         if "error_over_5cm_share" not in frame:
             frame["error_over_5cm_share"] = float("nan")
+        # Results written before cable failures.
+        frame["fault"] = frame["fault"].fillna(NO_FAULT) if "fault" in frame else NO_FAULT
         frames.append(frame)
     return pd.concat(frames, ignore_index=True)
 
@@ -164,6 +177,13 @@ def _cell(runs: pd.DataFrame, bound: float) -> tuple[str, str]:
         numbers += (
             f"; {len(hard)} on paths the current limits cannot follow at over 5 % of their points "
             f"(worst {worst['path_infeasible_share']:.0%}: {worst['robot']}, {worst['trajectory']}, m = {worst['mass_kg']:g} kg)"
+        )
+    if "error_after_fault_median_m" in started and started["error_after_fault_median_m"].notna().any():
+        finished = int((started["status"] == "completed").sum())
+        numbers += (
+            f"; {finished} of {len(started)} finished; median error before the failure "
+            f"{started['error_before_fault_median_m'].median():.3f} m, after it {started['error_after_fault_median_m'].median():.3f} m "
+            f"(medians over runs; worst after {started['error_after_fault_median_m'].max():.3f} m)"
         )
     if "error_nominal_mean_m" in started and started["error_nominal_mean_m"].notna().any():
         numbers += f"; worst mean distance to the nominal point {started['error_nominal_mean_m'].max():.3f} m"
@@ -268,7 +288,7 @@ def write_report(
         lines.append("")
     if runs_table:
         lines += ["## Runs", ""]
-        columns = ["controller", "robot", "trajectory", "j_max", "mass_kg", "dynamics", "pose_noise_m", "anchor_error_m", "seed", "status", "error_mean_m", "error_median_m", "error_p95_m", "error_max_m", "error_over_5cm_share", "error_nominal_mean_m", "path_infeasible_share", "current_mean_a", "saturation_share"]
+        columns = ["controller", "robot", "trajectory", "j_max", "mass_kg", "dynamics", "pose_noise_m", "anchor_error_m", "fault", "seed", "status", "error_mean_m", "error_median_m", "error_p95_m", "error_max_m", "error_over_5cm_share", "error_nominal_mean_m", "path_infeasible_share", "current_mean_a", "saturation_share"]
         columns = [c for c in columns if c in results]
         lines += [markdown_table(results, columns), ""]
     path = Path(out)

@@ -11,6 +11,7 @@ the wrapped PettingZoo env work unchanged:
 key                               shape                dtype
 ================================  ===================  ========================
 ``("cable", "observation")``      ``[B, n, d]``        float32, in [-1, 1]
+``("cable", "mask")``             ``[B, n]``           bool, False for a broken cable
 ``("cable", "action")``           ``[B, n, 1]``        float32, in [-1, 1]
 ``("cable", "reward")``           ``[B, n, 1]``        float32
 ``("cable", "done")`` (and
@@ -29,6 +30,11 @@ randomisation, the mixture's component; ``marl.envs.cdpr.EPISODE_INFO_KEYS``).
 
 d is the length of the robot's observation layout (6 for the thesis's eq. 5.2, 7 for
 ``observation.layout: anticipation``; ``robot.observation_entries`` names them).
+
+A cable that breaks (the robot config's ``faults:``, docs/faults.md) stays in the batch with
+``("cable", "mask")`` False and a zero reward from the step it breaks in, and a zero
+observation after that step's (its final one) until its env's episode ends; losses leave
+such entries out (the convention of torchrl's multi-agent envs).
 
 Episodes end per env (all cables of a robot end together); torchrl resets ended envs
 through ``"_reset"`` (``Collector`` and ``rollout`` do this), and only those envs move to
@@ -161,7 +167,10 @@ class CDPREnv(EnvBase):
     def _make_specs(self) -> None:
         b, n, device = self.num_envs, self.n_cables, self.device
         obs_dim = len(self.robot.observation_entries)
-        group_obs = {"observation": Bounded(-1.0, 1.0, shape=(b, n, obs_dim), dtype=torch.float32, device=device)}
+        group_obs = {
+            "observation": Bounded(-1.0, 1.0, shape=(b, n, obs_dim), dtype=torch.float32, device=device),
+            "mask": Categorical(2, shape=(b, n), dtype=torch.bool, device=device),
+        }
         if self.return_info:
             group_obs["info"] = Composite(
                 {key: Unbounded(shape=(b, n, *self._info(key).shape[2:]), device=device) for key in INFO_KEYS},
@@ -214,7 +223,10 @@ class CDPREnv(EnvBase):
         terminated = torch.from_numpy(buffers["terminated"]).unsqueeze(-1)
         truncated = torch.from_numpy(buffers["truncated"]).unsqueeze(-1)
         flags = {"terminated": terminated.clone(), "truncated": truncated.clone(), "done": terminated | truncated}
-        group: dict[str, Any] = {"observation": torch.from_numpy(buffers["observation"]).clone()}
+        group: dict[str, Any] = {
+            "observation": torch.from_numpy(buffers["observation"]).clone(),
+            "mask": torch.from_numpy(buffers["alive"]).clone(),
+        }
         if with_reward:
             # float64 -> float32 makes the copy torchrl needs.
             group["reward"] = torch.from_numpy(buffers["reward"]).to(torch.float32).unsqueeze(-1)

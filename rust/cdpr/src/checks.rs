@@ -5,7 +5,8 @@
 use crate::collision::{CollisionModel, CollisionReport};
 use crate::config::TerminationCause;
 use crate::error::ConfigError;
-use crate::feasibility::{WrenchModel, WrenchReport};
+use crate::faults::FaultState;
+use crate::feasibility::{ForceBox, WrenchModel, WrenchReport};
 use crate::robot::{Robot, Vec3};
 
 /// Everything the checks found at one pose.
@@ -35,6 +36,24 @@ impl StepChecks {
             wrench: checks.wrench_feasibility.then(|| WrenchModel::new(robot)),
             terminate_on: checks.terminate_on.clone(),
         })
+    }
+
+    /// Bring the checks of `robot` up to date with its failed cables ([`crate::faults`]):
+    /// broken cables take no further part in the collision tests or the wrench
+    /// feasibility, weak ones count with their lowered upper tension limit.
+    pub fn apply_faults(&mut self, robot: &Robot, faults: &FaultState) {
+        if let Some(collision) = &mut self.collision {
+            (0..robot.n_cables()).filter(|k| faults.is_broken(*k)).for_each(|k| collision.remove_cable(k));
+        }
+        if self.wrench.is_some() {
+            let limits: Vec<Option<[f64; 2]>> = (0..robot.n_cables())
+                .map(|k| {
+                    let [lo, hi] = faults.current_limits(robot, k);
+                    (!faults.is_broken(k)).then_some([lo * robot.tension_per_amp, hi * robot.tension_per_amp])
+                })
+                .collect();
+            self.wrench = Some(WrenchModel::with_cable_limits(robot, ForceBox::of_robot(robot), &limits));
+        }
     }
 
     /// Run the enabled checks at end-effector centre `x` (nothing for a non-finite `x`).

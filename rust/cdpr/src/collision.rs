@@ -184,6 +184,8 @@ pub struct CollisionModel {
     /// Per cable, the outward normals (axis signs) of the body faces its attachment lies
     /// on: a cable heading out through one of them cannot touch the (convex) body again.
     attachment_faces: Vec<GVec>,
+    /// Cables taken out of the tests ([`Self::remove_cable`]).
+    removed: Vec<bool>,
     /// Per-step scratch: each cable's end-effector end and bounding box.
     ends: Vec<GVec>,
     boxes: Vec<ParryAabb>,
@@ -258,9 +260,17 @@ impl CollisionModel {
             half_extents: embed(&config.end_effector.half_extents, robot.dof),
             anchors: robot.anchors.iter().map(glam).collect(),
             attachments: robot.attachments.iter().map(glam).collect(),
+            removed: vec![false; n],
             ends: vec![GVec::ZERO; n],
             boxes: vec![ParryAabb::new_invalid(); n],
         })
+    }
+
+    /// Take cable `k` out of every test (a broken cable hangs loose, docs/model.md §10).
+    pub fn remove_cable(&mut self, k: usize) {
+        self.capsule_pairs.retain(|pair| !pair.contains(&k));
+        self.shared_pairs.retain(|(pair, _)| !pair.contains(&k));
+        self.removed[k] = true;
     }
 
     /// The cable pairs tested as capsules (the others are excluded or share a point).
@@ -338,7 +348,8 @@ impl CollisionModel {
     /// before its attachment.
     fn cable_crosses_body(&self, centre: GVec) -> bool {
         let Some(body) = &self.body else { return false };
-        self.anchors.iter().zip(&self.ends).zip(&self.attachment_faces).any(|((&anchor, &end), faces)| {
+        let cables = self.anchors.iter().zip(&self.ends).zip(&self.attachment_faces).zip(&self.removed);
+        cables.filter(|(_, removed)| !**removed).any(|(((&anchor, &end), faces), _)| {
             let along = end - anchor;
             // Leaving its attachment outward through a face, a cable never meets the body again.
             let outward = anchor - end;
@@ -373,13 +384,16 @@ impl CollisionModel {
                 }
             };
             ee_hits
-                || self.anchors.iter().zip(&self.ends).zip(&self.boxes).any(|((&anchor, &end), aabb)| {
-                    aabb.loosened(r).intersects(&o.aabb)
-                        && Segment::new(anchor, end).distance_to_local_point(o.bounding_centre, true)
-                            <= o.bounding_radius + r
-                        && intersection_test(&Pose::IDENTITY, &Capsule::new(anchor, end, r), &o.pose, o.shape())
-                            .is_ok_and(|hit| hit.intersecting)
-                })
+                || self.anchors.iter().zip(&self.ends).zip(&self.boxes).zip(&self.removed).any(
+                    |(((&anchor, &end), aabb), removed)| {
+                        !removed
+                            && aabb.loosened(r).intersects(&o.aabb)
+                            && Segment::new(anchor, end).distance_to_local_point(o.bounding_centre, true)
+                                <= o.bounding_radius + r
+                            && intersection_test(&Pose::IDENTITY, &Capsule::new(anchor, end, r), &o.pose, o.shape())
+                                .is_ok_and(|hit| hit.intersecting)
+                    },
+                )
         })
     }
 }

@@ -329,6 +329,154 @@ impl RandomizeConfig {
     }
 }
 
+/// What a failure does to its cable (docs/model.md §10).
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum FaultKind {
+    /// The cable snaps: no tension from then on; its agent leaves.
+    Break,
+    /// The winch's drum locks: the cable keeps its rest length (winding speed 0).
+    Stuck,
+    /// The motor can draw only `factor` times its upper current limit.
+    Weak,
+}
+
+impl FaultKind {
+    pub const ALL: [FaultKind; 3] = [FaultKind::Break, FaultKind::Stuck, FaultKind::Weak];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            FaultKind::Break => "break",
+            FaultKind::Stuck => "stuck",
+            FaultKind::Weak => "weak",
+        }
+    }
+
+    /// The `fault_kind` output's code: 0 for a working cable, then 1, 2, 3 in [`Self::ALL`] order.
+    pub fn code(self) -> f64 {
+        match self {
+            FaultKind::Break => 1.0,
+            FaultKind::Stuck => 2.0,
+            FaultKind::Weak => 3.0,
+        }
+    }
+
+    pub fn from_code(code: f64) -> Option<Self> {
+        Self::ALL.into_iter().find(|k| k.code() == code)
+    }
+}
+
+fn default_weak_factor() -> f64 {
+    0.5
+}
+
+/// One failure at a known time (`faults.scheduled`).
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ScheduledFault {
+    /// Index of the cable (agent `cable_<k>`).
+    pub cable: usize,
+    pub kind: FaultKind,
+    /// Episode time of the failure, s (it takes effect at the first control step at or after it).
+    pub time: f64,
+    /// `weak` only: share of the upper current limit left, in (0, 1].
+    #[serde(default = "default_weak_factor")]
+    pub factor: f64,
+}
+
+/// A failure each episode may draw (`faults.random`): with `probability`, one cable drawn
+/// uniformly fails with `kind` at a time drawn uniformly in `time`.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct RandomFault {
+    pub probability: f64,
+    /// [earliest, latest] failure time, s.
+    pub time: [f64; 2],
+    #[serde(default = "default_break")]
+    pub kind: FaultKind,
+    #[serde(default = "default_weak_factor")]
+    pub factor: f64,
+}
+
+fn default_break() -> FaultKind {
+    FaultKind::Break
+}
+
+fn default_grace() -> f64 {
+    0.5
+}
+
+/// Cable and winch failures (docs/model.md §10): scheduled ones and a random one per
+/// episode, drawn from their own RNG stream. Without failures nothing changes.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct FaultsConfig {
+    pub scheduled: Vec<ScheduledFault>,
+    pub random: Option<RandomFault>,
+    /// After a failure the episode ends once the pose has been wrench infeasible for longer
+    /// than this, s (the remaining cables cannot hold it).
+    pub infeasible_grace_s: f64,
+}
+
+impl Default for FaultsConfig {
+    fn default() -> Self {
+        Self { scheduled: Vec::new(), random: None, infeasible_grace_s: default_grace() }
+    }
+}
+
+impl FaultsConfig {
+    /// Whether an episode may see a failure.
+    pub fn enabled(&self) -> bool {
+        !self.scheduled.is_empty() || self.random.as_ref().is_some_and(|r| r.probability > 0.0)
+    }
+
+    fn validate(&self, n_cables: usize, motor: &MotorConfig, checks: &ChecksConfig) -> Result<(), ConfigError> {
+        check_count("faults.scheduled", self.scheduled.len(), 0, bounds::CABLES)?;
+        let factor = |field: &str, kind: FaultKind, factor: f64| -> Result<(), ConfigError> {
+            check_in(field, factor, 0.0, 1.0)?;
+            let [i_min, i_max] = motor.current_limits;
+            if kind == FaultKind::Weak && factor * i_max <= i_min {
+                return Err(ConfigError::new(
+                    field,
+                    format!("{factor} x the upper current limit {i_max} A must stay above the lower one {i_min} A"),
+                ));
+            }
+            Ok(())
+        };
+        for (i, fault) in self.scheduled.iter().enumerate() {
+            let field = format!("faults.scheduled[{i}]");
+            if fault.cable >= n_cables {
+                return Err(ConfigError::new(
+                    format!("{field}.cable"),
+                    format!("no cable {} on a robot of {n_cables} cables (0..{})", fault.cable, n_cables - 1),
+                ));
+            }
+            check_in(&format!("{field}.time"), fault.time, 0.0, 1.0e9)?;
+            factor(&format!("{field}.factor"), fault.kind, fault.factor)?;
+            if let Some(j) = self.scheduled[..i].iter().position(|f| f.cable == fault.cable) {
+                return Err(ConfigError::new(
+                    format!("{field}.cable"),
+                    format!("cable {} already fails in faults.scheduled[{j}]", fault.cable),
+                ));
+            }
+        }
+        if let Some(r) = &self.random {
+            check_in("faults.random.probability", r.probability, 0.0, 1.0)?;
+            check_in("faults.random.time", r.time[0], 0.0, 1.0e9)?;
+            check_in("faults.random.time", r.time[1], r.time[0], 1.0e9)?;
+            factor("faults.random.factor", r.kind, r.factor)?;
+        }
+        check_in("faults.infeasible_grace_s", self.infeasible_grace_s, 0.0, 1.0e9)?;
+        if self.enabled() && !checks.wrench_feasibility {
+            return Err(ConfigError::new(
+                "faults",
+                "episodes with failures end by the wrench-feasibility check, but checks.wrench_feasibility is false",
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// Which entries each agent observes (docs/model.md §5). Both are per-cable only, so a
 /// policy of either layout runs on any number of cables.
 #[derive(Debug, Clone, Copy, Default, Deserialize, Serialize, PartialEq, Eq)]
@@ -605,6 +753,9 @@ pub struct RobotConfig {
     /// Per-episode draws of physical parameters (nothing drawn when absent).
     #[serde(default)]
     pub randomize: RandomizeConfig,
+    /// Cable and winch failures (none when absent).
+    #[serde(default)]
+    pub faults: FaultsConfig,
     pub observation: ObservationConfig,
     pub reward: RewardConfig,
     pub trajectories: TrajectoriesConfig,
@@ -623,7 +774,8 @@ const ALIASES: &[(&str, &[&str])] = &[
 
 /// Top-level keys the schema fills with defaults, so a robot file may omit them and an
 /// override may still set them.
-const OPTIONAL_KEYS: &[&str] = &["description", "parallelogram_pairs", "elastic", "obstacles", "checks", "randomize"];
+const OPTIONAL_KEYS: &[&str] =
+    &["description", "parallelogram_pairs", "elastic", "obstacles", "checks", "randomize", "faults"];
 
 impl RobotConfig {
     /// Parse YAML text, merge `overrides` (a mapping of top-level keys or aliases, nested
@@ -758,6 +910,7 @@ impl RobotConfig {
         }
         self.validate_checks()?;
         self.randomize.validate()?;
+        self.faults.validate(n, &self.motor, &self.checks)?;
 
         let o = &self.observation;
         check_positive_upto("observation.length_scale", o.length_scale, 1.0e4)?;

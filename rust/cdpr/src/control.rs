@@ -48,7 +48,7 @@ use serde::{Deserialize, Serialize};
 use serde_norway::Value;
 use thiserror::Error;
 
-use crate::config::{check_non_negative, check_positive, check_vec, deserialize_named, merge};
+use crate::config::{check_non_negative, check_positive, check_vec, deserialize_named, merge, FaultKind};
 use crate::error::ConfigError;
 use crate::kinematics::{forward_kinematics, jacobian};
 use crate::outputs::OutputsMut;
@@ -84,6 +84,11 @@ pub struct PidConfig {
     /// Constant error added to the pose estimate, m (dof coordinates), or none.
     #[serde(default)]
     pub pose_bias: Option<Vec<f64>>,
+    /// Whether the controller knows which cables failed (the env's `fault_kind`): broken
+    /// and stuck cables then leave its Jacobian and tension QP (docs/faults.md). Without
+    /// it, it drives every cable as if it worked.
+    #[serde(default)]
+    pub known_faults: bool,
 }
 
 impl PidConfig {
@@ -166,6 +171,8 @@ struct PidMemory {
     commanded_current: Vec<f64>,
     qp_fallbacks: usize,
     kinematic_speed: Vec<f64>,
+    /// Per cable: whether it is left out as failed (`known_faults`).
+    dropped: Vec<bool>,
 }
 
 /// The snapshot of a [`PidController`] ([`crate::snapshot`]): its state, less the robot
@@ -204,6 +211,7 @@ impl PidController {
         let n = self.robot.n_cables();
         check_len("commanded_current", saved.memory.commanded_current.len(), n)?;
         check_len("kinematic_speed", saved.memory.kinematic_speed.len(), n)?;
+        check_len("dropped", saved.memory.dropped.len(), n)?;
         let qp = match saved.qp_set_up {
             None => TensionQp::default(),
             Some(data) => {
@@ -252,6 +260,7 @@ impl PidController {
                 commanded_current: vec![0.0; n],
                 qp_fallbacks: 0,
                 kinematic_speed: vec![0.0; n],
+                dropped: vec![false; n],
             },
             qp: TensionQp::default(),
         };
@@ -271,6 +280,25 @@ impl PidController {
         self.memory.previous_error = None;
         self.memory.previous_target = None;
         self.memory.qp_fallbacks = 0;
+        self.memory.dropped.fill(false);
+    }
+
+    /// Tell the controller the cables' failures (the env's `fault_kind`, one code per
+    /// cable); with `known_faults` off it ignores them, as a controller that is not told.
+    pub fn set_faults(&mut self, fault_kind: &[f64]) -> Result<(), ControlError> {
+        let n = self.robot.n_cables();
+        if fault_kind.len() != n {
+            return Err(ControlError::Measurement(format!(
+                "expected {n} fault kinds (one per cable), got {}",
+                fault_kind.len()
+            )));
+        }
+        if self.config.known_faults {
+            for (dropped, code) in self.memory.dropped.iter_mut().zip(fault_kind) {
+                *dropped = matches!(FaultKind::from_code(*code), Some(FaultKind::Break | FaultKind::Stuck));
+            }
+        }
+        Ok(())
     }
 
     pub fn robot(&self) -> &Arc<Robot> {
@@ -361,7 +389,10 @@ impl PidController {
         self.memory.velocity_command = velocity;
 
         // (iii) Jacobian: winding speeds (rps, positive reeling in) u_kin = -J V / (2 pi r).
-        let j = jacobian(&robot, &estimate);
+        let mut j = jacobian(&robot, &estimate);
+        for k in (0..n).filter(|k| self.memory.dropped[*k]) {
+            j.row_mut(k).fill(0.0); // a failed cable neither moves nor holds the end effector
+        }
         let axes = axes(robot.dof);
         for k in 0..n {
             let cable_speed: f64 = axes.iter().enumerate().map(|(col, &axis)| j[(k, col)] * velocity[axis]).sum();
@@ -384,6 +415,7 @@ impl PidController {
     /// lengths and winding speeds and its target (what the harness passes `act` too).
     pub fn act_on(&mut self, out: &OutputsMut<'_>, actions: &mut [f64]) -> Result<(), ControlError> {
         let target = Vec3::from_column_slice(out.target_position);
+        self.set_faults(out.fault_kind)?;
         self.act(out.cable_length, out.winding_speed, &target, actions)
     }
 
@@ -404,7 +436,13 @@ impl PidController {
             let (cur_lo, cur_hi) =
                 ((i_min + margin) / motor.speed_gain + v - u, (i_max - margin) / motor.speed_gain + v - u);
             let (spd_lo, spd_hi) = (cur_lo.max(-motor.speed_limit - u), cur_hi.min(motor.speed_limit - u));
-            (lo[k], hi[k]) = if spd_lo <= spd_hi { (spd_lo, spd_hi) } else { (cur_lo, cur_hi) };
+            (lo[k], hi[k]) = if self.memory.dropped[k] {
+                (0.0, 0.0) // u_kin is 0 too: a failed cable is commanded to stand still
+            } else if spd_lo <= spd_hi {
+                (spd_lo, spd_hi)
+            } else {
+                (cur_lo, cur_hi)
+            };
         }
         let projection: Vec<f64> = lo.iter().zip(&hi).map(|(l, h)| 0.0_f64.clamp(*l, *h)).collect();
         if projection.iter().all(|d| *d == 0.0) {

@@ -16,6 +16,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::faults::CableCondition;
 use crate::kinematics::{cable_direction, MIN_CABLE_LENGTH};
 use crate::robot::{Robot, Vec3};
 
@@ -40,7 +41,25 @@ impl EeState {
 /// scaled once, and the symmetric positive definite 3x3 system is solved in closed form
 /// ([`solve_spd3`]).
 pub fn integrate_ideal(robot: &Robot, state: &mut EeState, set_speed: &[f64], h: f64, substeps: usize) {
+    integrate_ideal_with(robot, state, set_speed, &[], h, substeps)
+}
+
+/// [`integrate_ideal`] with failed cables (docs/model.md §10; `condition` per cable, or
+/// empty when every cable works): a broken cable pulls no more; a stuck one is the elastic
+/// model's cable (`elastic.cable_stiffness` c, `cable_damping` d) at a fixed rest length l,
+/// T = max(0, c (L - l) - d n.X'), its damping taken implicitly like the speed loop's.
+pub fn integrate_ideal_with(
+    robot: &Robot,
+    state: &mut EeState,
+    set_speed: &[f64],
+    condition: &[CableCondition],
+    h: f64,
+    substeps: usize,
+) {
     let motor = &robot.config.motor;
+    let elastic = &robot.config.elastic;
+    // Over the sub-step the stretch changes by -h/2 n.V(avg): T(avg) = c s0 - (c h/2 + d) n.V(avg).
+    let stuck_gain = elastic.cable_stiffness * h / 2.0 + elastic.cable_damping;
     let c = robot.tension_per_amp * motor.speed_gain; // N per rps of speed error
     let beta = robot.rps_per_mps;
     let m = robot.mass();
@@ -51,24 +70,37 @@ pub fn integrate_ideal(robot: &Robot, state: &mut EeState, set_speed: &[f64], h:
         let midpoint = x + v * (0.5 * h);
         let mut pull = Vec3::zeros(); // sum u_k n_k over taut cables
         let mut nn = [0.0; 6]; // sum n n^T: xx, xy, xz, yy, yz, zz
-        for (pivot, &u) in robot.pivots.iter().zip(set_speed) {
+        let mut stuck_pull = Vec3::zeros(); // sum c s0_k n_k over taut stuck cables
+        let mut stuck_nn = [0.0; 6];
+        for (k, (pivot, &u)) in robot.pivots.iter().zip(set_speed).enumerate() {
             let l = pivot - midpoint;
             let length = l.norm();
             // As `cable_direction`, with one division: a degenerate cable has no direction.
             let n = if length > MIN_CABLE_LENGTH { l * (1.0 / length) } else { Vec3::zeros() };
-            // A cable only pulls: it contributes while its speed-loop current is positive.
-            if u - beta * n.dot(&v) > 0.0 {
-                pull += n * u;
-                nn[0] += n.x * n.x;
-                nn[1] += n.x * n.y;
-                nn[2] += n.x * n.z;
-                nn[3] += n.y * n.y;
-                nn[4] += n.y * n.z;
-                nn[5] += n.z * n.z;
+            match condition.get(k) {
+                Some(CableCondition::Broken) => {}
+                Some(CableCondition::Stuck { rest_length }) => {
+                    let stretch = (pivot - x).norm() - rest_length;
+                    let spring = elastic.cable_stiffness * stretch;
+                    if spring - elastic.cable_damping * n.dot(&v) > 0.0 {
+                        stuck_pull += n * spring;
+                        add_outer(&mut stuck_nn, &n);
+                    }
+                }
+                // A cable only pulls: it contributes while its speed-loop current is positive.
+                _ => {
+                    if u - beta * n.dot(&v) > 0.0 {
+                        pull += n * u;
+                        add_outer(&mut nn, &n);
+                    }
+                }
             }
         }
-        let b = robot.weight + pull * c;
-        let half = nn.map(|e| e * half_d_scale);
+        let b = robot.weight + pull * c + stuck_pull;
+        let mut half = nn.map(|e| e * half_d_scale);
+        for (e, s) in half.iter_mut().zip(stuck_nn) {
+            *e += s * 0.5 * h * stuck_gain;
+        }
         let half_v = Vec3::new(
             half[0] * v.x + half[1] * v.y + half[2] * v.z,
             half[1] * v.x + half[3] * v.y + half[4] * v.z,
@@ -81,6 +113,17 @@ pub fn integrate_ideal(robot: &Robot, state: &mut EeState, set_speed: &[f64], h:
         state.position = x + (v + v_new) * (0.5 * h);
         state.velocity = v_new;
     }
+}
+
+/// Add n n^T to the upper triangle `nn` (xx, xy, xz, yy, yz, zz).
+#[inline]
+fn add_outer(nn: &mut [f64; 6], n: &Vec3) {
+    nn[0] += n.x * n.x;
+    nn[1] += n.x * n.y;
+    nn[2] += n.x * n.z;
+    nn[3] += n.y * n.y;
+    nn[4] += n.y * n.z;
+    nn[5] += n.z * n.z;
 }
 
 /// Solve A x = b for a symmetric positive definite 3x3 A given by its upper triangle

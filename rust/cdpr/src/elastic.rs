@@ -37,6 +37,7 @@ use std::f64::consts::PI;
 use nalgebra::Matrix3;
 
 use crate::dynamics::EeState;
+use crate::faults::CableCondition;
 use crate::kinematics::cable_direction;
 use crate::robot::{Robot, Vec3};
 
@@ -131,6 +132,22 @@ pub fn integrate_elastic(
     h: f64,
     substeps: usize,
 ) {
+    integrate_elastic_with(robot, ee, winch, set_speed, &[], h, substeps)
+}
+
+/// [`integrate_elastic`] with failed cables (docs/model.md §10; `condition` per cable, or
+/// empty when every cable works): a broken cable pulls no more and its drum turns as a
+/// slack one's; a stuck drum stands still (omega = 0, the rest length fixed), so its cable
+/// pulls T = c dL - (c h/2 + d) n.V over a sub-step.
+pub fn integrate_elastic_with(
+    robot: &Robot,
+    ee: &mut EeState,
+    winch: &mut WinchState,
+    set_speed: &[f64],
+    condition: &[CableCondition],
+    h: f64,
+    substeps: usize,
+) {
     let e = &robot.config.elastic;
     let motor = &robot.config.motor;
     let (c, d, j) = (e.cable_stiffness, e.cable_damping, e.motor_inertia);
@@ -153,8 +170,25 @@ pub fn integrate_elastic(
             let omega = winch.angular_speed[k];
             let drive = 2.0 * j * omega + h * gain * u;
             winch.directions[k] = n;
+            let taut = c * stretch + d * (-n.dot(&v) + r * omega) > 0.0;
+            match condition.get(k) {
+                Some(CableCondition::Broken) => {
+                    winch.speed_free[k] = drive / slack_d;
+                    winch.speed_gain[k] = 0.0;
+                    continue;
+                }
+                Some(CableCondition::Stuck { .. }) => {
+                    if taut {
+                        lhs += n * n.transpose() * (h * g);
+                        rhs += n * (h * c * stretch);
+                    }
+                    (winch.speed_free[k], winch.speed_gain[k]) = (0.0, 0.0);
+                    continue;
+                }
+                _ => {}
+            }
             // Taut or slack for the whole sub-step, from the tension at its start.
-            if c * stretch + d * (-n.dot(&v) + r * omega) > 0.0 {
+            if taut {
                 let big_r = drive - h * r * c * stretch;
                 let t0 = c * stretch + g * r * big_r / taut_d;
                 lhs += n * n.transpose() * (h * tension_gain);

@@ -21,10 +21,11 @@ use serde::{Deserialize, Serialize};
 use crate::actuator::{current, saturate};
 use crate::checks::{CheckReport, StepChecks};
 use crate::config::DynamicsModel;
-use crate::dynamics::{integrate_ideal, winding_speeds, EeState};
-use crate::elastic::{self, integrate_elastic, WinchState};
+use crate::dynamics::{integrate_ideal_with, winding_speeds, EeState};
+use crate::elastic::{self, integrate_elastic_with, WinchState};
 use crate::error::{ConfigError, EnvError};
-use crate::kinematics::cable_lengths;
+use crate::faults::{CableCondition, Fault, FaultState};
+use crate::kinematics::{cable_direction, cable_lengths};
 use crate::outputs::{BatchOutputs, OutputDims, OutputsMut, OutputsRef};
 use crate::randomize::{DrawSnapshot, EpisodeDraw, TRAJECTORY_COMPONENT};
 use crate::reward::{self, RewardInputs, RewardMode, RewardScales};
@@ -143,6 +144,8 @@ pub struct EnvState {
     randomize_rng: ChaCha8Rng,
     /// This episode's physical robot and sensor noise ([`crate::randomize`]).
     draw: EpisodeDraw,
+    /// This episode's cable failures ([`crate::faults`], their own RNG stream).
+    faults: FaultState,
     /// Errors of the centralised position estimate at t and t-1, m (`randomize.pose_error`).
     pose_noise: Vec3,
     previous_pose_noise: Vec3,
@@ -219,6 +222,7 @@ impl EnvState {
             noise_rng: ChaCha8Rng::seed_from_u64(0),
             randomize_rng: ChaCha8Rng::seed_from_u64(0),
             draw: EpisodeDraw::nominal(robot),
+            faults: FaultState::new(n),
             pose_noise: Vec3::zeros(),
             previous_pose_noise: Vec3::zeros(),
             ee: EeState::at_rest(start),
@@ -254,6 +258,7 @@ impl EnvState {
         self.noise_rng.set_stream(2);
         self.randomize_rng = ChaCha8Rng::seed_from_u64(seed);
         self.randomize_rng.set_stream(3);
+        self.faults.seed(seed);
     }
 
     /// What this episode drew (the nominal robot when `randomize` is off).
@@ -302,6 +307,9 @@ impl EnvState {
         // Until this reset succeeds, the env has no episode to step.
         self.phase = Phase::NotReset;
         self.trajectory.draw_episode(&mut self.target_rng);
+        // Checks that dropped a broken cable are rebuilt whole for the new episode.
+        let had_failures = self.faults.any_failed();
+        self.faults.reset(&robot.config.faults, robot.config.dt);
         if robot.config.randomize.enabled() {
             self.draw = EpisodeDraw::draw(robot, &mut self.randomize_rng);
             let body = self.draw.physical.as_deref().unwrap_or(robot);
@@ -312,6 +320,9 @@ impl EnvState {
         }
         let physical = self.draw.physical.clone();
         let body = physical.as_deref().unwrap_or(robot);
+        if had_failures && !robot.config.randomize.enabled() {
+            self.checks = StepChecks::new(body)?;
+        }
         let candidates = [self.trajectory.fixed_start(), self.continue_from.take(), Some(robot.start)];
         let mut start_and_tension = None;
         for start in candidates.into_iter().flatten() {
@@ -374,12 +385,26 @@ impl EnvState {
         debug_assert_eq!(self.phase, Phase::Running);
         let physical = self.draw.physical.clone();
         let body = physical.as_deref().unwrap_or(robot);
+        let due = self.faults.due(self.steps);
+        if !due.is_empty() {
+            self.fail(body, &due);
+        }
         let motor = &body.config.motor;
+        let mut weak_motor = motor.clone();
         // self.winding holds the measured winding speeds of time t (from measure()).
         for (k, &action) in actions.iter().enumerate() {
             let a = action.into().clamp(-1.0, 1.0);
-            let sat = saturate(motor, a, self.winding[k]);
-            out.action[k] = a;
+            let condition = self.faults.condition()[k];
+            let sat = match condition {
+                // Nothing to drive: the agent has left.
+                CableCondition::Broken => crate::actuator::Saturated { requested: 0.0, applied: 0.0, saturated: false },
+                CableCondition::Weak { .. } => {
+                    weak_motor.current_limits = self.faults.current_limits(body, k);
+                    saturate(&weak_motor, a, self.winding[k])
+                }
+                _ => saturate(motor, a, self.winding[k]),
+            };
+            out.action[k] = if condition == CableCondition::Broken { 0.0 } else { a };
             out.set_speed[k] = sat.applied;
             out.saturated[k] = sat.saturated;
             self.applied_normalised[k] = sat.applied / motor.speed_limit;
@@ -389,9 +414,13 @@ impl EnvState {
         self.previous_position_error = self.position_error;
         self.previous_cable_error.copy_from_slice(&self.cable_error);
         let h = robot.config.dt / self.substeps as f64;
+        // Every cable working: the integrators' plain path.
+        let condition = if self.faults.any_failed() { self.faults.condition() } else { &[] };
         match &mut self.winch {
-            None => integrate_ideal(body, &mut self.ee, out.set_speed, h, self.substeps),
-            Some(winch) => integrate_elastic(body, &mut self.ee, winch, out.set_speed, h, self.substeps),
+            None => integrate_ideal_with(body, &mut self.ee, out.set_speed, condition, h, self.substeps),
+            Some(winch) => {
+                integrate_elastic_with(body, &mut self.ee, winch, out.set_speed, condition, h, self.substeps)
+            }
         }
         self.steps += 1;
         self.target = self.trajectory.advance(&mut self.target_rng);
@@ -415,23 +444,63 @@ impl EnvState {
             current_limits: robot.config.motor.current_limits,
         };
         reward::compute(options.reward_mode, &robot.config.reward, scales, &inputs, out.reward);
+        // A broken cable's agent has left: its reward is masked.
+        for (r, alive) in out.reward.iter_mut().zip(out.alive.iter()) {
+            if !alive {
+                *r = 0.0;
+            }
+        }
 
         let position = self.ee.position;
         // Once per control step, not per sub-step (model.md §8).
         let report = self.checks.run(&position);
         out.set_checks(&report);
+        // After a failure, the remaining cables must hold the pose (docs/model.md §10).
+        let unheld = self.faults.infeasible_too_long(
+            report.wrench.feasible,
+            robot.config.dt,
+            robot.config.faults.infeasible_grace_s,
+        );
         let ended = !position.iter().all(|x| x.is_finite())
-            || self.checks.terminates(!robot.workspace.contains(&position), &report, out.slack);
+            || self.checks.terminates(!robot.workspace.contains(&position), &report, out.slack)
+            || unheld;
         *out.terminated = ended;
         *out.truncated = !ended && self.steps >= self.episode_length(options.max_cycles);
         if ended {
             let penalty = robot.config.reward.termination_penalty;
-            out.reward.iter_mut().for_each(|r| *r -= penalty);
+            out.reward.iter_mut().zip(out.alive.iter()).filter(|(_, alive)| **alive).for_each(|(r, _)| *r -= penalty);
         }
         if out.done() {
             self.phase = Phase::Over;
             self.continue_from = (!ended && robot.target_box.contains(&position)).then_some(position);
         }
+    }
+
+    /// Put the failures `due` into effect at the start of this step (time steps x dt).
+    fn fail(&mut self, body: &Robot, due: &[Fault]) {
+        let time = self.steps as f64 * body.config.dt;
+        let stiffness = body.config.elastic.cable_stiffness;
+        for fault in due {
+            let k = fault.cable;
+            let rest_length = match &mut self.winch {
+                Some(winch) => {
+                    winch.angular_speed[k] = 0.0; // the drum stops at once
+                    winch.rest_length[k]
+                }
+                // The ideal cable: a rest length that keeps its tension of time t.
+                None => {
+                    let i = current(
+                        &body.config.motor,
+                        self.applied_normalised[k] * body.config.motor.speed_limit,
+                        self.winding[k],
+                    );
+                    let (_, length) = cable_direction(&body.pivots[k], &self.ee.position);
+                    length - (body.tension_per_amp * i).max(0.0) / stiffness
+                }
+            };
+            self.faults.fail(fault, self.steps, time, rest_length);
+        }
+        self.checks.apply_faults(body, &self.faults);
     }
 
     /// Measurements at the current state of the simulated robot `body` (the nominal
@@ -449,15 +518,30 @@ impl EnvState {
                 winch.raw_tensions(body, &self.ee, &mut self.raw_tension);
             }
         }
+        let elastic = &body.config.elastic;
         for k in 0..body.n_cables() {
+            let condition = self.faults.condition()[k];
+            if let CableCondition::Stuck { .. } = condition {
+                self.winding[k] = 0.0; // the drum stands still
+            }
             let i = current(motor, out.set_speed[k], self.winding[k]);
-            out.current[k] = i;
             // Ideal model: tension follows the current; elastic: the cable model (eq. 2.18).
-            let raw = if self.winch.is_some() { self.raw_tension[k] } else { body.tension_per_amp * i };
-            out.tension[k] = raw.max(0.0);
-            out.slack[k] = raw <= 0.0;
+            let raw = match (condition, &self.winch) {
+                (_, Some(_)) => self.raw_tension[k],
+                // The ideal model's stuck cable: the elastic cable at its fixed rest length.
+                (CableCondition::Stuck { rest_length }, None) => {
+                    let (n, length) = cable_direction(&body.pivots[k], &self.ee.position);
+                    elastic.cable_stiffness * (length - rest_length) - elastic.cable_damping * n.dot(&self.ee.velocity)
+                }
+                (_, None) => body.tension_per_amp * i,
+            };
+            let broken = condition == CableCondition::Broken;
+            out.current[k] = if broken { 0.0 } else { i };
+            out.tension[k] = if broken { 0.0 } else { raw.max(0.0) };
+            out.slack[k] = !broken && raw <= 0.0;
             self.cable_error[k] = (out.target_length[k] - out.cable_length[k]).abs();
         }
+        self.faults.report(out.alive, out.fault_kind, out.fault_time);
         out.winding_speed.copy_from_slice(&self.winding);
         self.position_error = (self.target - self.ee.position).norm();
         out.ee_position.copy_from_slice(self.ee.position.as_slice());
@@ -494,6 +578,10 @@ impl EnvState {
                     value
                 };
                 out.observation[k * dim + j] = value as f32;
+            }
+            // The agent has left: after its final observation (of the step its cable broke in), zeros.
+            if self.faults.left_before(k, self.steps) {
+                out.observation[k * dim..(k + 1) * dim].fill(0.0);
             }
         }
 
@@ -558,6 +646,7 @@ pub(crate) struct EnvStateSnapshot {
     noise_rng: ChaCha8Rng,
     randomize_rng: ChaCha8Rng,
     draw: DrawSnapshot,
+    faults: FaultState,
     pose_noise: Vec3,
     previous_pose_noise: Vec3,
     ee: EeState,
@@ -591,6 +680,7 @@ impl EnvState {
             noise_rng,
             randomize_rng,
             draw,
+            faults,
             pose_noise,
             previous_pose_noise,
             ee,
@@ -619,6 +709,7 @@ impl EnvState {
             noise_rng: noise_rng.clone(),
             randomize_rng: randomize_rng.clone(),
             draw: draw.snapshot()?,
+            faults: faults.clone(),
             pose_noise: *pose_noise,
             previous_pose_noise: *previous_pose_noise,
             ee: *ee,
@@ -664,8 +755,13 @@ impl EnvState {
         let mut trajectory = self.trajectory.clone();
         trajectory.set_state(saved.trajectory).map_err(SnapshotError::Mismatch)?;
         let draw = EpisodeDraw::restore(robot, saved.draw)?;
-        let checks = StepChecks::new(draw.physical.as_deref().unwrap_or(robot))
-            .map_err(|e| SnapshotError::Mismatch(format!("the episode's robot: {e}")))?;
+        if !saved.faults.fits(n) {
+            return Err(SnapshotError::Mismatch(format!("its cable failures are not those of {n} cables")));
+        }
+        let body = draw.physical.as_deref().unwrap_or(robot);
+        let mut checks =
+            StepChecks::new(body).map_err(|e| SnapshotError::Mismatch(format!("the episode's robot: {e}")))?;
+        checks.apply_faults(body, &saved.faults);
         let winch = match (&self.winch, saved.winch) {
             (None, None) => None,
             (Some(template), Some((angular_speed, rest_length))) => {
@@ -683,6 +779,7 @@ impl EnvState {
             noise_rng: saved.noise_rng,
             randomize_rng: saved.randomize_rng,
             draw,
+            faults: saved.faults,
             pose_noise: saved.pose_noise,
             previous_pose_noise: saved.previous_pose_noise,
             ee: saved.ee,

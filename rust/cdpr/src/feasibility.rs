@@ -126,9 +126,14 @@ impl WrenchModel {
 
     /// The model of `robot` with required net force box `required`.
     pub fn with_required(robot: &Robot, required: ForceBox) -> Self {
-        let [t_min, t_max] = robot.tension_limits();
+        Self::with_cable_limits(robot, required, &vec![Some(robot.tension_limits()); robot.n_cables()])
+    }
+
+    /// The model of `robot` with required net force box `required` and each cable's
+    /// tension limits [T_min, T_max], N (`None`: the cable takes no part, as a broken one).
+    pub fn with_cable_limits(robot: &Robot, required: ForceBox, limits: &[Option<[f64; 2]>]) -> Self {
         let mut generators: Vec<Generator> = Vec::new();
-        for pivot in &robot.pivots {
+        for (pivot, [t_min, t_max]) in robot.pivots.iter().zip(limits).filter_map(|(p, l)| Some((p, (*l)?))) {
             match generators.iter_mut().find(|g| (g.pivot - pivot).norm() < 1e-12) {
                 Some(g) => {
                     g.mid += (t_min + t_max) / 2.0;

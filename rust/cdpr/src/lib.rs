@@ -9,7 +9,8 @@
 //!
 //! Module map: [`config`] (schema, validation) -> [`robot`] (validated geometry) ->
 //! [`kinematics`], [`actuator`], [`dynamics`] (ideal) and [`elastic`], [`statics`] ->
-//! [`trajectory`], [`reward`], [`randomize`] (per-episode physical parameters) ->
+//! [`trajectory`], [`reward`], [`randomize`] (per-episode physical parameters), [`faults`]
+//! (cable and winch failures) ->
 //! [`outputs`] (the one table of what a step reports, and its buffers) -> [`env`] (one
 //! robot) -> [`batch`] (many robots stepped in parallel) -> [`group`] (batches of different robots,
 //! each row driven by its PID or given actions, stepped in one call); [`control`] is the PID
@@ -28,6 +29,7 @@ pub mod dynamics;
 pub mod elastic;
 pub mod env;
 pub mod error;
+pub mod faults;
 pub mod feasibility;
 pub mod group;
 pub mod kinematics;

@@ -404,8 +404,15 @@ output_fields! {
     set_speed: f64, Cable, info = true;
     /// Whether the current limits changed the agent's command.
     saturated: bool, Cable, info = true;
-    /// Whether the cable is slack (zero tension) at the end of the step.
+    /// Whether the cable is slack (zero tension) at the end of the step (a broken cable is
+    /// not: it is gone, `alive` false).
     slack: bool, Cable, info = true;
+    /// Whether the cable is intact: false once it broke (docs/model.md §10).
+    alive: bool, Cable, info = true;
+    /// The cable's failure: 0 none, 1 break, 2 stuck, 3 weak (docs/model.md §10).
+    fault_kind: f64, Cable, info = true;
+    /// When the cable failed, s (-1 while it works, as `trajectory_component` is -1 for none).
+    fault_time: f64, Cable, info = true;
     /// The checks at the end of the step (model.md §8; a check switched off in the
     /// config reads false, or NaN for a number): two cables interfere.
     interference: bool, Scalar, info = true;

@@ -2,8 +2,8 @@
 //! bytes, restored into an env or batch built from the same robot and options (the
 //! binding pickles and copies envs this way; docs/scaling.md).
 //!
-//! A snapshot holds what the robot and options do not determine: the three RNG streams,
-//! the episode's draw (its physical robot as config YAML), the end effector and winches,
+//! A snapshot holds what the robot and options do not determine: the RNG streams,
+//! the episode's draw, its cable failures (its physical robot as config YAML), the end effector and winches,
 //! where the trajectory is, the histories the observations and rewards need, the
 //! episode's phase and the outputs of the last reset or step. What is built from the
 //! robot (paths, collision and wrench models, scratch) is rebuilt, not stored, so a
@@ -25,7 +25,7 @@ use crate::robot::Robot;
 pub const MAGIC: [u8; 8] = *b"marlstat";
 
 /// Version of the snapshot layout; bump it whenever a snapshot type changes.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 
 const HEADER_LEN: usize = MAGIC.len() + 8;
 

@@ -642,7 +642,8 @@ fn pid_settings(overrides: Option<&Bound<'_, PyDict>>) -> PyResult<PidConfig> {
 
 /// A PID for `robot` with the shipped settings and `overrides`, seeded `seed`.
 fn new_pid(robot: &PyRobot, overrides: Option<&Bound<'_, PyDict>>, seed: u64) -> PyResult<PidController> {
-    PidController::new(Arc::clone(&robot.inner), pid_settings(overrides)?, seed).map_err(|e| ConfigError::new_err(format!("pid: {e}")))
+    PidController::new(Arc::clone(&robot.inner), pid_settings(overrides)?, seed)
+        .map_err(|e| ConfigError::new_err(format!("pid: {e}")))
 }
 
 #[pymethods]
@@ -650,9 +651,7 @@ impl PyPidController {
     #[new]
     #[pyo3(signature = (robot, overrides=None, seed=0))]
     fn new(robot: Bound<'_, PyRobot>, overrides: Option<&Bound<'_, PyDict>>, seed: u64) -> PyResult<Self> {
-        guard(|| {
-            Self::with_config(robot, pid_settings(overrides)?, seed)
-        })
+        guard(|| Self::with_config(robot, pid_settings(overrides)?, seed))
     }
 
     fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Reduced<'py, (Py<PyRobot>, String)>> {
@@ -689,17 +688,23 @@ impl PyPidController {
     }
 
     /// Normalised actions (n,) from measured cable lengths (n,) m, winding speeds (n,)
-    /// rps and the target position (dof,) m.
+    /// rps and the target position (dof,) m; `fault_kind` (n,), the env's output, tells a
+    /// controller with `known_faults` which cables failed.
+    #[pyo3(signature = (cable_length, winding_speed, target_position, fault_kind=None))]
     fn act<'py>(
         &mut self,
         py: Python<'py>,
         cable_length: PyReadonlyArray1<'py, f64>,
         winding_speed: PyReadonlyArray1<'py, f64>,
         target_position: PyReadonlyArray1<'py, f64>,
+        fault_kind: Option<PyReadonlyArray1<'py, f64>>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         guard(|| {
             let dof = self.inner.robot().dof;
             let target = vec3_from(target_position.as_slice()?, dof, "target_position")?;
+            if let Some(kinds) = &fault_kind {
+                self.inner.set_faults(kinds.as_slice()?).map_err(control_err)?;
+            }
             self.inner
                 .act(cable_length.as_slice()?, winding_speed.as_slice()?, &target, &mut self.actions)
                 .map_err(control_err)?;
