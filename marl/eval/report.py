@@ -195,11 +195,15 @@ def _cell(runs: pd.DataFrame, bound: float) -> tuple[str, str]:
 def robustness_table(
     results: pd.DataFrame, *, trained_robot: str = "cdpr4", error_bound: float = DEFAULT_ERROR_BOUND_M
 ) -> pd.DataFrame:
-    """One row per table-5.1 condition, per controller: the mark and its numbers."""
+    """One row per table-5.1 condition (and ``cable failure`` when the results hold
+    failures), per controller: the mark and its numbers."""
     trained = Robot(trained_robot)
     controllers = list(dict.fromkeys(results["controller"]))
     rows = []
-    for row in ROWS:
+    # The failure row only for results with failures (`marl evaluate --fault`): the
+    # thesis's table and `marl transfer` have none.
+    has_faults = bool((results["fault"] != NO_FAULT).any())
+    for row in (r for r in ROWS if has_faults or not r.fault):
         selected = results[row.select(results, trained)]
         entry = {"condition": row.label, "runs": row.how}
         for controller in controllers:
