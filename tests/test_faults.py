@@ -187,3 +187,19 @@ def test_evaluate_and_report_cable_failures(tmp_path, capsys):
     # A bad condition names its bad part, before anything runs.
     assert main(["evaluate", "--fault", "cable_3:break@x", "--out", str(tmp_path / "bad"), "--quiet"]) == 2
     assert "the time 'x'" in capsys.readouterr().err
+
+
+def test_the_fault_table_of_results_md_is_what_its_command_prints():
+    import importlib.util
+    import shlex
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    text = (root / "docs" / "results.md").read_text()
+    (line,) = [line for line in text.splitlines() if line.startswith("python scripts/fault_table.py ")]
+    spec = importlib.util.spec_from_file_location("fault_table", root / "scripts" / "fault_table.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    start = text.index("\n|", text.index(line)) + 1
+    end = text.find("\n\n", start)
+    assert text[start:end].strip() == script.fault_table([str(root / f) for f in shlex.split(line)[2:]])

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from marl.eval.faults import NO_FAULT, fault_id
 from marl.eval.metrics import METRIC_COLUMNS, summarize_run
 from marl.eval.plots import overlay_figure, violin_figure
 from marl.eval.records import Run
@@ -83,13 +84,13 @@ def _plot_groups(runs: Sequence[Run]) -> dict[tuple, list[Run]]:
     """Runs by what one picture shows: a condition but for its trajectory and seed."""
     groups: dict[tuple, list[Run]] = {}
     for run in runs:
-        groups.setdefault((run.robot, run.mass_kg, run.dynamics, run.pose_noise_m, run.anchor_error_m), []).append(run)
+        groups.setdefault((run.robot, run.mass_kg, run.dynamics, run.pose_noise_m, run.anchor_error_m, run.fault), []).append(run)
     return groups
 
 
 def _group_name(key: tuple) -> str:
-    robot, mass, dynamics, noise, anchors = key
-    return f"{robot}_m{mass:g}_{dynamics}_pn{noise:g}" + (f"_ae{anchors:g}" if anchors else "")
+    robot, mass, dynamics, noise, anchors, fault = key
+    return f"{robot}_m{mass:g}_{dynamics}_pn{noise:g}" + (f"_ae{anchors:g}" if anchors else "") + fault_id(fault)
 
 
 def write_artifacts(evaluation: Evaluation, out: Path, *, plots: bool = True, step_records: bool = True) -> Path:
@@ -129,10 +130,12 @@ def write_artifacts(evaluation: Evaluation, out: Path, *, plots: bool = True, st
         for key, runs in _plot_groups(evaluation.runs).items():
             if not any(r.tracking_error.size for r in runs):
                 continue
-            robot, mass, dynamics, noise, anchors = key
+            robot, mass, dynamics, noise, anchors, fault = key
             label = f"{robot}, m = {mass:g} kg, {dynamics}, pose noise {noise:g} m, seeds {seeds}"
             if anchors:
                 label += f", anchors off by up to {anchors:g} m"
+            if fault != NO_FAULT:
+                label += f", failure {fault}"
             selection = comparisons
             if len(comparisons):
                 selection = comparisons[
@@ -141,6 +144,7 @@ def write_artifacts(evaluation: Evaluation, out: Path, *, plots: bool = True, st
                     & (comparisons["dynamics"] == dynamics)
                     & (comparisons["pose_noise_m"] == noise)
                     & (comparisons["anchor_error_m"] == anchors)
+                    & (comparisons["fault"] == fault)
                 ]
             name = _group_name(key)
             pictures.append(violin_figure(runs, selection, label, plots_dir / f"violin_{name}.png"))
@@ -154,7 +158,7 @@ def _summary_markdown(
     evaluation: Evaluation, summary: pd.DataFrame, comparisons: pd.DataFrame, pictures: list[Path], out: Path
 ) -> str:
     config = evaluation.config
-    condition = ["controller", "robot", "trajectory", "j_max", "mass_kg", "dynamics", "pose_noise_m", "anchor_error_m", "seed", "status"]
+    condition = ["controller", "robot", "trajectory", "j_max", "mass_kg", "dynamics", "pose_noise_m", "anchor_error_m", "fault", "seed", "status"]
     metrics = [c for c in METRIC_COLUMNS if c in summary.columns]
     lines = [
         "# Evaluation summary",

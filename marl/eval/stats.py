@@ -29,7 +29,7 @@ from marl.eval.records import Run
 __all__ = ["ERROR_STATISTICS", "GROUP_KEYS", "MARK_LEGEND", "compare_to_baseline", "error_statistics", "mark", "side_by_side"]
 
 #: The columns that define one evaluation condition (seeds are pooled).
-GROUP_KEYS = ("robot", "trajectory", "j_max", "mass_kg", "dynamics", "pose_noise_m", "anchor_error_m")
+GROUP_KEYS = ("robot", "trajectory", "j_max", "mass_kg", "dynamics", "pose_noise_m", "anchor_error_m", "fault")
 
 _LEVELS = ((0.001, "***"), (0.01, "**"), (0.05, "*"))
 
