@@ -3,11 +3,12 @@
 - :mod:`marl.eval.controllers`: one interface (``reset(robot)`` / ``act(batch)``) for the
   PID baseline, shared actuator-level and centralised torch policies, and any callable;
 - :mod:`marl.eval.harness`: :func:`evaluate` / :func:`run_evaluation` run every controller
-  on every combination of robot, mass, dynamics, trajectory, pose-estimation error and
-  seed, through the core;
+  on every combination of robot, mass, dynamics, trajectory, pose-estimation error,
+  cable failure and seed, through the core;
 - :mod:`marl.eval.metrics`, :mod:`marl.eval.stats`, :mod:`marl.eval.plots`: the metrics,
   the Mann-Whitney tests against the PID, the pictures;
 - :mod:`marl.eval.records`: :class:`Run`, one controller on one condition;
+- :mod:`marl.eval.faults`: cable-failure conditions (``cable_3:break@2.0``, docs/faults.md);
 - :mod:`marl.eval.artifacts`: :class:`Evaluation` (the runs and their settings) and the
   files it writes;
 - :mod:`marl.eval.report`: the robustness table (thesis table 5.1) from written results.

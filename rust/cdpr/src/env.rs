@@ -18,9 +18,9 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 
-use crate::actuator::{current, saturate};
+use crate::actuator::{current, saturate, Saturated};
 use crate::checks::{CheckReport, StepChecks};
-use crate::config::DynamicsModel;
+use crate::config::{DynamicsModel, MotorConfig};
 use crate::dynamics::{integrate_ideal_with, winding_speeds, EeState};
 use crate::elastic::{self, integrate_elastic_with, WinchState};
 use crate::error::{ConfigError, EnvError};
@@ -390,17 +390,16 @@ impl EnvState {
             self.fail(body, &due);
         }
         let motor = &body.config.motor;
-        let mut weak_motor = motor.clone();
         // self.winding holds the measured winding speeds of time t (from measure()).
         for (k, &action) in actions.iter().enumerate() {
             let a = action.into().clamp(-1.0, 1.0);
             let condition = self.faults.condition()[k];
             let sat = match condition {
                 // Nothing to drive: the agent has left.
-                CableCondition::Broken => crate::actuator::Saturated { requested: 0.0, applied: 0.0, saturated: false },
+                CableCondition::Broken => Saturated { requested: 0.0, applied: 0.0, saturated: false },
                 CableCondition::Weak { .. } => {
-                    weak_motor.current_limits = self.faults.current_limits(body, k);
-                    saturate(&weak_motor, a, self.winding[k])
+                    let weak = MotorConfig { current_limits: self.faults.current_limits(body, k), ..motor.clone() };
+                    saturate(&weak, a, self.winding[k])
                 }
                 _ => saturate(motor, a, self.winding[k]),
             };

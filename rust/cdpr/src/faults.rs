@@ -111,6 +111,9 @@ impl FaultState {
     /// now removed from the plan. A cable that already failed keeps its first failure.
     pub fn due(&mut self, step: usize) -> Vec<Fault> {
         let due = self.pending.iter().take_while(|f| f.step <= step).count();
+        if due == 0 {
+            return Vec::new(); // the step of (almost) every step: nothing allocated
+        }
         let mut seen = vec![false; self.condition.len()];
         let mut faults: Vec<Fault> = self.pending.drain(..due).collect();
         faults.retain(|f| {
