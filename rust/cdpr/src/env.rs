@@ -754,8 +754,8 @@ impl EnvState {
         let mut trajectory = self.trajectory.clone();
         trajectory.set_state(saved.trajectory).map_err(SnapshotError::Mismatch)?;
         let draw = EpisodeDraw::restore(robot, saved.draw)?;
-        if !saved.faults.fits(n) {
-            return Err(SnapshotError::Mismatch(format!("its cable failures are not those of {n} cables")));
+        if !saved.faults.fits(robot) {
+            return Err(SnapshotError::Corrupted(format!("its cable failures do not fit a robot of {n} cables")));
         }
         let body = draw.physical.as_deref().unwrap_or(robot);
         let mut checks =

@@ -187,11 +187,19 @@ impl FaultState {
         time.copy_from_slice(&self.failure_time);
     }
 
-    /// Whether `self` (from a snapshot) fits a robot of `n_cables` cables.
-    pub(crate) fn fits(&self, n_cables: usize) -> bool {
-        self.condition.len() == n_cables
-            && self.failure_time.len() == n_cables
-            && self.failure_step.len() == n_cables
-            && self.pending.iter().all(|f| f.cable < n_cables)
+    /// Whether `self` (from a snapshot) fits `robot`: one entry per cable, planned cables
+    /// that exist, finite stuck lengths, and weak factors (in effect or planned) that leave
+    /// the upper current limit above the lower (what validation ensures for a config).
+    pub(crate) fn fits(&self, robot: &Robot) -> bool {
+        let n = robot.n_cables();
+        let [lo, hi] = robot.config.motor.current_limits;
+        let weak_ok = |factor: f64| hi * factor > lo; // false for NaN too
+        [self.condition.len(), self.failure_time.len(), self.failure_step.len()].iter().all(|len| *len == n)
+            && self.pending.iter().all(|f| f.cable < n && (f.kind != FaultKind::Weak || weak_ok(f.factor)))
+            && self.condition.iter().all(|c| match c {
+                CableCondition::Stuck { rest_length } => rest_length.is_finite(),
+                CableCondition::Weak { factor } => weak_ok(*factor),
+                _ => true,
+            })
     }
 }
