@@ -77,17 +77,23 @@ impl PyPidController {
     }
 
     /// Normalised actions (n,) from measured cable lengths (n,) m, winding speeds (n,)
-    /// rps and the target position (dof,) m.
+    /// rps and the target position (dof,) m; `fault_kind` (n,), the env's output, tells a
+    /// controller with `known_faults` which cables failed.
+    #[pyo3(signature = (cable_length, winding_speed, target_position, fault_kind=None))]
     fn act<'py>(
         &mut self,
         py: Python<'py>,
         cable_length: PyReadonlyArray1<'py, f64>,
         winding_speed: PyReadonlyArray1<'py, f64>,
         target_position: PyReadonlyArray1<'py, f64>,
+        fault_kind: Option<PyReadonlyArray1<'py, f64>>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         guard(|| {
             let dof = self.inner.robot().dof;
             let target = vec3_from(target_position.as_slice()?, dof, "target_position")?;
+            if let Some(kinds) = &fault_kind {
+                self.inner.set_faults(kinds.as_slice()?).map_err(control_err)?;
+            }
             self.inner
                 .act(cable_length.as_slice()?, winding_speed.as_slice()?, &target, &mut self.actions)
                 .map_err(control_err)?;
