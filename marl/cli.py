@@ -30,7 +30,12 @@ trains a policy with torchrl (:mod:`marl.train`), and
 
     marl transfer --policy runs/NAME/best.pt --robots cdpr4 cdpr8 cdpr8_crossed cdpr12 --out transfer/
 
-runs it unchanged on other robots next to the PID and writes the transfer report.
+runs it unchanged on other robots next to the PID and writes the transfer report;
+
+    marl sweep configs/sweeps/seeds.yaml [--out sweeps/NAME] [--set KEY=VALUE ...]
+        [--ray-address auto|ray://HOST:PORT] [--resume]
+
+trains a grid or a search of runs with Ray Tune (:mod:`marl.train.sweep`, the ``ray`` extra).
 """
 
 from __future__ import annotations
@@ -44,6 +49,7 @@ from pathlib import Path
 
 import marl
 from marl.rollout import CableLengthController, draw_last_frame, rollout
+from marl.train.ray_backend import MissingExtraError
 
 __all__ = ["main"]
 
@@ -147,7 +153,7 @@ def _train_command(args: argparse.Namespace) -> int:
         overrides = deep_merge(overrides, {"env_overrides": {"observation": {"layout": args.observation}}})
     config = load_config(args.algo, args.preset, overrides)
     out = Path(args.out or f"runs/{args.algo}_{args.preset}_{args.policy}_{args.robot}_{args.reward_mode}_s{args.seed}")
-    result = train(config, out, resume=args.resume, progress=not args.quiet)
+    result = train(config, out, resume=args.resume, progress=not args.quiet, ray_address=args.ray_address)
     best = f"{result.best_validation_error_m:.4f} m"
     if result.best_validation_terminated:
         best += " (every validation ended the path early)"
@@ -155,6 +161,19 @@ def _train_command(args: argparse.Namespace) -> int:
         f"\n{result.frames} frames in {result.wall_s:.0f} s ({result.iterations} iterations); "
         f"best validation mean error: {best}\nRun written to {out}/ (best.pt, final.pt, metrics.csv, tb/)"
     )
+    return 0
+
+
+def _sweep_command(args: argparse.Namespace) -> int:
+    _torch_quiet_threads()
+    from marl.train.config import parse_pairs
+    from marl.train.sweep import load_sweep, run_sweep
+
+    sweep = load_sweep(args.file, dict(parse_pairs(args.set)))
+    out = Path(args.out or f"sweeps/{Path(args.file).stem}")
+    result = run_sweep(sweep, out, resume=args.resume, ray_address=args.ray_address, verbose=0 if args.quiet else 1)
+    print(result.table_md.read_text())
+    print(f"{len(result.rows)} trials; table written to {result.table_csv} and {result.table_md}, runs under {out}/runs/")
     return 0
 
 
@@ -210,15 +229,32 @@ def _add_train_parsers(commands) -> None:
     tr.add_argument(
         "--collector", choices=COLLECTORS, default=None,
         help="direct: the env batch stepped in this process; process: --workers processes, each with its share of "
-        "num_envs (default: the preset's, direct)",
+        "num_envs; ray: --workers Ray actors, the same way (needs the ray extra; default: the preset's, direct)",
     )
-    tr.add_argument("--workers", type=int, default=None, help="collection processes of --collector process (default 2 with it, else 1)")
+    tr.add_argument("--workers", type=int, default=None, help="collection processes or actors of --collector process|ray (default 2 with them, else 1)")
+    tr.add_argument(
+        "--ray-address", default=None, metavar="auto|ray://HOST:PORT",
+        help="Ray cluster of --collector ray: auto joins the one `ray start` runs on this machine, ray://HOST:PORT a "
+        "remote head (default: a local Ray instance with this machine's cores)",
+    )
     tr.add_argument("--out", default=None, help="run folder (default runs/<algo>_<preset>_<policy>_<robot>_<reward>_s<seed>)")
     # extend: a repeated --set adds to the earlier ones instead of replacing them.
     tr.add_argument("--set", nargs="*", action="extend", default=[], metavar="KEY=VALUE", help="override any training setting, e.g. actor_lr=1e-4 env_overrides.mass=1.45; may be repeated (default: none)")
     tr.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint (default: a new run)")
     tr.add_argument("--quiet", action="store_true", help="no progress bar (default: shown)")
     tr.set_defaults(run=_train_command)
+
+    sw = commands.add_parser("sweep", help="train a grid or a search of runs with Ray Tune (needs the ray extra)")
+    sw.add_argument("file", help="sweep file, e.g. configs/sweeps/seeds.yaml (format: marl/train/sweep.py)")
+    sw.add_argument("--out", default=None, help="sweep folder: runs/, results.csv, results.md, tune/ (default sweeps/<file name>)")
+    sw.add_argument("--set", nargs="*", action="extend", default=[], metavar="KEY=VALUE", help="fixed overrides added to the file's set:, as marl train --set (default: none)")
+    sw.add_argument(
+        "--ray-address", default=None, metavar="auto|ray://HOST:PORT",
+        help="Ray cluster to run the trials on (default: a local Ray instance with this machine's cores)",
+    )
+    sw.add_argument("--resume", action="store_true", help="continue the interrupted sweep in --out (default: a new sweep)")
+    sw.add_argument("--quiet", action="store_true", help="no Tune progress table (default: shown)")
+    sw.set_defaults(run=_sweep_command)
 
     tf = commands.add_parser("transfer", help="run a trained policy unchanged on other robots, next to the PID, and write the report")
     tf.add_argument("--policy", "--policies", nargs="+", required=True, metavar="CHECKPOINT", help="one or more checkpoints written by marl train (best.pt), trained on the same robot; NAME=PATH labels one NAME in the tables and pictures (default: the file name, or the algorithm and preset for best.pt/final.pt)")
@@ -333,8 +369,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return args.run(args)
     # User errors: bad settings or values, missing, unreadable or foreign files, an
-    # existing run folder. One line naming the culprit; --debug shows the traceback.
-    except (marl.ConfigError, marl.EnvStateError, ValueError, OSError) as error:
+    # existing run folder, a missing optional extra. One line naming the culprit; --debug shows the traceback.
+    except (marl.ConfigError, marl.EnvStateError, ValueError, OSError, MissingExtraError) as error:
         if args.debug:
             raise
         print(f"marl {args.command}: error: {error}", file=sys.stderr)

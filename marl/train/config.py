@@ -20,14 +20,15 @@ import yaml
 from marl import _core
 from marl._util import deep_merge
 
-__all__ = ["ALGORITHMS", "COLLECTORS", "CONFIG_DIR", "PRESETS", "TrainConfig", "load_config", "parse_overrides"]
+__all__ = ["ALGORITHMS", "COLLECTORS", "CONFIG_DIR", "PRESETS", "TrainConfig", "load_config", "nest_overrides", "parse_overrides", "parse_pairs"]
 
 ALGORITHMS = ("ddpg", "td3", "sac", "ppo")
 PRESETS = ("thesis", "fast", "robust", "smoke")
 POLICIES = ("actuator", "central")
 #: How frames are collected: ``direct``, the batch stepped in the training process;
-#: ``process``, ``workers`` processes each stepping its share of the envs (docs/training.md).
-COLLECTORS = ("direct", "process")
+#: ``process``, ``workers`` processes each stepping its share of the envs; ``ray``, the same
+#: shares in ``workers`` Ray actors, on this machine or a cluster (docs/scaling.md).
+COLLECTORS = ("direct", "process", "ray")
 #: Defaults of `marl transfer` (kept here: importing them must not import torch).
 TRANSFER_ROBOTS = ("cdpr4", "cdpr8", "cdpr8_crossed", "cdpr12")
 TRANSFER_MASSES = (0.5, 1.45, 2.0)
@@ -68,7 +69,8 @@ class TrainConfig:
     frames_per_batch: int = 2048
     total_frames: int = 1_000_000
     #: :data:`COLLECTORS`; ``process`` splits the ``num_envs`` envs over ``workers``
-    #: processes (torchrl's MultiSyncCollector), each a batch of ``num_envs / workers``.
+    #: processes (torchrl's MultiSyncCollector), each a batch of ``num_envs / workers``;
+    #: ``ray`` over ``workers`` Ray actors (torchrl's RayCollector), the same way.
     collector: str = "direct"
     workers: int = 1
     # -- networks --
@@ -157,7 +159,7 @@ class TrainConfig:
         if isinstance(self.workers, bool) or not isinstance(self.workers, int) or self.workers < 1:
             raise ValueError(f"workers: must be a positive integer, got {self.workers!r}")
         if self.collector == "direct" and self.workers != 1:
-            raise ValueError(f"workers: the direct collector runs in this process (workers 1), got {self.workers}; use collector: process")
+            raise ValueError(f"workers: the direct collector runs in this process (workers 1), got {self.workers}; use collector: process or ray")
         if self.num_envs % self.workers:
             raise ValueError(f"num_envs ({self.num_envs}) must be a multiple of workers ({self.workers}): each worker steps an equal share")
         if self.frames_per_batch % self.num_envs:
@@ -197,21 +199,36 @@ def _number_or_yaml(raw: str) -> Any:
 def parse_overrides(pairs: list[str]) -> dict[str, Any]:
     """``["actor_lr=1e-4", "env_overrides.reward.alpha=[1, 0, 0, 0]"]`` -> a nested dict;
     values are read as YAML (numbers, lists, booleans, null)."""
-    overrides: dict[str, Any] = {}
+    return nest_overrides(parse_pairs(pairs))
+
+
+def parse_pairs(pairs: list[str]) -> list[tuple[str, Any]]:
+    """``["env_overrides.reward.alpha=[1, 0, 0, 0]"]`` -> ``[("env_overrides.reward.alpha", [1, 0, 0, 0])]``."""
+    values: list[tuple[str, Any]] = []
     for pair in pairs:
         key, sep, raw = pair.partition("=")
         if not sep or not key:
             raise ValueError(f"override {pair!r} must look like key=value")
         try:
-            value = _number_or_yaml(raw)
+            values.append((key, _number_or_yaml(raw)))
         except yaml.YAMLError as error:
             raise ValueError(f"override {pair!r}: cannot read the value: {error}") from error
+    return values
+
+
+def nest_overrides(values: list[tuple[str, Any]]) -> dict[str, Any]:
+    """``[("env_overrides.reward.alpha", [1, 0, 0, 0])]`` -> a nested dict: dotted keys
+    reach into mappings, as with ``--set`` (``marl sweep`` files name their keys so)."""
+    overrides: dict[str, Any] = {}
+    for key, value in values:
+        if not isinstance(key, str) or not key or "" in key.split("."):
+            raise ValueError(f"override key {key!r} must be a setting name, dotted to reach into a mapping")
         target = overrides
         *parents, leaf = key.split(".")
         for part in parents:
             target = target.setdefault(part, {})
             if not isinstance(target, dict):
-                raise ValueError(f"override {pair!r}: {part} is already set to a value")
+                raise ValueError(f"override {key}={value!r}: {part} is already set to a value")
         target[leaf] = value
     return overrides
 

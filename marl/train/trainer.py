@@ -79,6 +79,9 @@ class TrainResult:
     best_validation_terminated: bool
     best_checkpoint: Path | None
     final_checkpoint: Path
+    #: The final policy's validation (mean error, and whether it ended the path early).
+    final_validation_error_m: float
+    final_validation_terminated: bool
 
 
 def make_training_env(config: TrainConfig, worker: bool = False) -> TransformedEnv:
@@ -99,24 +102,66 @@ def make_training_env(config: TrainConfig, worker: bool = False) -> TransformedE
     return TransformedEnv(env, RewardSum(in_keys=[(GROUP, "reward")], out_keys=[_EPISODE_RETURN]))
 
 
-def make_collector(config: TrainConfig, env: TransformedEnv, policy: Any, total_frames: int, init_random_frames: int | None):
+def make_collector(
+    config: TrainConfig, env: TransformedEnv, policy: Any, total_frames: int, init_random_frames: int | None,
+    ray_address: str | None = None,
+):
     """torchrl's collector for ``config.collector``: ``direct`` steps ``env``; ``process``
-    starts ``config.workers`` processes, each with its share of the envs, seeded from
-    ``config.seed`` in worker order (a run is reproducible for a seed and worker count),
-    and returns their frames concatenated along the env dimension."""
-    common = dict(
-        frames_per_batch=config.frames_per_batch,
-        total_frames=total_frames,
-        init_random_frames=init_random_frames,
-        auto_register_policy_transforms=False,
-    )
+    starts ``config.workers`` processes and ``ray`` as many Ray actors (joining the cluster
+    at ``ray_address``, else a local instance), each with its share of the envs, seeded
+    from ``config.seed`` in worker order (a run is reproducible for a seed and worker
+    count); both return their frames concatenated along the env dimension, in worker
+    order. ``init_random_frames`` counts the frames of all workers together."""
+    common = dict(frames_per_batch=config.frames_per_batch, total_frames=total_frames)
     if config.collector == "direct":
-        return Collector(env, policy, **common)
-    collector = MultiSyncCollector(
-        [functools.partial(make_training_env, config, True)] * config.workers, policy, cat_results=0, use_buffers=True, **common
-    )
+        return Collector(env, policy, init_random_frames=init_random_frames, auto_register_policy_transforms=False, **common)
+    worker_env = functools.partial(make_training_env, config, True)
+    if config.collector == "process":
+        # Each worker counts its own frames against init_random_frames.
+        warmup = None if init_random_frames is None else -(-init_random_frames // config.workers)
+        collector = MultiSyncCollector(
+            [worker_env] * config.workers, policy, cat_results=0, use_buffers=True, init_random_frames=warmup,
+            auto_register_policy_transforms=False, **common,
+        )
+    else:
+        from marl.train.ray_backend import WORKER_RESOURCES, init_options
+        from torchrl.collectors.distributed import RayCollector
+
+        collector = RayCollector(
+            [worker_env] * config.workers,
+            policy,
+            collector_class=_SeededCollector,
+            collector_kwargs={"auto_register_policy_transforms": False},
+            sync=True,  # one batch from every worker per iteration, in worker order
+            ray_init_config=init_options(ray_address),
+            remote_configs=dict(WORKER_RESOURCES),
+            init_random_frames=init_random_frames or 0,  # split over the workers by RayCollector
+            postproc=_workers_to_envs,
+            **common,
+        )
+        collector.update_policy_weights_()  # connects the weight sync: the actors start from these weights
     collector.set_seed(config.seed)
     return collector
+
+
+class _SeededCollector(Collector):
+    """torchrl's single-process collector, whose ``set_seed`` does what a worker process of
+    ``MultiSyncCollector`` does when seeded: it also seeds torch and numpy (a Ray actor's
+    exploration noise then depends on the run's seed only, not on what its process ran
+    before) and resets its envs, so that they start from this seed (RayCollector does not
+    reset them; each worker's envs would otherwise start from the run's seed, all alike)."""
+
+    def set_seed(self, seed: int, static_seed: bool = False) -> int:
+        out = super().set_seed(seed, static_seed=static_seed)
+        torch.manual_seed(seed)
+        np.random.seed(seed % 2**32)
+        self.reset()
+        return out
+
+
+def _workers_to_envs(batch: Any) -> Any:
+    """RayCollector stacks its workers' [envs, time] batches; the learner takes [envs, time]."""
+    return batch.flatten(0, 1)
 
 
 def validate_policy(module: torch.nn.Module, config: TrainConfig) -> dict[str, Any]:
@@ -289,14 +334,24 @@ def _best_score(path: Path) -> float:
     return float(validation.get("score", math.inf))
 
 
-def train(config: TrainConfig, out: str | os.PathLike[str], *, resume: bool = False, progress: bool = True) -> TrainResult:
-    """Train ``config`` into the folder ``out`` (see the module docs for its contents).
+def train(
+    config: TrainConfig, out: str | os.PathLike[str], *, resume: bool = False, progress: bool = True,
+    ray_address: str | None = None,
+) -> TrainResult:
+    """Train ``config`` into the folder ``out`` (see the module docs for its contents);
+    ``ray_address``: the Ray cluster of ``collector: ray`` (default: a local instance).
 
     Raises:
         FileExistsError: ``out`` already holds a run and ``resume`` is False.
         FileNotFoundError: ``resume`` is True but ``out`` has no resumable state.
     """
     config.validate()
+    if ray_address is not None and config.collector != "ray":
+        raise ValueError(f"ray_address: only collector: ray runs on a Ray cluster (collector is {config.collector!r})")
+    if config.collector == "ray":
+        from marl.train.ray_backend import require_ray
+
+        require_ray("--collector ray")  # before anything is written
     out = Path(out)
     saved_state = _resume_state(out)
     if resume and saved_state is None:
@@ -345,7 +400,7 @@ def train(config: TrainConfig, out: str | os.PathLike[str], *, resume: bool = Fa
             warmup = config.warmup_frames if algorithm.off_policy and counters["frames"] == 0 else 0
             # Whole batches (the collector would round up anyway, with a warning).
             collected = -(-remaining // config.frames_per_batch) * config.frames_per_batch
-            collector = make_collector(config, env, algorithm.collection_policy, collected, warmup or None)
+            collector = make_collector(config, env, algorithm.collection_policy, collected, warmup or None, ray_address)
             bar = tqdm(
                 total=counters["frames"] + collected, initial=counters["frames"], unit="frame", unit_scale=True,
                 desc=f"train {config.algo}", disable=not progress, file=sys.stderr,
@@ -401,4 +456,6 @@ def train(config: TrainConfig, out: str | os.PathLike[str], *, resume: bool = Fa
         best_validation_terminated=counters["best_score"] >= _TERMINATION_RANK,
         best_checkpoint=best_path,
         final_checkpoint=final_path,
+        final_validation_error_m=final_validation["error_mean_m"],
+        final_validation_terminated=final_validation["terminated"],
     )
