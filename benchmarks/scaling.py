@@ -61,6 +61,12 @@ def collection(args, collector: str, workers: int) -> dict[str, float]:
     env = make_training_env(config)
     algorithm = make_algorithm(config, env.base_env)
     policy = algorithm.collection_policy
+    # One worker's share stepped here, single-threaded as in a worker: the no-communication
+    # time (first, while no worker of an earlier case is still exiting).
+    share = Collector(make_training_env(config, worker=collector != "direct"), policy,
+                      frames_per_batch=config.frames_per_batch // workers, total_frames=-1,
+                      auto_register_policy_transforms=False)
+    share_time = statistics.median(batch_times(share, args.batches))
     run = make_collector(config, env, policy, config.total_frames, None)
     update_times = []
 
@@ -70,11 +76,6 @@ def collection(args, collector: str, workers: int) -> dict[str, float]:
         update_times.append(time.perf_counter() - start)
 
     batch = statistics.median(batch_times(run, args.batches, update))
-    # One worker's share stepped here, single-threaded as in a worker: the no-communication time.
-    share = Collector(make_training_env(config, worker=collector != "direct"), policy,
-                      frames_per_batch=config.frames_per_batch // workers, total_frames=-1,
-                      auto_register_policy_transforms=False)
-    share_time = statistics.median(batch_times(share, args.batches))
     return {"collect_fps": config.frames_per_batch / batch, "batch_s": batch, "share_s": share_time,
             "update_ms": 1e3 * statistics.median(update_times)}
 

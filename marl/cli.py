@@ -174,6 +174,10 @@ def _sweep_command(args: argparse.Namespace) -> int:
     result = run_sweep(sweep, out, resume=args.resume, ray_address=args.ray_address, verbose=0 if args.quiet else 1)
     print(result.table_md.read_text())
     print(f"{len(result.rows)} trials; table written to {result.table_csv} and {result.table_md}, runs under {out}/runs/")
+    unfinished = [row["trial"] for row in result.rows if row["status"] != "done"]
+    if unfinished:
+        print(f"marl sweep: trials {', '.join(unfinished)} did not finish; rerun with --resume to continue them", file=sys.stderr)
+        return 1
     return 0
 
 

@@ -164,6 +164,9 @@ def test_user_errors_are_one_line_without_traceback(tmp_path, capsys):
         ["workspace", "--robot", "cdpr4", "cdpr5"],
         ["workspace", "--robot", "cdpr4", "--resolution", "-1"],
         ["rollout", "--robots", "cdpr5"],
+        ["sweep", "configs/sweeps/none.yaml"],
+        ["sweep", "README.md"],
+        ["sweep", "configs/sweeps/seeds.yaml", "--set", "grid=3"],
     ],
     ids=lambda argv: " ".join(argv[:3]),
 )

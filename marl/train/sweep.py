@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import csv
 import itertools
+import json
 import re
 import shutil
 from dataclasses import dataclass, field
@@ -78,7 +79,12 @@ def load_sweep(path: str | Path, extra: dict[str, Any] | None = None) -> Sweep:
     """Read and check a sweep file; ``extra``: fixed overrides added to its ``set``
     (``marl sweep --set``). Raises ValueError naming the key or value at fault."""
     path = Path(path)
-    document = yaml.safe_load(path.read_text()) or {}
+    try:
+        document = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as error:
+        mark = getattr(error, "problem_mark", None)  # one line, not PyYAML's excerpt of the file
+        where = f" at line {mark.line + 1}" if mark else ""
+        raise ValueError(f"{path}: not a YAML sweep file ({getattr(error, 'problem', error)}{where})") from error
     if not isinstance(document, dict):
         raise ValueError(f"{path}: a sweep file is a mapping of {', '.join(sorted(_KEYS))}")
     unknown = sorted(set(document) - _KEYS)
@@ -137,7 +143,7 @@ class SweepResult:
 
 def _run_name(trial_id: str, params: dict[str, Any]) -> str:
     """``00003_seed=3``: Tune's trial number (stable when a sweep resumes) and its values."""
-    values = ",".join(f"{key}={yaml.safe_dump(value, default_flow_style=True).strip()}" for key, value in params.items())
+    values = ",".join(f"{key}={json.dumps(value)}" for key, value in params.items())
     return re.sub(r"[^A-Za-z0-9._=,+-]+", "_", f"{trial_id.rsplit('_', 1)[-1]}_{values}").strip("_")[:200]
 
 
@@ -167,7 +173,7 @@ def _trainable(params: dict[str, Any], sweep: Sweep, runs: Path) -> None:
     from ray import tune
 
     trial_id = tune.get_context().get_trial_id()
-    tune.report({"trial": trial_id.rsplit("_", 1)[-1], **run_trial(sweep, params, runs / _run_name(trial_id, params))})
+    tune.report(run_trial(sweep, params, runs / _run_name(trial_id, params)))
 
 
 def _param_space(sweep: Sweep) -> dict[str, Any]:
@@ -225,10 +231,13 @@ def run_sweep(
     grid = tuner.fit()
     rows = []
     for result in grid:
-        # A trial that failed reported nothing: its Tune folder names it.
-        row = {"trial": result.metrics.get("trial", Path(result.path).name), **{key: result.config.get(key) for key in sweep.keys}}
+        # Tune's trial folder (``_trainable_ID_NUMBER_...``) names trials that reported nothing.
+        number = re.search(r"_[0-9a-f]+_(\d+)_", Path(result.path).name)
+        row = {"trial": number.group(1) if number else Path(result.path).name, **{key: result.config.get(key) for key in sweep.keys}}
         if result.error is not None:
             row.update(status=f"error: {type(result.error).__name__}")
+        elif "final_val_error_m" not in result.metrics:
+            row.update(status="unfinished")  # the sweep was interrupted: --resume runs it
         else:
             row.update(status="done", **{k: result.metrics[k] for k in _COLUMNS if k in result.metrics})
         rows.append(row)
@@ -249,6 +258,6 @@ def _write_table(out: Path, rows: list[dict[str, Any]], keys: list[str]) -> Swee
         writer.writerows({c: row.get(c, "") for c in columns} for row in rows)
     frame = pd.DataFrame([{c: row.get(c) for c in columns} for row in rows], columns=columns)
     if keys:
-        frame[keys] = frame[keys].map(lambda v: yaml.safe_dump(v, default_flow_style=True).strip())
+        frame[keys] = frame[keys].map(json.dumps)
     atomic_write_text(table_md, markdown_table(frame) + "\n")
     return SweepResult(out=out, rows=rows, table_csv=table_csv, table_md=table_md)

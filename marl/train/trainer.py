@@ -158,6 +158,10 @@ class _SeededCollector(Collector):
         self.reset()
         return out
 
+    def __repr__(self) -> str:
+        # Ray prefixes an actor's log lines with its repr: torchrl's spans dozens of lines.
+        return f"collection worker {self.worker_idx}"
+
 
 def _workers_to_envs(batch: Any) -> Any:
     """RayCollector stacks its workers' [envs, time] batches; the learner takes [envs, time]."""
