@@ -218,8 +218,8 @@ def test_configuration_errors_name_the_setting():
         load_config("td3", "fast", {"policy_delay": 0})
     with pytest.raises(ValueError, match="target_noise: must be >= 0"):
         load_config("td3", "fast", {"target_noise": -0.1})
-    with pytest.raises(ValueError, match="collector: choose one of direct, process"):
-        load_config("ppo", "smoke", {"collector": "ray"})
+    with pytest.raises(ValueError, match="collector: choose one of direct, process, ray, got 'mpi'"):
+        load_config("ppo", "smoke", {"collector": "mpi"})
     with pytest.raises(ValueError, match="workers: the direct collector"):
         load_config("ppo", "smoke", {"workers": 2})
     with pytest.raises(ValueError, match=r"num_envs \(16\) must be a multiple of workers \(3\)"):

@@ -38,10 +38,12 @@ def require_ray(what: str) -> Any:
 def init_options(address: str | None) -> dict[str, Any]:
     """``ray.init``'s arguments: join the cluster at ``address`` (``auto``: the one that
     ``ray start`` runs on this machine; ``ray://HOST:PORT``: a remote head through Ray
-    Client), or without one start a local instance with this machine's cores and no GPU."""
+    Client), or without one start a local instance with this machine's cores and no GPU
+    (``local``: even where ``ray start`` runs here or ``RAY_ADDRESS`` is set, which Ray
+    would join otherwise)."""
     if address:
         return {"address": address}
-    return {"num_cpus": os.cpu_count(), "num_gpus": 0, "include_dashboard": False}
+    return {"address": "local", "num_cpus": os.cpu_count(), "num_gpus": 0, "include_dashboard": False}
 
 
 def connect(address: str | None) -> Any:
