@@ -25,9 +25,10 @@ def metrics(run):
 
 @pytest.fixture(scope="module")
 def local_ray():
-    """One local Ray instance of 2 CPUs (no GPU, no dashboard) for the module's tests."""
+    """A local Ray instance of 2 CPUs of its own (no GPU, no dashboard) for the module's
+    tests (address local: never one that another process on this machine started)."""
     ray = pytest.importorskip("ray")
-    ray.init(num_cpus=2, num_gpus=0, include_dashboard=False, log_to_driver=False)
+    ray.init(address="local", num_cpus=2, num_gpus=0, include_dashboard=False, log_to_driver=False)
     yield ray
     ray.shutdown()
 
