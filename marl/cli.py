@@ -260,7 +260,7 @@ def _add_train_parsers(commands) -> None:
         help="Ray cluster to run the trials on (default: a local Ray instance with this machine's cores)",
     )
     sw.add_argument("--resume", action="store_true", help="continue the interrupted sweep in --out (default: a new sweep)")
-    sw.add_argument("--quiet", action="store_true", help="no Tune progress table (default: shown)")
+    sw.add_argument("--quiet", action="store_true", help="Tune's output at its lowest verbosity (default: its progress tables)")
     sw.set_defaults(run=_sweep_command)
 
     tf = commands.add_parser("transfer", help="run a trained policy unchanged on other robots, next to the PID, and write the report")

@@ -111,16 +111,14 @@ def make_collector(
     at ``ray_address``, else a local instance), each with its share of the envs, seeded
     from ``config.seed`` in worker order (a run is reproducible for a seed and worker
     count); both return their frames concatenated along the env dimension, in worker
-    order. ``init_random_frames`` counts the frames of all workers together."""
+    order."""
     common = dict(frames_per_batch=config.frames_per_batch, total_frames=total_frames)
     if config.collector == "direct":
         return Collector(env, policy, init_random_frames=init_random_frames, auto_register_policy_transforms=False, **common)
     worker_env = functools.partial(make_training_env, config, True)
     if config.collector == "process":
-        # Each worker counts its own frames against init_random_frames.
-        warmup = None if init_random_frames is None else -(-init_random_frames // config.workers)
         collector = MultiSyncCollector(
-            [worker_env] * config.workers, policy, cat_results=0, use_buffers=True, init_random_frames=warmup,
+            [worker_env] * config.workers, policy, cat_results=0, use_buffers=True, init_random_frames=init_random_frames,
             auto_register_policy_transforms=False, **common,
         )
     else:
