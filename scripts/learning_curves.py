@@ -62,7 +62,7 @@ def first_reaching(metrics: pd.DataFrame, bound: float) -> tuple[float, float]:
 
 def observation_layout(config: dict) -> str:
     """The observation layout a run trained on (its env overrides; the thesis's by default)."""
-    return ((config.get("env_overrides") or {}).get("observation") or {}).get("layout", "thesis")
+    return TrainConfig(**config).observation_layout
 
 
 def group_runs(folders: list[Path], per_run: bool) -> dict[tuple, list[tuple[dict, pd.DataFrame, Path]]]:

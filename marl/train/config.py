@@ -183,6 +183,12 @@ class TrainConfig:
                     f"{name}: unknown trajectory {getattr(self, name)!r}; choose one of {', '.join(_core.trajectory_names())}"
                 )
 
+    @property
+    def observation_layout(self) -> str:
+        """The per-cable observation layout the run trains on (its env overrides; the
+        thesis's by default)."""
+        return (self.env_overrides.get("observation") or {}).get("layout", "thesis")
+
     def validation_overrides(self) -> dict[str, Any]:
         """The training env's robot overrides for validation: the nominal robot (no
         ``randomize``), so that runs are ranked on one fixed robot."""

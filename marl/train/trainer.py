@@ -334,6 +334,11 @@ INIT_MATCH = ("algo", "policy", "hidden_units", "hidden_layers", "activation", "
               "centralised_critic", "robot")
 
 
+def _saved_config(run: Path) -> TrainConfig:
+    """The resolved configuration a run folder was trained with (its config.yaml)."""
+    return TrainConfig(**yaml.safe_load((run / "config.yaml").read_text()))
+
+
 def _init_networks(config: TrainConfig, algorithm: Algorithm) -> None:
     """Load the networks of the run ``config.init_from`` (its last resume state) into
     ``algorithm``, after checking that the two runs' networks are interchangeable."""
@@ -341,12 +346,11 @@ def _init_networks(config: TrainConfig, algorithm: Algorithm) -> None:
     state_folder = _resume_state(source)
     if state_folder is None or not (source / "config.yaml").is_file():
         raise FileNotFoundError(f"init_from: {source} holds no run with a complete resume/ state (a `marl train --out` folder)")
-    earlier = TrainConfig(**yaml.safe_load((source / "config.yaml").read_text()))
+    earlier = _saved_config(source)
     differ = [f"{name} ({getattr(earlier, name)!r} there, {getattr(config, name)!r} here)"
               for name in INIT_MATCH if getattr(earlier, name) != getattr(config, name)]
-    layouts = [c.env_overrides.get("observation", {}).get("layout", "thesis") for c in (earlier, config)]
-    if layouts[0] != layouts[1]:
-        differ.append(f"env_overrides.observation.layout ({layouts[0]!r} there, {layouts[1]!r} here)")
+    if earlier.observation_layout != config.observation_layout:
+        differ.append(f"env_overrides.observation.layout ({earlier.observation_layout!r} there, {config.observation_layout!r} here)")
     if differ:
         raise ValueError(f"init_from: the networks of {source} do not fit this run: {'; '.join(differ)}")
     state = torch.load(state_folder / "state.pt", map_location="cpu", weights_only=True)
@@ -386,7 +390,7 @@ def train(
     if not resume and (saved_state is not None or (out / "metrics.csv").exists()):
         raise FileExistsError(f"{out} already holds a run; pass resume=True (--resume) to continue it, or choose another folder")
     if resume:
-        saved = TrainConfig(**yaml.safe_load((out / "config.yaml").read_text()))
+        saved = _saved_config(out)
         changed = [
             f.name for f in dataclasses.fields(TrainConfig)
             if f.name != "total_frames" and getattr(saved, f.name) != getattr(config, f.name)
