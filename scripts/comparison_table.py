@@ -62,12 +62,15 @@ def parser() -> argparse.ArgumentParser:
 def table(args: argparse.Namespace) -> str:
     """The table the command line ``args`` asks for."""
     if args.by_mass:
-        return mass_table(args.results, args.robots)
+        if args.mass is not None or args.pool_seeds:
+            raise SystemExit("comparison_table.py: --by-mass has a column per mass and pools nothing: drop --mass / --pool-seeds")
+        return mass_table(args.results, args.robots, args.controllers)
     return comparison_table(args.results, args.pool_seeds, args.robots, args.mass, args.controllers)
 
 
-def _summaries(folders: list[Path]) -> pd.DataFrame:
-    """The runs of ``folders``' summary.csv files with their Mann-Whitney marks."""
+def _summaries(folders: list[Path], robots: list[str] | None, controllers: list[str] | None) -> pd.DataFrame:
+    """The runs of ``folders``' summary.csv files with their Mann-Whitney marks, only
+    ``robots`` and ``controllers`` where given."""
     frames = []
     for folder in folders:
         frame = pd.read_csv(folder / "summary.csv")
@@ -76,7 +79,12 @@ def _summaries(folders: list[Path]) -> pd.DataFrame:
         frame.loc[frame["trajectory"] == "recorded", "trajectory"] = folder.name
         frames.append(frame)
     summary = pd.concat(frames, ignore_index=True)
-    return summary[summary["status"] != "incompatible"].copy()
+    summary = summary[summary["status"] != "incompatible"]
+    if robots:
+        summary = summary[summary["robot"].isin(robots)]
+    if controllers:
+        summary = summary[summary["controller"].isin(controllers)]
+    return summary.copy()
 
 
 def _ordered(summary: pd.DataFrame) -> pd.DataFrame:
@@ -85,11 +93,9 @@ def _ordered(summary: pd.DataFrame) -> pd.DataFrame:
     return summary.sort_values(["robot", "trajectory"], key=lambda c: c.map(order) if c.name == "robot" else c, kind="stable")
 
 
-def mass_table(folders: list[Path], robots: list[str] | None = None) -> str:
+def mass_table(folders: list[Path], robots: list[str] | None = None, controllers: list[str] | None = None) -> str:
     """Mean tracking error (cm) of every robot, path and controller, one column per mass."""
-    summary = _summaries(folders)
-    if robots:
-        summary = summary[summary["robot"].isin(robots)]
+    summary = _summaries(folders, robots, controllers)
     cells = (100 * summary["error_mean_m"]).map(lambda cm: f"{cm:.2f}") + summary["terminated"].map({True: " (ended early)", False: ""})
     wide = summary.assign(cell=cells).pivot_table(index=["robot", "trajectory", "controller"], columns="mass_kg", values="cell", aggfunc="first", sort=False)
     wide.columns = [f"m = {mass:g} kg" for mass in wide.columns]
@@ -102,11 +108,7 @@ def comparison_table(
     controllers: list[str] | None = None,
 ) -> str:
     """The markdown table of ``folders`` (see the module docs)."""
-    summary = _summaries(folders)
-    if robots:
-        summary = summary[summary["robot"].isin(robots)]
-    if controllers:
-        summary = summary[summary["controller"].isin(controllers)]
+    summary = _summaries(folders, robots, controllers)
     if mass is not None:
         summary = summary[summary["mass_kg"] == mass]
     if pool_seeds:
