@@ -165,6 +165,67 @@ def test_init_from_starts_with_an_earlier_runs_networks(tmp_path):
     assert not (tmp_path / "wide").exists() and not (tmp_path / "lost").exists()
 
 
+def test_init_from_moves_the_shared_networks_to_another_robot(tmp_path):
+    """The shared per-cable networks fit any robot (fine-tuning a cdpr4 run on cdpr8);
+    a centralised policy, whose network sees every cable, is refused."""
+    train(smoke("ppo", total_frames=512, validation_every=100), tmp_path / "cdpr4", progress=False)
+    result = train(smoke("ppo", total_frames=512, robot="cdpr8", init_from=str(tmp_path / "cdpr4"), validation_every=100),
+                   tmp_path / "cdpr8", progress=False)
+    assert load_policy(result.final_checkpoint).metadata["robot"]["name"] == "cdpr8"
+    train(smoke("ppo", "central", total_frames=512, validation_every=100), tmp_path / "central4", progress=False)
+    with pytest.raises(ValueError, match=r"init_from: .*robot \('cdpr4' there, 'cdpr8' here"):
+        train(smoke("ppo", "central", total_frames=512, robot="cdpr8", init_from=str(tmp_path / "central4")),
+              tmp_path / "central8", progress=False)
+
+
+FAULTS_EARLY = {"faults": {"scheduled": [{"cable": 2, "kind": "break", "time": 0.05}]}}
+
+
+@pytest.mark.parametrize("algo", ["ddpg", "td3", "sac", "ppo"])
+def test_broken_cables_give_the_losses_nothing(algo):
+    """With failures in the training env, what a broken cable observes, does and is paid
+    from the step it breaks in changes no loss (no gradient from dead cables); PPO's
+    advantages still bootstrap from the cable's final observation at the break, so
+    there it is what comes after the break step that must not count."""
+    from marl.train.algorithms import ALIVE_AFTER, GROUP, make_algorithm
+    from marl.train.trainer import make_training_env
+
+    config = smoke(algo, robot="cdpr8", env_overrides=FAULTS_EARLY)
+    assert config.trains_with_faults and "faults" not in config.validation_overrides()
+    torch.manual_seed(0)
+    env = make_training_env(config)
+    algorithm = make_algorithm(config, env)
+    env.set_seed(0)
+    with torch.no_grad():
+        batch = env.rollout(20, algorithm.collection_policy, break_when_any_done=False)
+    alive_after = batch.get(ALIVE_AFTER)
+    assert not alive_after[:, :, 2].all() and alive_after[:, :, [0, 1, 3]].all()
+
+    def losses(data):
+        data = data.clone()
+        torch.manual_seed(1)
+        if algorithm.off_policy:
+            out = algorithm.loss(data.reshape(-1))
+        else:
+            algorithm.update(data, learn=False)  # writes the advantages it learns from (no step)
+            out = algorithm.loss(data.reshape(-1))
+        return {key: float(value.detach()) for key, value in out.items() if key.startswith("loss_")}
+
+    dead = ~alive_after if algorithm.off_policy else ~batch.get((GROUP, "mask"))
+    scrambled = batch.clone()
+    generator = torch.Generator().manual_seed(2)
+    for key in [(GROUP, "observation"), (GROUP, "action"), ("next", GROUP, "observation"), ("next", GROUP, "reward")]:
+        value = scrambled.get(key)
+        noise = torch.rand(value.shape, generator=generator) * 2 - 1
+        which = dead if algorithm.off_policy or key[-1] != "reward" else ~batch.get((GROUP, "mask"))
+        scrambled.set(key, torch.where(which.unsqueeze(-1), noise, value))
+    assert losses(scrambled) == losses(batch)
+    # Without the mask the same scrambling would show: the test can fail.
+    algorithm.masked = False
+    algorithm.loss.loss_mask_key = "auto"
+    assert losses(scrambled) != losses(batch)
+
+
 def test_resume_after_a_kill_drops_rows_after_the_last_save(tmp_path):
     """A kill between two saves leaves metrics rows the resume state does not count, and
     a kill during a save leaves a partial folder: the resumed run continues from the last
@@ -327,6 +388,7 @@ def test_presets_ship_inside_the_package():
     for algo in ALGORITHMS:
         assert (CONFIG_DIR / f"{algo}.yaml").is_file()
     assert "robust" in PRESETS
+    assert load_config("ppo", "faults").trains_with_faults
 
 
 def test_progress_bar_ends_at_its_total(tmp_path, capsys):

@@ -48,6 +48,9 @@ FEATURES = (GROUP, "features")
 ACTION = (GROUP, "action")
 CENTRAL_OBS = "central_observation"
 CENTRAL_FEATURES = "central_features"
+#: Whether each cable is still alive after a transition's step (False from the step it
+#: breaks in): with failures in training, only these transitions reach the losses.
+ALIVE_AFTER = ("next", GROUP, "mask")
 
 
 def _shared_mlp(
@@ -111,6 +114,10 @@ class Algorithm:
         self.config = config
         self.n_agents = env.n_cables
         self.action_spec = env.full_action_spec_unbatched
+        #: The training env breaks cables: broken cables' transitions are left out of the
+        #: losses (no gradient from a dead cable). Off only, so that runs without
+        #: failures reduce their losses exactly as before.
+        self.masked = config.trains_with_faults
         #: ``policy: central``: one network on the centralised observation (eq. 5.1).
         self.central = config.policy == "central"
         self.central_dim = env.observation_spec[CENTRAL_OBS].shape[-1] if self.central else 0
@@ -307,6 +314,11 @@ class Algorithm:
         self.loss.set_keys(
             reward=(GROUP, "reward"), done=(GROUP, "done"), terminated=(GROUP, "terminated"), **extra
         )
+        if self.masked and self.off_policy:
+            # torchrl's losses reduce over the positions where this entry is True. The
+            # break step itself is out too: its reward is the env's 0, not the cable's.
+            # (PPO marks its valid positions in update, after the advantages.)
+            self.loss.loss_mask_key = ALIVE_AFTER
 
     def _param_groups(self, actor_params: Any, critic_params: Any) -> list[dict[str, Any]]:
         return [
@@ -433,10 +445,20 @@ class PPO(Algorithm):
         self.optimizer = torch.optim.Adam(self._param_groups(self.loss.actor_network_params, self.loss.critic_network_params))
 
     def update(self, batch: TensorDictBase, learn: bool = True) -> dict[str, float]:
+        """Write GAE's advantages and value targets into ``batch`` and, if ``learn``, take
+        ``epochs`` passes of minibatch steps over it; returns mean losses."""
+        if self.masked:
+            _end_at_breaks(batch)
         with torch.no_grad():
             self.loss.value_estimator(
                 batch, params=self.loss.critic_network_params, target_params=self.loss.target_critic_network_params
             )
+        if self.masked:
+            # torchrl 0.14's ClipPPOLoss standardises advantages over the positions where
+            # "shifted_valid" is True, and (loss_mask_key "auto") reduces its losses over them.
+            batch.set("shifted_valid", batch.get(ALIVE_AFTER).unsqueeze(-1))
+        if not learn:
+            return {}
         data = batch.reshape(-1)
         size = data.shape[0]
         minibatch = min(self.config.minibatch_size, size)
@@ -448,6 +470,16 @@ class PPO(Algorithm):
                     yield data[order[start : start + minibatch]]
 
         return self._learn(minibatches())
+
+
+def _end_at_breaks(batch: TensorDictBase) -> None:
+    """Make a broken cable's trajectory end (truncated: bootstrapped from its value) at the
+    step it breaks in, so GAE carries nothing back from the steps after, where its
+    observation is zero and its reward the env's 0."""
+    left = ~batch.get(ALIVE_AFTER).unsqueeze(-1)
+    for flag in ("done", "truncated"):
+        key = ("next", GROUP, flag)
+        batch.set(key, batch.get(key) | left)
 
 
 ALGORITHM_CLASSES: dict[str, type[Algorithm]] = {"ddpg": DDPG, "td3": TD3, "sac": SAC, "ppo": PPO}

@@ -23,7 +23,7 @@ from marl._util import deep_merge
 __all__ = ["ALGORITHMS", "COLLECTORS", "CONFIG_DIR", "PRESETS", "TrainConfig", "load_config", "nest_overrides", "parse_overrides", "parse_pairs"]
 
 ALGORITHMS = ("ddpg", "td3", "sac", "ppo")
-PRESETS = ("thesis", "fast", "robust", "smoke")
+PRESETS = ("thesis", "fast", "robust", "faults", "smoke")
 POLICIES = ("actuator", "central")
 #: How frames are collected: ``direct``, the batch stepped in the training process;
 #: ``process``, ``workers`` processes each stepping its share of the envs; ``ray``, the same
@@ -60,7 +60,8 @@ class TrainConfig:
     num_envs: int = 64
     max_cycles: int = 1000
     #: Robot-config overrides for the training env (e.g. gentler random targets, a
-    #: ``randomize`` section); validation uses them without ``randomize`` (the nominal robot).
+    #: ``randomize`` section, a ``faults`` section of random cable failures); validation
+    #: uses them without ``randomize`` and ``faults`` (the nominal, intact robot).
     env_overrides: dict[str, Any] = field(default_factory=dict)
     #: Target trajectory of the training env: ``random`` (thesis 3.3) or ``mixture``
     #: (``env_overrides.trajectories.mixture``), or any other trajectory name.
@@ -189,10 +190,17 @@ class TrainConfig:
         thesis's by default)."""
         return (self.env_overrides.get("observation") or {}).get("layout", "thesis")
 
+    @property
+    def trains_with_faults(self) -> bool:
+        """Whether the training env can lose cables (``env_overrides.faults`` schedules or
+        draws failures): the losses then leave out the transitions of broken cables."""
+        faults = self.env_overrides.get("faults") or {}
+        return bool(faults.get("scheduled") or faults.get("random"))
+
     def validation_overrides(self) -> dict[str, Any]:
-        """The training env's robot overrides for validation: the nominal robot (no
-        ``randomize``), so that runs are ranked on one fixed robot."""
-        return {key: value for key, value in self.env_overrides.items() if key != "randomize"}
+        """The training env's robot overrides for validation: the nominal, intact robot (no
+        ``randomize``, no ``faults``), so that runs are ranked on one fixed robot."""
+        return {key: value for key, value in self.env_overrides.items() if key not in ("randomize", "faults")}
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)

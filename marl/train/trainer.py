@@ -329,9 +329,11 @@ def _load_resume(folder: Path, algorithm: Algorithm) -> dict[str, Any]:
 
 
 #: The settings a run given as ``init_from`` must share with the new one: those that fix
-#: the networks' shapes and what their inputs mean.
+#: the networks' shapes and what their inputs mean. The robot too where a network sees
+#: every cable (the centralised policy or critic); the shared per-cable networks fit any
+#: robot, so a policy trained on cdpr4 can be fine-tuned on cdpr8.
 INIT_MATCH = ("algo", "policy", "hidden_units", "hidden_layers", "activation", "difference_gain", "residual_gain",
-              "centralised_critic", "robot")
+              "centralised_critic")
 
 
 def _saved_config(run: Path) -> TrainConfig:
@@ -349,6 +351,8 @@ def _init_networks(config: TrainConfig, algorithm: Algorithm) -> None:
     earlier = _saved_config(source)
     differ = [f"{name} ({getattr(earlier, name)!r} there, {getattr(config, name)!r} here)"
               for name in INIT_MATCH if getattr(earlier, name) != getattr(config, name)]
+    if earlier.robot != config.robot and (config.policy == "central" or config.centralised_critic):
+        differ.append(f"robot ({earlier.robot!r} there, {config.robot!r} here; its networks see every cable)")
     if earlier.observation_layout != config.observation_layout:
         differ.append(f"env_overrides.observation.layout ({earlier.observation_layout!r} there, {config.observation_layout!r} here)")
     if differ:

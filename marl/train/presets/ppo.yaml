@@ -4,6 +4,8 @@
 #   anticipation layout.
 # robust: fast, three times as long, with domain randomisation
 #   and a training-trajectory mix (docs/robustness.md, thesis table 5.1).
+# faults: fast on cdpr8 with random cable breaks (one cable in half the episodes), for
+#   fine-tuning a nominal run with --init-from (docs/faults.md, "Training with failures").
 # smoke: a few thousand frames, for tests and CI.
 algo: ppo
 common:
@@ -79,6 +81,27 @@ presets:
             - {kind: random, weight: 0.45}
             - {kind: noisy_fixed, weight: 0.35}   # 0.2 measured: fails the noisy fixed target
             - {kind: hold, weight: 0.2}
+    validation_j_max: 12
+    validation_every: 10
+    checkpoint_every: 10
+  faults:
+    robot: cdpr8                  # redundant: seven cables can still hold most poses
+    num_envs: 256
+    frames_per_batch: 8192
+    total_frames: 1_200_000       # fine-tuning length (--init-from a fast run)
+    actor_lr: 3.0e-4
+    critic_lr: 1.0e-3
+    minibatch_size: 2048
+    epochs: 4
+    init_log_std: -2.0
+    gamma: 0.95
+    env_overrides:
+      observation: {layout: anticipation}
+      reward: {termination_penalty: 200.0, alpha: [1.0, 0.0, 0.001, 0.05]}
+      trajectories: {random: {max_acceleration: 10.0, acceleration_std: 5.0, max_speed: 3.0}}
+      # Half the episodes lose one cable, drawn uniformly, at a time drawn in [1, 6] s;
+      # validation runs on the intact robot.
+      faults: {random: {probability: 0.5, time: [1.0, 6.0], kind: break}}
     validation_j_max: 12
     validation_every: 10
     checkpoint_every: 10
