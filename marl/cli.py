@@ -319,16 +319,21 @@ def _workspace_command(args: argparse.Namespace) -> int:
 
     # Every input is checked (robots by building them, resolution, plane and method by the
     # first map) before anything is written.
-    robots = [marl.Robot(robot) for robot in args.robot]
+    from marl.eval.faults import fault_id, fault_overrides
+
+    failure = fault_overrides(args.fault)
+    robots = [marl.Robot(robot, **failure) for robot in args.robot]
     maps = [
         marl.workspace.analyze(robot, args.resolution, plane=args.plane, method=args.method, progress=not args.quiet)
         for robot in robots
     ]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    if failure:
+        print(f"After {args.fault} (the time does not matter in a map):")
     print(f"{'robot':<14}{'poses':>9}{'feasible':>10}{'no interf.':>12}{'no coll.':>10}{'usable':>8}{'stiffness kN/m (min-median)':>30}")
     for workspace_map in maps:
-        stem = out / Path(workspace_map.robot).name
+        stem = out / (Path(workspace_map.robot).name + fault_id(args.fault))
         workspace_map.save(stem.with_suffix(".npz"))
         figure = marl.workspace.plot(workspace_map)
         figure.savefig(stem.with_suffix(".png"), dpi=args.dpi)
@@ -365,6 +370,7 @@ def _parser() -> argparse.ArgumentParser:
     ws.add_argument("--resolution", type=float, default=0.05, help="grid spacing in m (default 0.05)")
     ws.add_argument("--plane", default=None, metavar="AXIS=VALUE", help="map one plane of a spatial robot, e.g. y=1.5 (default: the whole box)")
     ws.add_argument("--method", default="hyperplane", choices=["hyperplane", "lp"], help="wrench feasibility by the closed form or by one LP per pose (default hyperplane)")
+    ws.add_argument("--fault", default="none", metavar="CABLE_K:KIND@TIME", help="map each robot after this failure, e.g. cable_3:break@0 (the time does not matter; docs/faults.md; default none)")
     ws.add_argument("--dpi", type=int, default=100, help="resolution of the PNG pictures (default 100)")
     ws.add_argument("--out", default="maps", help="output folder (default maps)")
     ws.add_argument("--quiet", action="store_true", help="no progress bar (default: shown)")

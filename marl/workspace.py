@@ -82,6 +82,9 @@ class WorkspaceMap:
     workspace: np.ndarray
     target_box: np.ndarray
     robot_axes: tuple[str, ...]
+    #: The robot's scheduled failures the map is after (``cable_3 break``; broken cables
+    #: take no part, weak ones hold with their lowered limit); empty for the intact robot.
+    failures: tuple[str, ...] = ()
 
     @property
     def shape(self) -> tuple[int, ...]:
@@ -115,6 +118,7 @@ class WorkspaceMap:
             plane_value=np.nan if self.plane is None else self.plane[1],
             workspace=self.workspace,
             target_box=self.target_box,
+            failures=np.array(self.failures, dtype=str),
             **arrays,
         )
         return path
@@ -139,6 +143,7 @@ class WorkspaceMap:
             workspace=self.workspace,
             target_box=self.target_box,
             robot_axes=self.robot_axes,
+            failures=self.failures,
             **arrays,
         )
 
@@ -185,6 +190,10 @@ def analyze(
         method: ``"hyperplane"`` (closed form, fast) or ``"lp"`` (one linear programme
             per pose, slower) for ``wrench_feasible``; the capacity margin always comes
             from the closed form.
+
+    A robot with scheduled failures (``marl.Robot("cdpr8", faults={"scheduled": [{"cable": 3,
+    "kind": "break", "time": 0.0}]})``) is mapped after all of them, whatever their times:
+    where the remaining cables can hold the end effector (by hyperplane shifting only).
         progress: show a progress bar (True), none (False), or a tqdm bar to update.
 
     Raises:
@@ -228,6 +237,7 @@ def analyze(
         workspace=robot.workspace,
         target_box=robot.target_box,
         robot_axes=("x", "z") if robot.dof == 2 else ("x", "y", "z"),
+        failures=tuple(f"cable_{f['cable']} {f['kind']}" for f in robot.config["faults"]["scheduled"]),
         **{name: raw[name] for name in _QUANTITIES},
     )
 
@@ -317,7 +327,7 @@ def plot(workspace_map: WorkspaceMap, planes: Sequence[tuple[str, float]] | None
         _draw_row(row, plane_map)
     summary = m.summary()
     figure.suptitle(
-        f"{m.robot}: wrench-feasible {100 * summary['wrench_feasible']:.1f} %, interference-free "
+        f"{m.robot}{' after ' + ', '.join(m.failures) if m.failures else ''}: wrench-feasible {100 * summary['wrench_feasible']:.1f} %, interference-free "
         f"{100 * summary['interference_free']:.1f} %, collision-free {100 * summary['collision_free']:.1f} % "
         f"of {int(summary['points'])} poses ({m.resolution:g} m grid, {m.method})"
     )

@@ -176,7 +176,7 @@ def run_evaluation(
             specs[layout] = {t: EnvSpec.build(r, _REWARD_MODE, t, _episode_cap(r, t, max_cycles)) for t in trajectory_list}
             for spec in specs[layout].values():
                 spec.core_env(0)  # the robot's own checks of the trajectory (a recorded track's file, ...)
-        infeasible = {t: _path_infeasible_share(robot, t) for t in trajectory_list}
+        infeasible = {t: _path_infeasible_shares(robot, t, failure_time(fault)) for t in trajectory_list}
         variants.append((robot, by_layout, specs, anchors, infeasible, fault))
 
     jobs = [
@@ -203,7 +203,8 @@ def run_evaluation(
             dt=robot.dt,
             anchor_error_m=anchors,
             nominal_point=_nominal_point(robot) if spec.trajectory == "noisy_fixed" else None,
-            path_infeasible_share=infeasible_share,
+            path_infeasible_share=infeasible_share[0],
+            path_unholdable_after_fault_share=infeasible_share[1],
             fault=fault,
             fault_time_s=failure_time(fault),
         )
@@ -280,10 +281,18 @@ def evaluate(
     return evaluation.summary
 
 
-def _path_infeasible_share(robot: Robot, trajectory: str) -> float:
-    """Share of the path's points the cables cannot follow within the current limits."""
+def _path_infeasible_shares(robot: Robot, trajectory: str, fault_time: float) -> tuple[float, float]:
+    """Share of the path's points the cables cannot follow within the current limits, and
+    share of those from the first failure at ``fault_time`` s on (NaN without one) that the
+    remaining cables cannot hold (the env's per-step check: the episode ends only there).
+    The core counts the robot's scheduled failures from their steps."""
     feasible = robot._core.path_feasibility(trajectory)
-    return float("nan") if feasible is None else float(1.0 - feasible.mean())
+    if feasible is None:
+        return float("nan"), float("nan")
+    # Point i is the target of control step i, the step a failure at i dt acts in.
+    after = np.arange(feasible.size) * robot.dt >= fault_time - 1e-9 * robot.dt
+    holdable = robot._core.path_holdability(trajectory)[after] if after.any() else None
+    return float(1.0 - feasible.mean()), float("nan") if holdable is None else float(1.0 - holdable.mean())
 
 
 def _nominal_point(robot: Robot) -> np.ndarray:

@@ -41,6 +41,9 @@ METRIC_COLUMNS = {
     "smoothness_rps": "command smoothness: mean |u_t - u_t-1| of the applied set speeds, rps",
     "path_infeasible_share": "share of the target path's points whose acceleration needs more force than the current "
     "limits give (no controller can follow them exactly; NaN for targets without a path)",
+    "path_unholdable_after_fault_share": "share of the path's points from the first cable failure on where the "
+    "remaining cables cannot hold the end effector (the env's wrench check; 0: the rest of the path stays wrench "
+    "feasible; NaN without a failure)",
 }
 
 
@@ -54,7 +57,8 @@ def summarize_run(run: Run) -> dict[str, Any]:
             row
             | {"steps": 0, "terminated": False}
             | {k: float("nan") for k in list(METRIC_COLUMNS)[2:]}
-            | {"path_infeasible_share": run.path_infeasible_share}
+            | {"path_infeasible_share": run.path_infeasible_share,
+               "path_unholdable_after_fault_share": run.path_unholdable_after_fault_share}
         )
     current = run.current
     # Step s reports the state at s dt; a failure at T acts in the step that starts at T.
@@ -83,4 +87,5 @@ def summarize_run(run: Run) -> dict[str, Any]:
         "zero_tension_share": float((run.tension <= 0.0).mean()),
         "smoothness_rps": smoothness,
         "path_infeasible_share": run.path_infeasible_share,
+        "path_unholdable_after_fault_share": run.path_unholdable_after_fault_share,
     }

@@ -42,6 +42,10 @@ class Run:
     #: Share of the target path's points whose acceleration needs more force than the
     #: current limits give (the core's path feasibility); NaN for targets without a path.
     path_infeasible_share: float = float("nan")
+    #: Share of the path's points from the first failure on where the remaining cables
+    #: cannot hold the end effector (the env's per-step wrench check; 0: the remaining
+    #: path stays wrench feasible); NaN without a failure.
+    path_unholdable_after_fault_share: float = float("nan")
     #: The cable-failure condition (``cable_3:break@2.0``, :mod:`marl.eval.faults`) and
     #: when its first failure happens, s (NaN for ``none``).
     fault: str = NO_FAULT

@@ -52,12 +52,7 @@ impl StepChecks {
             (0..robot.n_cables()).filter(|k| faults.is_broken(*k)).for_each(|k| collision.remove_cable(k));
         }
         if self.wrench.is_some() {
-            let limits: Vec<Option<[f64; 2]>> = (0..robot.n_cables())
-                .map(|k| {
-                    let [lo, hi] = faults.current_limits(robot, k);
-                    (!faults.is_broken(k)).then_some([lo * robot.tension_per_amp, hi * robot.tension_per_amp])
-                })
-                .collect();
+            let limits = faults.tension_limits(robot);
             self.wrench = Some(WrenchModel::with_cable_limits(robot, ForceBox::of_robot(robot), &limits));
         }
     }

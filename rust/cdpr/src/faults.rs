@@ -162,6 +162,37 @@ impl FaultState {
         }
     }
 
+    /// Each cable's tension limits [T_min, T_max], N, for the wrench feasibility: `None`
+    /// for a broken cable (it takes no part), the lowered upper limit for a weak one.
+    pub fn tension_limits(&self, robot: &Robot) -> Vec<Option<[f64; 2]>> {
+        (0..robot.n_cables())
+            .map(|k| {
+                let [lo, hi] = self.current_limits(robot, k);
+                (!self.is_broken(k)).then_some([lo * robot.tension_per_amp, hi * robot.tension_per_amp])
+            })
+            .collect()
+    }
+
+    /// Put into effect, at control period `dt`, the scheduled failures of `robot`'s config
+    /// due by control step `step` (the random one is an episode's draw and is left out):
+    /// what a static analysis of a failed robot needs. Returns whether a cable failed.
+    pub fn apply_scheduled(&mut self, robot: &Robot, step: usize) -> bool {
+        let due = self.due(step);
+        for fault in &due {
+            // Only the dynamics read a stuck cable's rest length; the checks do not.
+            self.fail(fault, step, step as f64 * robot.config.dt, 0.0);
+        }
+        !due.is_empty()
+    }
+
+    /// The failures of `robot`'s `faults.scheduled`, planned for an episode (no random one).
+    pub fn scheduled(robot: &Robot) -> Self {
+        let mut state = Self::new(robot.n_cables());
+        let config = FaultsConfig { random: None, ..robot.config.faults.clone() };
+        state.reset(&config, robot.config.dt);
+        state
+    }
+
     /// Count one control step at a pose that is (or is not) wrench feasible; whether the
     /// remaining cables have failed to hold the pose for longer than `grace_s`.
     pub fn infeasible_too_long(&mut self, feasible: bool, dt: f64, grace_s: f64) -> bool {

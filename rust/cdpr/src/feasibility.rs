@@ -29,6 +29,7 @@
 use clarabel::solver::SolverStatus;
 
 use crate::error::ConfigError;
+use crate::faults::FaultState;
 use crate::kinematics::cable_direction;
 use crate::robot::{checked_point, embed, Robot, Vec3};
 use crate::statics::{solve_tensions, Objective, StaticsError};
@@ -257,22 +258,52 @@ pub fn trajectory_feasibility(robot: &Robot, trajectory: &Trajectory) -> Option<
     trajectory.path().map(|points| path_feasibility(robot, points, robot.config.dt))
 }
 
+/// [`path_holdability`] of `trajectory`'s precomputed path; `None` for a trajectory drawn
+/// during the episode.
+pub fn trajectory_holdability(robot: &Robot, trajectory: &Trajectory) -> Option<Vec<bool>> {
+    trajectory.path().map(|points| path_holdability(robot, points))
+}
+
 /// Which points of a timed path (one per control period `dt`) the cables can follow:
 /// point i is feasible when tensions within the limits produce m a_i besides holding the
 /// weight at the point, a_i being the path's acceleration by central differences (zero
 /// at the ends). A target whose point is infeasible demands more force than the current
-/// limits allow, so no controller can track it there exactly.
+/// limits allow, so no controller can track it there exactly. The robot's scheduled
+/// failures (`faults.scheduled`) count from the control step they take effect in, point
+/// i being step i: from there on a broken cable takes no part and a weak one has its
+/// lowered limit, so the result says where the remaining cables cannot follow the path.
 pub fn path_feasibility(robot: &Robot, points: &[Vec3], dt: f64) -> Vec<bool> {
     let m = robot.mass();
+    along_path(robot, points, |i| {
+        let acceleration = if i == 0 || i + 1 == points.len() {
+            Vec3::zeros()
+        } else {
+            (points[i + 1] - 2.0 * points[i] + points[i - 1]) / (dt * dt)
+        };
+        ForceBox { centre: acceleration * m, half: Vec3::zeros() }
+    })
+}
+
+/// Which points of a path (one per control step) the cables can hold the end effector
+/// at: the env's own per-step check (the weight and the robot's `checks.required_wrench`),
+/// with the robot's scheduled failures from their steps as in [`path_feasibility`]. After
+/// a failure, an episode ends only at poses the remaining cables cannot hold.
+pub fn path_holdability(robot: &Robot, points: &[Vec3]) -> Vec<bool> {
+    let required = ForceBox::of_robot(robot);
+    along_path(robot, points, |_| required)
+}
+
+/// Whether tensions within each step's limits (scheduled failures in effect from their
+/// step) produce `required(i)` at point i, for every point of `points`.
+fn along_path(robot: &Robot, points: &[Vec3], required: impl Fn(usize) -> ForceBox) -> Vec<bool> {
+    let mut faults = FaultState::scheduled(robot);
+    let mut limits = faults.tension_limits(robot);
     (0..points.len())
         .map(|i| {
-            let acceleration = if i == 0 || i + 1 == points.len() {
-                Vec3::zeros()
-            } else {
-                (points[i + 1] - 2.0 * points[i] + points[i - 1]) / (dt * dt)
-            };
-            let force = ForceBox { centre: acceleration * m, half: Vec3::zeros() };
-            WrenchModel::with_required(robot, force).check(&points[i]).feasible
+            if faults.apply_scheduled(robot, i) {
+                limits = faults.tension_limits(robot);
+            }
+            WrenchModel::with_cable_limits(robot, required(i), &limits).check(&points[i]).feasible
         })
         .collect()
 }

@@ -12,6 +12,7 @@ use nalgebra::{Matrix2, Matrix3};
 
 use crate::collision::CollisionModel;
 use crate::error::ConfigError;
+use crate::faults::FaultState;
 use crate::feasibility::{feasible_by_lp, ForceBox, WrenchModel};
 use crate::kinematics::cable_direction;
 use crate::robot::{axes, Robot, Vec3};
@@ -136,6 +137,19 @@ impl FeasibilityMethod {
             other => Err(ConfigError::new("method", format!("unknown method {other:?}; use one of {:?}", Self::NAMES))),
         }
     }
+
+    /// [`Self::parse`], and whether the method can map `robot`: the LP does not model
+    /// failed cables, so a robot with `faults.scheduled` is mapped by hyperplane shifting.
+    pub fn parse_for(name: &str, robot: &Robot) -> Result<Self, ConfigError> {
+        let method = Self::parse(name)?;
+        if method == Self::Lp && !robot.config.faults.scheduled.is_empty() {
+            return Err(ConfigError::new(
+                "method",
+                "lp does not model failed cables; map a robot with faults.scheduled by hyperplane".to_string(),
+            ));
+        }
+        Ok(method)
+    }
 }
 
 /// Whether tensions within the limits hold `x` and produce every force of `required`,
@@ -181,6 +195,10 @@ pub struct WorkspaceMap {
 /// Map the checks over `grid` for `robot`, with the robot's required wrench. `progress`
 /// is called with (points done, points in all) from time to time; when it returns false
 /// the work stops and the result is `None` (a cancelled map).
+///
+/// A robot with `faults.scheduled` is mapped after all of them (a map without cable k:
+/// `{cable: k, kind: break, time: 0}`): broken cables take no part in any check, weak
+/// ones hold with their lowered limit, as in the env after a failure.
 pub fn analyze(
     robot: &Robot,
     grid: Grid,
@@ -188,9 +206,13 @@ pub fn analyze(
     progress: &mut dyn FnMut(usize, usize) -> bool,
 ) -> Result<Option<WorkspaceMap>, StaticsError> {
     let total = grid.len();
+    let mut faults = FaultState::scheduled(robot);
+    faults.apply_scheduled(robot, usize::MAX);
+    let broken: Vec<bool> = (0..robot.n_cables()).map(|k| faults.is_broken(k)).collect();
     let mut collision = CollisionModel::new(robot).map_err(|e| StaticsError::Infeasible { status: e.to_string() })?;
-    let mut wrench = WrenchModel::new(robot);
+    (0..robot.n_cables()).filter(|k| broken[*k]).for_each(|k| collision.remove_cable(k));
     let required = ForceBox::of_robot(robot);
+    let mut wrench = WrenchModel::with_cable_limits(robot, required, &faults.tension_limits(robot));
     let mut map = WorkspaceMap {
         wrench_feasible: Vec::with_capacity(total),
         capacity_margin: Vec::with_capacity(total),
@@ -214,7 +236,7 @@ pub fn analyze(
         map.interference_free.push(!c.interference);
         map.min_cable_distance.push(c.min_cable_distance);
         map.collision_free.push(!(c.ee_collision || c.obstacle_collision));
-        map.stiffness.push(translational_stiffness(robot, &x));
+        map.stiffness.push(stiffness_of_cables(robot, &x, &broken));
         if ((index + 1) % report_every == 0 || index + 1 == total) && !progress(index + 1, total) {
             return Ok(None);
         }
@@ -229,9 +251,14 @@ pub fn analyze(
 /// shipped robots it is at most 26 N/m in their target boxes, under 0.16 % of the cable
 /// term.
 pub fn translational_stiffness(robot: &Robot, x: &Vec3) -> f64 {
+    stiffness_of_cables(robot, x, &vec![false; robot.n_cables()])
+}
+
+/// [`translational_stiffness`] of the cables not `left_out`.
+fn stiffness_of_cables(robot: &Robot, x: &Vec3, left_out: &[bool]) -> f64 {
     let c = robot.config.elastic.cable_stiffness;
     let mut k = Matrix3::zeros();
-    for pivot in &robot.pivots {
+    for (pivot, _) in robot.pivots.iter().zip(left_out).filter(|(_, out)| !**out) {
         let (n, _) = cable_direction(pivot, x);
         k += n * n.transpose() * c;
     }

@@ -272,3 +272,58 @@ fn a_pid_that_knows_the_failure_holds_the_pose_better() {
     println!("mean error after a break, known {known:?}, unknown {unknown:?}");
     assert!(mean(&known) < mean(&unknown), "known {} m, unknown {} m", mean(&known), mean(&unknown));
 }
+
+#[test]
+fn path_checks_leave_a_broken_cable_out_from_its_step() {
+    use cdpr::feasibility::trajectory_feasibility;
+    use cdpr::trajectory::Trajectory;
+    // cdpr8's insect track without cable 0 (the evaluation's infeasible case) from 2 s.
+    let intact = robot_with_faults("cdpr8", "");
+    let broken = robot_with_faults("cdpr8", "faults: {scheduled: [{cable: 0, kind: break, time: 2.0}]}");
+    let feasible = |robot: &Robot| {
+        let track = Trajectory::named(robot, "insect", None).unwrap();
+        trajectory_feasibility(robot, &track).unwrap()
+    };
+    let (before, after) = (feasible(&intact), feasible(&broken));
+    let step = 200; // 2.0 s at dt = 0.01 s
+    assert_eq!(before[..step], after[..step], "nothing changes before the failure");
+    assert!(after[step..].iter().filter(|f| !**f).count() > before[step..].iter().filter(|f| !**f).count());
+    // Holding (the env's check, no acceleration): the intact robot holds the whole track,
+    // seven cables not all of it after the break (where the evaluation's episodes end).
+    let holdable = |robot: &Robot| {
+        let track = Trajectory::named(robot, "insect", None).unwrap();
+        cdpr::feasibility::trajectory_holdability(robot, &track).unwrap()
+    };
+    let (intact_hold, broken_hold) = (holdable(&intact), holdable(&broken));
+    assert!(intact_hold.iter().all(|h| *h) && broken_hold[..step].iter().all(|h| *h));
+    assert!(broken_hold[step..].iter().any(|h| !*h));
+}
+
+#[test]
+fn a_workspace_map_without_a_cable_holds_less() {
+    use cdpr::workspace::{analyze, FeasibilityMethod, Grid};
+    let map = |extra: &str| {
+        let robot = robot_with_faults("cdpr8", extra);
+        let grid = Grid::new(&robot, 0.1, None).unwrap();
+        analyze(&robot, grid, FeasibilityMethod::HyperplaneShifting, &mut |_, _| true).unwrap().unwrap()
+    };
+    let (intact, without) = (map(""), map("faults: {scheduled: [{cable: 3, kind: break, time: 5.0}]}"));
+    let held = |m: &cdpr::workspace::WorkspaceMap| m.wrench_feasible.iter().filter(|f| **f).count();
+    assert!(held(&without) < held(&intact), "{} of {} poses", held(&without), held(&intact));
+    // A cable less is a positive semi-definite term less: never stiffer (a cable's minimum
+    // tension can make a pose feasible without it, so the held sets do not nest).
+    assert!(without.stiffness.iter().zip(&intact.stiffness).all(|(w, i)| w <= i));
+    // The LP models no failure: refused, naming the setting.
+    let robot = robot_with_faults("cdpr8", "faults: {scheduled: [{cable: 3, kind: break, time: 0.0}]}");
+    let error = FeasibilityMethod::parse_for("lp", &robot).unwrap_err();
+    assert!(error.to_string().contains("method"), "{error}");
+    assert!(FeasibilityMethod::parse_for("lp", &intact_robot()).is_ok());
+}
+
+fn robot_with_faults(name: &str, extra: &str) -> Robot {
+    common::robot_with(name, (!extra.is_empty()).then_some(extra))
+}
+
+fn intact_robot() -> Robot {
+    common::robot_with("cdpr8", None)
+}

@@ -200,6 +200,15 @@ impl PyRobot {
             Ok(feasibility::trajectory_feasibility(&self.inner, &t).map(|f| PyArray1::from_vec(py, f)))
         })
     }
+    /// For each point of a precomputed trajectory's path, whether the cables can hold the
+    /// end effector there, the env's per-step check, scheduled failures in effect from
+    /// their steps (`cdpr::feasibility::path_holdability`); None for `random` / `noisy_fixed`.
+    fn path_holdability<'py>(&self, py: Python<'py>, trajectory: &str) -> PyResult<Option<Bound<'py, PyArray1<bool>>>> {
+        guard(|| {
+            let t = Trajectory::named(&self.inner, trajectory, self.config_dir.as_deref()).map_err(config_err)?;
+            Ok(feasibility::trajectory_holdability(&self.inner, &t).map(|f| PyArray1::from_vec(py, f)))
+        })
+    }
     // -- pose checks (issue 3) --------------------------------------------------------
 
     /// Collision and wrench checks at `position` with the robot's required wrench, as a

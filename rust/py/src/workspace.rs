@@ -32,7 +32,7 @@ pub(crate) fn workspace_map<'py>(
             Some((name, value)) => Some((workspace::plane_axis(&name).map_err(config_err)?, value)),
         };
         let grid = Grid::new(&robot.inner, resolution, plane).map_err(config_err)?;
-        let method = FeasibilityMethod::parse(method).map_err(config_err)?;
+        let method = FeasibilityMethod::parse_for(method, &robot.inner).map_err(config_err)?;
         let callback = progress.map(Bound::unbind);
         let mut failure: Option<PyErr> = None;
         let inner = Arc::clone(&robot.inner);
