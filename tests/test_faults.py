@@ -189,6 +189,38 @@ def test_evaluate_and_report_cable_failures(tmp_path, capsys):
     assert "the time 'x'" in capsys.readouterr().err
 
 
+def test_evaluations_say_whether_the_rest_of_the_path_can_be_held(tmp_path):
+    """cdpr8's insect track cannot be held without cable 0 from the break on (the core's
+    check with the failure in effect), with cable 4 gone it can; NaN without a failure. The
+    before/after picture is drawn."""
+    import matplotlib.image
+
+    summary = marl.eval.evaluate(
+        "pid_known", robots="cdpr8", trajectories="insect", faults=["cable_0:break@2.0", "cable_4:break@2.0", "none"],
+        max_cycles=600, out=tmp_path, step_records=False, progress=False,
+    ).set_index("fault")["path_unholdable_after_fault_share"]
+    assert summary["cable_0:break@2.0"] > 0 and summary["cable_4:break@2.0"] == 0 and np.isnan(summary["none"])
+    image = matplotlib.image.imread(tmp_path / "plots" / "violin_faults_cdpr8_m1_ideal_pn0.png")
+    assert image.ndim == 3 and np.ptp(image[..., :3]) > 0.5
+
+
+def test_a_workspace_map_after_a_failure(tmp_path, capsys):
+    """A map after a break holds less of the workspace, says so and is named for it; the
+    LP, which models no failure, is refused naming the setting."""
+    from marl.cli import main
+
+    without = marl.workspace.analyze(marl.Robot("cdpr8", faults=BREAK_3), 0.2, progress=False)
+    intact = marl.workspace.analyze("cdpr8", 0.2, progress=False)
+    assert without.failures == ("cable_3 break",) and intact.failures == ()
+    assert without.wrench_feasible.mean() < intact.wrench_feasible.mean()
+    with pytest.raises(marl.ConfigError, match="method"):
+        marl.workspace.analyze(marl.Robot("cdpr8", faults=BREAK_3), 0.2, method="lp", progress=False)
+    assert main(["workspace", "--robot", "cdpr8", "--fault", "cable_3:break@0", "--resolution", "0.2",
+                 "--out", str(tmp_path), "--quiet"]) == 0
+    assert "After cable_3:break@0" in capsys.readouterr().out
+    assert (tmp_path / "cdpr8__fcable_3-break-0.png").exists()
+
+
 def test_the_fault_table_of_results_md_is_what_its_command_prints():
     import importlib.util
     import shlex

@@ -28,7 +28,7 @@ import pandas as pd
 
 from marl.eval.faults import NO_FAULT, fault_id
 from marl.eval.metrics import METRIC_COLUMNS, summarize_run
-from marl.eval.plots import overlay_figure, violin_figure
+from marl.eval.plots import fault_violin_figure, overlay_figure, violin_figure
 from marl.eval.records import Run
 from marl.eval.stats import ERROR_STATISTICS, GROUP_KEYS, MARK_LEGEND, compare_to_baseline, side_by_side
 
@@ -149,6 +149,19 @@ def write_artifacts(evaluation: Evaluation, out: Path, *, plots: bool = True, st
             name = _group_name(key)
             pictures.append(violin_figure(runs, selection, label, plots_dir / f"violin_{name}.png"))
             pictures.append(overlay_figure(runs, label, plots_dir / f"paths_{name}.png"))
+        # Before and after the failure, every failure condition of a robot in one picture.
+        failed: dict[tuple, list[Run]] = {}
+        for key, runs in _plot_groups(evaluation.runs).items():
+            if key[-1] != NO_FAULT:
+                failed.setdefault(key[:-1], []).extend(runs)
+        for (robot, mass, dynamics, noise, anchors), runs in failed.items():
+            if not any(r.tracking_error.size and r.after_fault.any() for r in runs):
+                continue
+            conditions = list(dict.fromkeys(r.fault for r in runs))
+            faults = ", ".join(conditions) if len(conditions) <= 3 else f"{len(conditions)} conditions, {conditions[0]} ... {conditions[-1]}"
+            label = f"{robot}, m = {mass:g} kg, {dynamics}, before and after a cable failure ({faults}), seeds {seeds}"
+            name = _group_name((robot, mass, dynamics, noise, anchors, NO_FAULT))
+            pictures.append(fault_violin_figure(runs, label, plots_dir / f"violin_faults_{name}.png"))
 
     (out / "summary.md").write_text(_summary_markdown(evaluation, summary, comparisons, pictures, out))
     return out

@@ -61,8 +61,7 @@ def summarize_run(run: Run) -> dict[str, Any]:
                "path_unholdable_after_fault_share": run.path_unholdable_after_fault_share}
         )
     current = run.current
-    # Step s reports the state at s dt; a failure at T acts in the step that starts at T.
-    after = np.arange(1, e.size + 1) * run.dt > run.fault_time_s + 1e-9 * run.dt
+    after = run.after_fault
     failed = not np.isnan(run.fault_time_s)
     smoothness = float(np.abs(np.diff(run.set_speed, axis=0)).mean()) if len(run.set_speed) > 1 else 0.0
     return row | {

@@ -24,7 +24,7 @@ from scipy.stats import gaussian_kde
 from marl.eval.records import Run
 from marl.eval.stats import MARK_LEGEND
 
-__all__ = ["MIN_SIZE_IN", "overlay_figure", "overlay_plot", "violin_figure", "violin_plot"]
+__all__ = ["MIN_SIZE_IN", "fault_violin_figure", "fault_violin_plot", "overlay_figure", "overlay_plot", "violin_figure", "violin_plot"]
 
 _DPI = 100
 #: Smallest figure, inches (640 x 480 pixels): a one-trajectory picture keeps its labels.
@@ -119,6 +119,62 @@ def violin_plot(runs: Sequence[Run], marks: pd.DataFrame, title: str) -> Figure:
     if notes:
         fig.supxlabel(_wrap(" ".join(notes), fig, 8), fontsize=8, ha="left", x=0.01)
     return fig
+
+
+def fault_violin_plot(runs: Sequence[Run], title: str) -> Figure:
+    """Tracking error before (left half, light) and after (right half, dark) the first
+    cable failure, per trajectory (groups) and controller, the runs of every failure
+    condition pooled (log scale); the share of runs that finished under each pair."""
+    runs = [r for r in runs if r.tracking_error.size and r.after_fault.any()]
+    trajectories = list(dict.fromkeys(r.trajectory for r in runs))
+    controllers = list(dict.fromkeys(r.controller for r in runs))
+    colours = _colours(controllers)
+    width = 0.8 / max(len(controllers), 1)
+    fig = _figure(2.2 * len(trajectories) * max(1, len(controllers)) ** 0.5 + _LEGEND_WIDTH_IN, 4.8)
+    ax = fig.subplots()
+    ax.set_yscale("log")
+    lowest = np.inf
+    for t_index, trajectory in enumerate(trajectories):
+        for c_index, controller in enumerate(controllers):
+            selected = [r for r in runs if r.trajectory == trajectory and r.controller == controller]
+            if not selected:
+                continue
+            x = t_index + (c_index - (len(controllers) - 1) / 2) * width
+            for side, alpha, pick in (("low", 0.35, lambda r: ~r.after_fault), ("high", 0.8, lambda r: r.after_fault)):
+                errors = np.concatenate([r.tracking_error[pick(r)] for r in selected]) * 100.0
+                if not errors.size:
+                    continue
+                stats = _log_violin_stats(np.maximum(errors, _ERROR_FLOOR_CM))
+                lowest = min(lowest, stats["min"])
+                parts = ax.violin([stats], positions=[x], widths=width * 0.9, showmedians=True, side=side)
+                for body in parts["bodies"]:
+                    body.set_facecolor(colours[controller])
+                    body.set_alpha(alpha)
+                for line in ("cbars", "cmins", "cmaxes", "cmedians"):
+                    parts[line].set_color(colours[controller])
+            finished = sum(not r.terminated for r in selected)
+            ax.annotate(f"{finished}/{len(selected)}", (x, 0), xycoords=("data", "axes fraction"), xytext=(0, 3),
+                        textcoords="offset points", ha="center", va="bottom", fontsize=7)
+    ax.margins(y=0.12)
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda value, _: f"{value:g}"))
+    ax.set_ylabel("tracking error (cm, log scale)")
+    ax.set_xticks(range(len(trajectories)), trajectories)
+    ax.grid(axis="y", alpha=0.3)
+    handles = [Line2D([], [], color=colours[c], lw=6, alpha=0.6, label=c) for c in controllers]
+    fig.legend(handles=handles, loc="outside right center", fontsize=8, title="controller", title_fontsize=8)
+    fig.suptitle(_wrap(title, fig, 10), fontsize=10)
+    fig.supxlabel(
+        _wrap("Each violin: left half (light) before the failure, right half (dark) after it; runs of every failure "
+              "condition pooled. Under each: runs that finished / runs.", fig, 8),
+        fontsize=8, ha="left", x=0.01,
+    )
+    return fig
+
+
+def fault_violin_figure(runs: Sequence[Run], title: str, path: Path) -> Path:
+    """:func:`fault_violin_plot` written to ``path``."""
+    fault_violin_plot(runs, title).savefig(path)
+    return path
 
 
 def violin_figure(runs: Sequence[Run], marks: pd.DataFrame, title: str, path: Path) -> Path:

@@ -65,6 +65,13 @@ class Run:
     def terminated(self) -> bool:
         return self.status == "terminated"
 
+    @property
+    def after_fault(self) -> np.ndarray:
+        """Per step, whether it reports the state after the first failure (all False
+        without one). Step s reports the state at s dt; a failure at T acts in the step
+        that starts at T."""
+        return np.arange(1, self.tracking_error.size + 1) * self.dt > self.fault_time_s + 1e-9 * self.dt
+
     def condition_row(self) -> dict[str, Any]:
         """The columns that identify this run in every table."""
         return {
