@@ -119,6 +119,10 @@ class TrainConfig:
     validation_every: int = 10
     validation_trajectory: str = "spiral"
     validation_j_max: int | None = None
+    #: A cable-failure condition for the validation run (``cable_3:break@2.0``, the syntax
+    #: of ``marl evaluate --fault``, docs/faults.md): ranks fault-trained policies on the
+    #: task they learn; ``none``: the intact robot.
+    validation_fault: str = "none"
     checkpoint_every: int = 10
 
     def validate(self) -> None:
@@ -178,6 +182,12 @@ class TrainConfig:
             raise ValueError(f"init_from: must be the path of a run folder, got {self.init_from!r}")
         if not isinstance(self.env_overrides, dict):
             raise ValueError(f"env_overrides: must be a mapping of robot-config keys, got {self.env_overrides!r}")
+        from marl.eval.faults import parse_fault
+
+        try:
+            parse_fault(self.validation_fault)
+        except ValueError as error:
+            raise ValueError(f"validation_fault: {error}") from None
         for name in ("training_trajectory", "validation_trajectory"):
             if getattr(self, name) not in _core.trajectory_names():
                 raise ValueError(

@@ -190,6 +190,7 @@ def validate_controller(controller: Any, config: TrainConfig) -> dict[str, Any]:
         trajectories=config.validation_trajectory,
         j_max=config.validation_j_max,
         robot_overrides=config.validation_overrides(),
+        faults=config.validation_fault,
         progress=False,
     )
     row = evaluation.summary.iloc[0]
