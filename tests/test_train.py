@@ -178,6 +178,44 @@ def test_init_from_moves_the_shared_networks_to_another_robot(tmp_path):
               tmp_path / "central8", progress=False)
 
 
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+def test_critic_warmup_holds_the_actor(tmp_path, algo):
+    """While critic_warmup_frames last only the critics learn: a fine-tuning run that
+    never leaves them ends with the earlier run's actor (and another critic); without
+    the warm-up the actor moves. Bad values are refused naming the setting."""
+    with pytest.raises(ValueError, match="critic_warmup_frames: must be an integer >= 0"):
+        smoke(algo, critic_warmup_frames=-1)
+    earlier = train(smoke(algo, total_frames=1024, validation_every=100), tmp_path / "earlier", progress=False)
+    observation = np.random.default_rng(0).uniform(-1, 1, (5, 4, 6)).astype(np.float32)
+    before = module_outputs(load_policy(earlier.final_checkpoint).module, observation)
+
+    def tuned(name, warmup):
+        config = smoke(algo, total_frames=2048, init_from=str(tmp_path / "earlier"), critic_warmup_frames=warmup,
+                       validation_every=100)
+        result = train(config, tmp_path / name, progress=False)
+        return module_outputs(load_policy(result.final_checkpoint).module, observation), result.out
+
+    held, held_run = tuned("held", 10**9)
+    moved, _ = tuned("moved", 0)
+    np.testing.assert_array_equal(held, before)
+    assert not np.allclose(moved, before, atol=1e-6)
+    critic = lambda run: {k: v for k, v in torch.load(next((run / "resume").glob("iteration_*")) / "state.pt",
+                                                     weights_only=True)["algorithm"]["loss"].items() if "critic" in k or "qvalue" in k}
+    first, second = critic(tmp_path / "earlier"), critic(held_run)
+    assert any(not torch.equal(first[k], second[k]) for k in first)
+
+
+def test_validation_can_run_under_a_cable_failure(tmp_path):
+    """validation_fault validates (and ranks best.pt) with the failure in effect; a bad
+    condition is refused naming the setting."""
+    with pytest.raises(ValueError, match="validation_fault: .*unknown kind 'snap'"):
+        smoke("ppo", validation_fault="cable_3:snap@2.0")
+    intact = train(smoke("ppo", robot="cdpr8", total_frames=512, validation_every=1), tmp_path / "intact", progress=False)
+    broken = train(smoke("ppo", robot="cdpr8", total_frames=512, validation_every=1, validation_fault="cable_3:break@0.01"),
+                   tmp_path / "broken", progress=False)
+    assert broken.best_validation_error_m != intact.best_validation_error_m
+
+
 FAULTS_EARLY = {"faults": {"scheduled": [{"cable": 2, "kind": "break", "time": 0.05}]}}
 
 

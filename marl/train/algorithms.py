@@ -51,6 +51,8 @@ CENTRAL_FEATURES = "central_features"
 #: Whether each cable is still alive after a transition's step (False from the step it
 #: breaks in): with failures in training, only these transitions reach the losses.
 ALIVE_AFTER = ("next", GROUP, "mask")
+#: The loss terms of the critics (value networks), the only ones stepped while the actor is held.
+_CRITIC_TERMS = ("loss_critic", "loss_value", "loss_qvalue")
 
 
 def _shared_mlp(
@@ -136,6 +138,8 @@ class Algorithm:
         self.optimizer: torch.optim.Optimizer
         self.target_updater: SoftUpdate | None = None
         self.buffer: TensorDictReplayBuffer | None = None
+        #: False while only the critics learn (``critic_warmup_frames``; set by the trainer).
+        self.actor_learns = True
 
     # -- what the loop uses -----------------------------------------------------------
 
@@ -204,7 +208,10 @@ class Algorithm:
         return [key for key in losses.keys() if key.startswith("loss_")]
 
     def _step(self, losses: TensorDictBase) -> None:
-        total = sum(losses[key] for key in self._loss_terms(losses))
+        terms = self._loss_terms(losses)
+        if not self.actor_learns:
+            terms = [key for key in terms if key in _CRITIC_TERMS]
+        total = sum(losses[key] for key in terms)
         self.optimizer.zero_grad(set_to_none=True)
         total.backward()
         torch.nn.utils.clip_grad_norm_(self.loss.parameters(), self.config.max_grad_norm)

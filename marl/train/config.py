@@ -115,6 +115,11 @@ class TrainConfig:
     #: from an earlier run, e.g. with another reward. Its algorithm, policy kind, network
     #: shape and observation layout must match. None: networks drawn from ``seed``.
     init_from: str | None = None
+    #: Frames at the start of a run in which only the critics learn (the actor is held):
+    #: for fine-tuning (``init_from``) on another robot, reward or failures, where the
+    #: earlier run's critic does not value the new task yet and its first advantages would
+    #: steer the actor wrong. 0: the actor learns from the first update.
+    critic_warmup_frames: int = 0
     # -- hygiene --
     validation_every: int = 10
     validation_trajectory: str = "spiral"
@@ -153,6 +158,8 @@ class TrainConfig:
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or not 0.0 <= value <= 1.0:
                 raise ValueError(f"{name}: must lie in [0, 1], got {value!r}")
+        if isinstance(self.critic_warmup_frames, bool) or not isinstance(self.critic_warmup_frames, int) or self.critic_warmup_frames < 0:
+            raise ValueError(f"critic_warmup_frames: must be an integer >= 0, got {self.critic_warmup_frames!r}")
         for name in ("exploration_std", "alpha", "entropy_coef", "difference_gain", "warmup_frames", "target_noise",
                      "target_noise_clip"):
             value = getattr(self, name)

@@ -449,6 +449,7 @@ def train(
                 frames = batch.numel()
                 counters["frames"] += frames
                 counters["iteration"] += 1
+                algorithm.actor_learns = counters["frames"] > config.critic_warmup_frames
                 losses = algorithm.update(batch, learn=counters["frames"] > warmup)
                 collector.update_policy_weights_()
                 episodes, episode_return = _episode_return(batch)
