@@ -145,7 +145,10 @@ def _train_command(args: argparse.Namespace) -> int:
     from marl.train import load_config, parse_overrides, train
 
     overrides = parse_overrides(args.set)
-    overrides.update(robot=args.robot, reward_mode=args.reward_mode, seed=args.seed, policy=args.policy)
+    # A flag given wins over the preset and --set; one left out leaves them (a preset may
+    # name its robot: ppo's faults preset trains on cdpr8).
+    flags = {"robot": args.robot, "reward_mode": args.reward_mode, "seed": args.seed, "policy": args.policy}
+    overrides.update({key: value for key, value in flags.items() if value is not None})
     if args.collector is not None:
         default_workers = 1 if args.collector == "direct" else 2
         overrides.update(collector=args.collector, workers=default_workers if args.workers is None else args.workers)
@@ -156,7 +159,7 @@ def _train_command(args: argparse.Namespace) -> int:
     if args.init_from is not None:
         overrides.update(init_from=args.init_from)
     config = load_config(args.algo, args.preset, overrides)
-    out = Path(args.out or f"runs/{args.algo}_{args.preset}_{args.policy}_{args.robot}_{args.reward_mode}_s{args.seed}")
+    out = Path(args.out or f"runs/{config.algo}_{config.preset}_{config.policy}_{config.robot}_{config.reward_mode}_s{config.seed}")
     result = train(config, out, resume=args.resume, progress=not args.quiet, ray_address=args.ray_address)
     best = f"{result.best_validation_error_m:.4f} m"
     if result.best_validation_terminated:
@@ -224,16 +227,16 @@ def _add_train_parsers(commands) -> None:
 
     tr = commands.add_parser("train", help="train the shared actuator policy (or the centralised baseline) with torchrl")
     tr.add_argument("--algo", choices=ALGORITHMS, default="ppo", help="default ppo (the algorithm whose fast preset learns; docs/results.md)")
-    tr.add_argument("--robot", default="cdpr4", help="robot to train on (default cdpr4)")
-    tr.add_argument("--reward-mode", choices=marl.reward_modes(), default="collaborative", help="reward of every cable: the end-effector error (collaborative, eq. 3.11) or its own length error (individual, eq. 5.11); default collaborative")
+    tr.add_argument("--robot", default=None, help="robot to train on (default: the preset's, else cdpr4)")
+    tr.add_argument("--reward-mode", choices=marl.reward_modes(), default=None, help="reward of every cable: the end-effector error (collaborative, eq. 3.11) or its own length error (individual, eq. 5.11); default: the preset's, else collaborative")
     tr.add_argument("--preset", choices=PRESETS, default="fast", help="marl/train/presets/<algo>.yaml preset (default fast)")
-    tr.add_argument("--policy", choices=POLICIES, default="actuator", help="actuator: shared per-cable policy; central: the conventional policy (default actuator)")
+    tr.add_argument("--policy", choices=POLICIES, default=None, help="actuator: shared per-cable policy; central: the conventional policy (default: the preset's, else actuator)")
     tr.add_argument(
         "--observation", choices=list(OBSERVATION_LAYOUTS), default=None,
         help="per-cable observation layout: thesis (eq. 5.2) or anticipation (eq. 5.2 and the previous target "
         "length); default: the preset's (thesis unless it sets env_overrides.observation.layout)",
     )
-    tr.add_argument("--seed", type=int, default=0, help="seed of the networks, the exploration and the training envs (default 0)")
+    tr.add_argument("--seed", type=int, default=None, help="seed of the networks, the exploration and the training envs (default: the preset's, else 0)")
     tr.add_argument(
         "--collector", choices=COLLECTORS, default=None,
         help="direct: the env batch stepped in this process; process: --workers processes, each with its share of "

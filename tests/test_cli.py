@@ -79,6 +79,24 @@ def test_evaluate_reports_bad_input_clearly(tmp_path, capsys):
     assert "does not exist" in capsys.readouterr().err
 
 
+def test_train_flags_left_out_leave_the_preset_and_set_alone(tmp_path, capsys):
+    """--robot and the other flags override only when given: --set robot=... and a preset's
+    own robot (ppo's faults preset trains on cdpr8) are not replaced by cdpr4."""
+    import yaml
+
+    run = tmp_path / "run"
+    assert main(["train", "--preset", "smoke", "--set", "robot=cdpr8", "total_frames=512", "--out", str(run), "--quiet"]) == 0
+    assert yaml.safe_load((run / "config.yaml").read_text())["robot"] == "cdpr8"
+    from marl.train import load_config
+
+    assert load_config("ppo", "faults").robot == "cdpr8"
+    flagged = tmp_path / "flagged"
+    assert main(["train", "--preset", "smoke", "--robot", "cdpr12", "--set", "robot=cdpr8", "total_frames=512",
+                 "--seed", "3", "--out", str(flagged), "--quiet"]) == 0
+    config = yaml.safe_load((flagged / "config.yaml").read_text())
+    assert (config["robot"], config["seed"], config["reward_mode"]) == ("cdpr12", 3, "collaborative")
+
+
 def test_train_then_transfer_commands(tmp_path, capsys):
     """The README's main job at smoke size: train, then the transfer report."""
     run = tmp_path / "run"
