@@ -5,7 +5,8 @@ path stays wrench feasible (`path_unholdable_after_fault_share` 0: the remaining
 can hold every point of it, the env's own check), how many finished and how many of those
 kept their median error after the failure within 2x the one before; the median over runs
 of each run's median tracking error before and after its failure (cm), the worst run's
-median after it (cm), and the largest current of any run (A).
+median after it (cm), the median over runs of the mean current and the largest current of any
+run (A).
 
 The error after a failure mixes two things: the failure, and the rest of the path, which
 may be harder than its first seconds (the spiral speeds up). A folder holding the
@@ -17,6 +18,9 @@ that of the reference run on the same path (1: the failure cost nothing). The ta
 docs/results.md, "Cable failures":
 
     python scripts/fault_table.py docs/results/evaluations/faults/cdpr8 docs/results/evaluations/faults/cdpr12
+
+With ``--unholdable``: the failures after which the remaining cables cannot hold every
+point of the rest of the path, and the share they cannot hold.
 """
 
 from __future__ import annotations
@@ -62,17 +66,32 @@ def fault_table(folders: list[str], reference: str = REFERENCE) -> str:
             ratio = group["error_after_fault_median_m"].to_numpy() / same_steps
             row["after / intact"] = round(float(pd.Series(ratio).median()), 2)
             row["worst after / intact"] = round(float(pd.Series(ratio).max()), 2)
+        row["mean current A"] = round(group["current_mean_a"].median(), 2)
         row["peak current A"] = round(group["current_peak_a"].max(), 2)
         rows.append(row)
     return markdown_table(pd.DataFrame(rows))
+
+
+def unholdable_table(folders: list[str]) -> str:
+    """The failure conditions whose remaining path the remaining cables cannot hold
+    everywhere (the same for every controller: it is the path's), with the share of its
+    points from the failure on that they cannot hold."""
+    results = load_results(folders)
+    runs = results[results["path_unholdable_after_fault_share"] > 0]
+    rows = (
+        runs.groupby(["robot", "trajectory", "fault"], sort=False)["path_unholdable_after_fault_share"].first()
+        .mul(100).round(1).rename("unholdable after the failure %").reset_index()
+    )
+    return markdown_table(rows)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("folders", nargs="+", help="folders written by marl evaluate --fault")
     parser.add_argument("--reference", default=REFERENCE, help=f"the condition that changes nothing (default {REFERENCE})")
+    parser.add_argument("--unholdable", action="store_true", help="list the failures whose remaining path cannot be held everywhere instead")
     args = parser.parse_args()
-    print(fault_table(args.folders, args.reference))
+    print(unholdable_table(args.folders) if args.unholdable else fault_table(args.folders, args.reference))
 
 
 if __name__ == "__main__":
