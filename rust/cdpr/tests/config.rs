@@ -295,3 +295,22 @@ fn paths_and_sub_steps_are_capped_before_allocation() {
     .unwrap_err();
     assert!(err.to_string().contains("max_cycles"), "{err}");
 }
+
+#[test]
+fn a_robot_source_is_a_shipped_name_or_a_yaml_file() {
+    use cdpr::shipped::{is_path, load_source};
+    assert!(!is_path("cdpr8") && is_path("my_robot.yaml") && is_path("robots/cdpr8"));
+    let (shipped, folder) = load_source("cdpr8", None).unwrap();
+    assert_eq!((shipped.name.as_str(), folder), ("cdpr8", None));
+    let dir = std::env::temp_dir().join(format!("cdpr_source_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("mine.yaml");
+    std::fs::write(&file, cdpr::shipped::yaml("cdpr4").unwrap()).unwrap();
+    let (config, folder) = load_source(file.to_str().unwrap(), None).unwrap();
+    assert_eq!((config.name.as_str(), folder.as_deref()), ("cdpr4", Some(dir.as_path())));
+    let unknown = load_source("cdpr5", None).unwrap_err().to_string();
+    assert!(unknown.starts_with("robot \"cdpr5\": ") && unknown.contains("unknown robot"), "{unknown}");
+    let missing = load_source("no/such.yaml", None).unwrap_err().to_string();
+    assert!(missing.starts_with("`robot`: cannot read no/such.yaml"), "{missing}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

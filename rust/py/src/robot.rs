@@ -37,20 +37,8 @@ impl PyRobot {
     fn new(robot: &str, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
         guard(|| {
             let overrides = overrides.map(|d| to_value(d.as_any(), "")).transpose()?;
-            let is_path =
-                robot.ends_with(".yaml") || robot.ends_with(".yml") || robot.contains(std::path::MAIN_SEPARATOR);
-            let (config, config_dir) = if is_path {
-                let path = Path::new(robot);
-                let text = std::fs::read_to_string(path)
-                    .map_err(|e| ConfigError::new_err(format!("`robot`: cannot read {robot}: {e}")))?;
-                let config = RobotConfig::from_yaml_str(&text, overrides.as_ref())
-                    .map_err(|e| ConfigError::new_err(format!("{robot}: {e}")))?;
-                (config, path.parent().map(Path::to_path_buf))
-            } else {
-                let config = shipped::load(robot, overrides.as_ref())
-                    .map_err(|e| ConfigError::new_err(format!("robot {robot:?}: {e}")))?;
-                (config, None)
-            };
+            let (config, config_dir) =
+                shipped::load_source(robot, overrides.as_ref()).map_err(|e| ConfigError::new_err(e.to_string()))?;
             let inner = Robot::new(config).map_err(config_err)?;
             Ok(Self { inner: Arc::new(inner), config_dir, source: robot.to_owned() })
         })
