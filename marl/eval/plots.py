@@ -133,7 +133,6 @@ def fault_violin_plot(runs: Sequence[Run], title: str) -> Figure:
     fig = _figure(2.2 * len(trajectories) * max(1, len(controllers)) ** 0.5 + _LEGEND_WIDTH_IN, 4.8)
     ax = fig.subplots()
     ax.set_yscale("log")
-    lowest = np.inf
     for t_index, trajectory in enumerate(trajectories):
         for c_index, controller in enumerate(controllers):
             selected = [r for r in runs if r.trajectory == trajectory and r.controller == controller]
@@ -145,7 +144,6 @@ def fault_violin_plot(runs: Sequence[Run], title: str) -> Figure:
                 if not errors.size:
                     continue
                 stats = _log_violin_stats(np.maximum(errors, _ERROR_FLOOR_CM))
-                lowest = min(lowest, stats["min"])
                 parts = ax.violin([stats], positions=[x], widths=width * 0.9, showmedians=True, side=side)
                 for body in parts["bodies"]:
                     body.set_facecolor(colours[controller])

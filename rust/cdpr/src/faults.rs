@@ -173,8 +173,8 @@ impl FaultState {
             .collect()
     }
 
-    /// Put into effect, at control period `dt`, the scheduled failures of `robot`'s config
-    /// due by control step `step` (the random one is an episode's draw and is left out):
+    /// Put into effect the scheduled failures of `robot`'s config due by control step
+    /// `step` (the random one is an episode's draw and is left out):
     /// what a static analysis of a failed robot needs. Returns whether a cable failed.
     pub fn apply_scheduled(&mut self, robot: &Robot, step: usize) -> bool {
         let due = self.due(step);
