@@ -216,6 +216,24 @@ def test_validation_can_run_under_a_cable_failure(tmp_path):
     assert broken.best_validation_error_m != intact.best_validation_error_m
 
 
+def test_validation_over_several_failures_ranks_by_their_mean():
+    """A list of validation_fault conditions validates once per condition and scores
+    their mean; an empty list or a non-string is refused naming the setting."""
+    from marl.train import validate_controller
+
+    pid = marl.eval.PIDController()
+    single = [validate_controller(pid, smoke("ppo", robot="cdpr8", validation_fault=f, validation_j_max=12))
+              for f in ("cable_0:break@1.0", "cable_5:break@1.0")]
+    both = validate_controller(pid, smoke("ppo", robot="cdpr8", validation_j_max=12,
+                                          validation_fault=["cable_0:break@1.0", "cable_5:break@1.0"]))
+    assert single[0]["score"] != single[1]["score"]
+    assert both["score"] == pytest.approx((single[0]["score"] + single[1]["score"]) / 2)
+    assert both["error_median_m"] == pytest.approx((single[0]["error_median_m"] + single[1]["error_median_m"]) / 2)
+    for bad in ([], [3]):
+        with pytest.raises(ValueError, match="validation_fault: one condition or a non-empty list"):
+            smoke("ppo", validation_fault=bad)
+
+
 FAULTS_EARLY = {"faults": {"scheduled": [{"cable": 2, "kind": "break", "time": 0.05}]}}
 
 

@@ -124,10 +124,11 @@ class TrainConfig:
     validation_every: int = 10
     validation_trajectory: str = "spiral"
     validation_j_max: int | None = None
-    #: A cable-failure condition for the validation run (``cable_3:break@2.0``, the syntax
-    #: of ``marl evaluate --fault``, docs/faults.md): ranks fault-trained policies on the
-    #: task they learn; ``none``: the intact robot.
-    validation_fault: str = "none"
+    #: Cable-failure conditions for validation (``cable_3:break@2.0``, the syntax of
+    #: ``marl evaluate --fault``, docs/faults.md), one or a list: one validation run per
+    #: condition, ranked by their mean (fault-trained policies ranked on the task they
+    #: learn); ``none``: the intact robot.
+    validation_fault: str | list[str] = "none"
     checkpoint_every: int = 10
 
     def validate(self) -> None:
@@ -191,10 +192,14 @@ class TrainConfig:
             raise ValueError(f"env_overrides: must be a mapping of robot-config keys, got {self.env_overrides!r}")
         from marl.eval.faults import parse_fault
 
-        try:
-            parse_fault(self.validation_fault)
-        except ValueError as error:
-            raise ValueError(f"validation_fault: {error}") from None
+        conditions = self.validation_faults()
+        if not conditions or not all(isinstance(c, str) for c in conditions):
+            raise ValueError(f"validation_fault: one condition or a non-empty list of them, got {self.validation_fault!r}")
+        for condition in conditions:
+            try:
+                parse_fault(condition)
+            except ValueError as error:
+                raise ValueError(f"validation_fault: {error}") from None
         for name in ("training_trajectory", "validation_trajectory"):
             if getattr(self, name) not in _core.trajectory_names():
                 raise ValueError(
@@ -218,6 +223,11 @@ class TrainConfig:
         """The training env's robot overrides for validation: the nominal, intact robot (no
         ``randomize``, no ``faults``), so that runs are ranked on one fixed robot."""
         return {key: value for key, value in self.env_overrides.items() if key not in ("randomize", "faults")}
+
+    def validation_faults(self) -> list[str]:
+        """``validation_fault`` as a list of conditions (one validation run each)."""
+        value = self.validation_fault
+        return [value] if isinstance(value, str) else list(value) if isinstance(value, (list, tuple)) else [value]
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)

@@ -180,8 +180,9 @@ def validate_policy(module: torch.nn.Module, config: TrainConfig) -> dict[str, A
 
 
 def validate_controller(controller: Any, config: TrainConfig) -> dict[str, Any]:
-    """Any :class:`marl.eval.Controller` (the PID too) on a run's validation path: mean and
-    median error, whether it ended early, and the score that ranks policies."""
+    """Any :class:`marl.eval.Controller` (the PID too) on a run's validation path, one run
+    per ``validation_fault`` condition: the mean over those runs of their mean and median
+    errors, whether any ended early, and the score that ranks policies."""
     from marl.eval import run_evaluation
 
     evaluation = run_evaluation(
@@ -190,17 +191,18 @@ def validate_controller(controller: Any, config: TrainConfig) -> dict[str, Any]:
         trajectories=config.validation_trajectory,
         j_max=config.validation_j_max,
         robot_overrides=config.validation_overrides(),
-        faults=config.validation_fault,
+        faults=config.validation_faults(),
         progress=False,
     )
-    row = evaluation.summary.iloc[0]
-    terminated = bool(row["terminated"])
+    rows = evaluation.summary
+    terminated = bool(rows["terminated"].any())
+    mean = float(rows["error_mean_m"].mean())
     return {
-        "error_mean_m": float(row["error_mean_m"]),
-        "error_median_m": float(row["error_median_m"]),
+        "error_mean_m": mean,
+        "error_median_m": float(rows["error_median_m"].mean()),
         "terminated": terminated,
         # An early termination ranks behind every policy that finished the path.
-        "score": float(row["error_mean_m"]) + (_TERMINATION_RANK if terminated else 0.0),
+        "score": mean + (_TERMINATION_RANK if terminated else 0.0),
     }
 
 
