@@ -389,24 +389,11 @@ impl EnvState {
         if !due.is_empty() {
             self.fail(body, &due);
         }
-        let motor = &body.config.motor;
-        // self.winding holds the measured winding speeds of time t (from measure()).
-        for (k, &action) in actions.iter().enumerate() {
-            let a = action.into().clamp(-1.0, 1.0);
-            let condition = self.faults.condition()[k];
-            let sat = match condition {
-                // Nothing to drive: the agent has left.
-                CableCondition::Broken => Saturated { requested: 0.0, applied: 0.0, saturated: false },
-                CableCondition::Weak { .. } => {
-                    let weak = MotorConfig { current_limits: self.faults.current_limits(body, k), ..motor.clone() };
-                    saturate(&weak, a, self.winding[k])
-                }
-                _ => saturate(motor, a, self.winding[k]),
-            };
-            out.action[k] = if condition == CableCondition::Broken { 0.0 } else { a };
-            out.set_speed[k] = sat.applied;
-            out.saturated[k] = sat.saturated;
-            self.applied_normalised[k] = sat.applied / motor.speed_limit;
+        // Two compiled loops, as in the integrators: every cable working, or not.
+        if self.faults.any_failed() {
+            self.act::<true, A>(body, actions, out);
+        } else {
+            self.act::<false, A>(body, actions, out);
         }
         self.previous_position = self.ee.position;
         self.previous_error = self.target - self.ee.position;
@@ -444,9 +431,11 @@ impl EnvState {
         };
         reward::compute(options.reward_mode, &robot.config.reward, scales, &inputs, out.reward);
         // A broken cable's agent has left: its reward is masked.
-        for (r, alive) in out.reward.iter_mut().zip(out.alive.iter()) {
-            if !alive {
-                *r = 0.0;
+        if self.faults.any_failed() {
+            for (r, alive) in out.reward.iter_mut().zip(out.alive.iter()) {
+                if !alive {
+                    *r = 0.0;
+                }
             }
         }
 
@@ -472,6 +461,30 @@ impl EnvState {
         if out.done() {
             self.phase = Phase::Over;
             self.continue_from = (!ended && robot.target_box.contains(&position)).then_some(position);
+        }
+    }
+
+    /// Saturate this step's actions into set speeds (`out.action`, `out.set_speed`,
+    /// `out.saturated`); `FAILED`: some cable has failed (read each cable's condition).
+    fn act<const FAILED: bool, A: Copy + Into<f64>>(&mut self, body: &Robot, actions: &[A], out: &mut OutputsMut<'_>) {
+        let motor = &body.config.motor;
+        // self.winding holds the measured winding speeds of time t (from measure()).
+        for (k, &action) in actions.iter().enumerate() {
+            let a = action.into().clamp(-1.0, 1.0);
+            let condition = if FAILED { self.faults.condition()[k] } else { CableCondition::Working };
+            let sat = match condition {
+                // Nothing to drive: the agent has left.
+                CableCondition::Broken => Saturated { requested: 0.0, applied: 0.0, saturated: false },
+                CableCondition::Weak { .. } => {
+                    let weak = MotorConfig { current_limits: self.faults.current_limits(body, k), ..motor.clone() };
+                    saturate(&weak, a, self.winding[k])
+                }
+                _ => saturate(motor, a, self.winding[k]),
+            };
+            out.action[k] = if condition == CableCondition::Broken { 0.0 } else { a };
+            out.set_speed[k] = sat.applied;
+            out.saturated[k] = sat.saturated;
+            self.applied_normalised[k] = sat.applied / motor.speed_limit;
         }
     }
 
@@ -507,7 +520,6 @@ impl EnvState {
     /// and errors; target lengths are the nominal robot's inverse kinematics (what a
     /// planner computes). Reads the set speeds of this step from `out`.
     fn measure(&mut self, robot: &Robot, body: &Robot, out: &mut OutputsMut<'_>) {
-        let motor = &body.config.motor;
         cable_lengths(body, &self.ee.position, out.cable_length);
         cable_lengths(robot, &self.target, out.target_length);
         match &self.winch {
@@ -517,9 +529,27 @@ impl EnvState {
                 winch.raw_tensions(body, &self.ee, &mut self.raw_tension);
             }
         }
+        if self.faults.any_failed() {
+            self.measure_cables::<true>(body, out);
+        } else {
+            self.measure_cables::<false>(body, out);
+        }
+        self.faults.report(out.alive, out.fault_kind, out.fault_time);
+        out.winding_speed.copy_from_slice(&self.winding);
+        self.position_error = (self.target - self.ee.position).norm();
+        out.ee_position.copy_from_slice(self.ee.position.as_slice());
+        out.ee_velocity.copy_from_slice(self.ee.velocity.as_slice());
+        out.target_position.copy_from_slice(self.target.as_slice());
+        *out.tracking_error = self.position_error;
+    }
+
+    /// [`measure`](Self::measure)'s per-cable currents, tensions, slack and length errors;
+    /// `FAILED`: some cable has failed (read each cable's condition).
+    fn measure_cables<const FAILED: bool>(&mut self, body: &Robot, out: &mut OutputsMut<'_>) {
+        let motor = &body.config.motor;
         let elastic = &body.config.elastic;
         for k in 0..body.n_cables() {
-            let condition = self.faults.condition()[k];
+            let condition = if FAILED { self.faults.condition()[k] } else { CableCondition::Working };
             if let CableCondition::Stuck { .. } = condition {
                 self.winding[k] = 0.0; // the drum stands still
             }
@@ -540,13 +570,6 @@ impl EnvState {
             out.slack[k] = !broken && raw <= 0.0;
             self.cable_error[k] = (out.target_length[k] - out.cable_length[k]).abs();
         }
-        self.faults.report(out.alive, out.fault_kind, out.fault_time);
-        out.winding_speed.copy_from_slice(&self.winding);
-        self.position_error = (self.target - self.ee.position).norm();
-        out.ee_position.copy_from_slice(self.ee.position.as_slice());
-        out.ee_velocity.copy_from_slice(self.ee.velocity.as_slice());
-        out.target_position.copy_from_slice(self.target.as_slice());
-        *out.tracking_error = self.position_error;
     }
 
     /// Normalised observations (eq. 5.2 per agent, eq. 5.1 centralised).
@@ -558,6 +581,7 @@ impl EnvState {
         let (std, trunc) = (self.draw.noise_std, self.draw.noise_truncation);
         let noisy = std > 0.0 && trunc > 0.0;
         let dim = obs_cfg.layout.dim();
+        let failed = self.faults.any_failed();
         for k in 0..robot.n_cables() {
             let h = self.length_history[k];
             // Every layout's entries in ObservationLayout::entries order; a layout takes a prefix.
@@ -579,7 +603,7 @@ impl EnvState {
                 out.observation[k * dim + j] = value as f32;
             }
             // The agent has left: after its final observation (of the step its cable broke in), zeros.
-            if self.faults.left_before(k, self.steps) {
+            if failed && self.faults.left_before(k, self.steps) {
                 out.observation[k * dim..(k + 1) * dim].fill(0.0);
             }
         }

@@ -59,6 +59,9 @@ pub struct FaultState {
     failure_step: Vec<usize>,
     /// Consecutive control steps, since a failure, at infeasible poses.
     infeasible_steps: usize,
+    /// Whether any cable is not `Working` (kept with `condition`: the step's plain path
+    /// asks this several times per step).
+    any_failed: bool,
 }
 
 impl FaultState {
@@ -70,6 +73,7 @@ impl FaultState {
             failure_time: vec![-1.0; n_cables],
             failure_step: vec![usize::MAX; n_cables],
             infeasible_steps: 0,
+            any_failed: false,
         }
     }
 
@@ -88,6 +92,7 @@ impl FaultState {
         self.failure_time.fill(-1.0);
         self.failure_step.fill(usize::MAX);
         self.infeasible_steps = 0;
+        self.any_failed = false;
         // Rounded up, less a rounding allowance: a failure at 2 s with dt = 0.01 s acts at step 200.
         let step = |time: f64| (time / dt - 1e-9).ceil().max(0.0) as usize;
         self.pending = config
@@ -132,11 +137,12 @@ impl FaultState {
         };
         self.failure_time[fault.cable] = time;
         self.failure_step[fault.cable] = step;
+        self.any_failed = true;
     }
 
     /// Whether a cable has failed in this episode.
     pub fn any_failed(&self) -> bool {
-        self.condition.iter().any(|c| *c != CableCondition::Working)
+        self.any_failed
     }
 
     pub fn condition(&self) -> &[CableCondition] {
@@ -206,6 +212,13 @@ impl FaultState {
 
     /// Write the `alive`, `fault_kind` and `fault_time` outputs.
     pub fn report(&self, alive: &mut [bool], kind: &mut [f64], time: &mut [f64]) {
+        if !self.any_failed {
+            // One pass, not three `fill`s: for a few cables, three memset calls cost more.
+            for ((a, k), t) in alive.iter_mut().zip(kind.iter_mut()).zip(time.iter_mut()) {
+                (*a, *k, *t) = (true, 0.0, -1.0);
+            }
+            return;
+        }
         for (k, condition) in self.condition.iter().enumerate() {
             alive[k] = *condition != CableCondition::Broken;
             kind[k] = match condition {
@@ -219,7 +232,7 @@ impl FaultState {
     }
 
     /// Whether `self` (from a snapshot) fits `robot`: one entry per cable, planned cables
-    /// that exist, finite stuck lengths, and weak factors (in effect or planned) that leave
+    /// that exist, `any_failed` that agrees with the conditions, finite stuck lengths, and weak factors (in effect or planned) that leave
     /// the upper current limit above the lower (what validation ensures for a config).
     pub(crate) fn fits(&self, robot: &Robot) -> bool {
         let n = robot.n_cables();
@@ -227,6 +240,7 @@ impl FaultState {
         let weak_ok = |factor: f64| hi * factor > lo; // false for NaN too
         [self.condition.len(), self.failure_time.len(), self.failure_step.len()].iter().all(|len| *len == n)
             && self.pending.iter().all(|f| f.cable < n && (f.kind != FaultKind::Weak || weak_ok(f.factor)))
+            && self.any_failed == self.condition.iter().any(|c| *c != CableCondition::Working)
             && self.condition.iter().all(|c| match c {
                 CableCondition::Stuck { rest_length } => rest_length.is_finite(),
                 CableCondition::Weak { factor } => weak_ok(*factor),
