@@ -234,6 +234,20 @@ def test_validation_over_several_failures_ranks_by_their_mean():
             smoke("ppo", validation_fault=bad)
 
 
+def test_validation_can_rank_on_current_too():
+    """validation_current_weight adds weight x mean current to the score (and nothing to
+    the errors); a negative weight is refused naming the setting."""
+    from marl.train import validate_controller
+
+    pid = marl.eval.PIDController()
+    plain = validate_controller(pid, smoke("ppo", validation_j_max=2))
+    weighted = validate_controller(pid, smoke("ppo", validation_j_max=2, validation_current_weight=0.01))
+    assert plain["current_mean_a"] > 0 and weighted["error_mean_m"] == plain["error_mean_m"]
+    assert weighted["score"] == pytest.approx(plain["score"] + 0.01 * plain["current_mean_a"])
+    with pytest.raises(ValueError, match="validation_current_weight: must be >= 0"):
+        smoke("ppo", validation_current_weight=-1.0)
+
+
 FAULTS_EARLY = {"faults": {"scheduled": [{"cable": 2, "kind": "break", "time": 0.05}]}}
 
 

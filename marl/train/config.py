@@ -129,6 +129,10 @@ class TrainConfig:
     #: condition, ranked by their mean (fault-trained policies ranked on the task they
     #: learn); ``none``: the intact robot.
     validation_fault: str | list[str] = "none"
+    #: Metres of mean error one ampere of mean current is worth when validation ranks
+    #: policies (score = mean error + weight x mean current): picks ``best.pt`` on
+    #: accuracy and current together; 0: accuracy alone.
+    validation_current_weight: float = 0.0
     checkpoint_every: int = 10
 
     def validate(self) -> None:
@@ -162,7 +166,7 @@ class TrainConfig:
         if isinstance(self.critic_warmup_frames, bool) or not isinstance(self.critic_warmup_frames, int) or self.critic_warmup_frames < 0:
             raise ValueError(f"critic_warmup_frames: must be an integer >= 0, got {self.critic_warmup_frames!r}")
         for name in ("exploration_std", "alpha", "entropy_coef", "difference_gain", "warmup_frames", "target_noise",
-                     "target_noise_clip"):
+                     "target_noise_clip", "validation_current_weight"):
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or isinstance(value, bool) or value < 0:
                 raise ValueError(f"{name}: must be >= 0, got {value!r}")

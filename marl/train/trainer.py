@@ -62,7 +62,7 @@ _EPISODE_RETURN = (GROUP, "episode_reward")
 _TERMINATION_RANK = 1000.0
 _METRIC_FIELDS = (
     "iteration", "frames", "wall_s", "episodes", "episode_return", "loss_actor", "loss_critic",
-    "val_error_mean_m", "val_error_median_m", "val_terminated",
+    "val_error_mean_m", "val_error_median_m", "val_terminated", "val_current_mean_a",
 )
 
 
@@ -182,7 +182,7 @@ def validate_policy(module: torch.nn.Module, config: TrainConfig) -> dict[str, A
 def validate_controller(controller: Any, config: TrainConfig) -> dict[str, Any]:
     """Any :class:`marl.eval.Controller` (the PID too) on a run's validation path, one run
     per ``validation_fault`` condition: the mean over those runs of their mean and median
-    errors, whether any ended early, and the score that ranks policies."""
+    errors and mean current, whether any ended early, and the score that ranks policies."""
     from marl.eval import run_evaluation
 
     evaluation = run_evaluation(
@@ -197,12 +197,14 @@ def validate_controller(controller: Any, config: TrainConfig) -> dict[str, Any]:
     rows = evaluation.summary
     terminated = bool(rows["terminated"].any())
     mean = float(rows["error_mean_m"].mean())
+    current = float(rows["current_mean_a"].mean())
     return {
         "error_mean_m": mean,
         "error_median_m": float(rows["error_median_m"].mean()),
+        "current_mean_a": current,
         "terminated": terminated,
         # An early termination ranks behind every policy that finished the path.
-        "score": mean + (_TERMINATION_RANK if terminated else 0.0),
+        "score": mean + config.validation_current_weight * current + (_TERMINATION_RANK if terminated else 0.0),
     }
 
 
@@ -464,7 +466,7 @@ def train(
                     # changing how often they call it changes every later iteration.
                     validation = validate_policy(algorithm.deploy_module(), config)
                     row.update(val_error_mean_m=validation["error_mean_m"], val_error_median_m=validation["error_median_m"],
-                               val_terminated=validation["terminated"])
+                               val_terminated=validation["terminated"], val_current_mean_a=validation["current_mean_a"])
                     if validation["score"] < counters["best_score"]:
                         counters["best_score"] = validation["score"]
                         counters["best_error_m"] = validation["error_mean_m"]
