@@ -20,7 +20,9 @@ docs/results.md, "Cable failures":
     python scripts/fault_table.py docs/results/evaluations/faults/cdpr8 docs/results/evaluations/faults/cdpr12
 
 With ``--unholdable``: the failures after which the remaining cables cannot hold every
-point of the rest of the path, and the share they cannot hold.
+point of the rest of the path, and the share they cannot hold. With ``--intact``: the
+reference runs alone, per robot and path, each controller's median error after the split
+over its median error before it (what the rest of the path costs with every cable working).
 """
 
 from __future__ import annotations
@@ -85,13 +87,33 @@ def unholdable_table(folders: list[str]) -> str:
     return markdown_table(rows)
 
 
+def intact_table(folders: list[str], reference: str = REFERENCE) -> str:
+    """Per robot and path (rows) and controller (columns): the ``reference`` run's median
+    error after its split over its median error before it."""
+    parse_fault(reference)
+    results = load_results(folders)
+    intact = results[results["fault"] == reference]
+    if intact.empty:
+        raise SystemExit(f"no {reference!r} runs in {', '.join(folders)}")
+    ratio = intact.assign(ratio=intact["error_after_fault_median_m"] / intact["error_before_fault_median_m"])
+    table = ratio.pivot_table(index=["robot", "trajectory"], columns="controller", values="ratio", sort=False)
+    return markdown_table(table[list(intact["controller"].unique())].round(2).reset_index())
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("folders", nargs="+", help="folders written by marl evaluate --fault")
     parser.add_argument("--reference", default=REFERENCE, help=f"the condition that changes nothing (default {REFERENCE})")
-    parser.add_argument("--unholdable", action="store_true", help="list the failures whose remaining path cannot be held everywhere instead")
+    kind = parser.add_mutually_exclusive_group()
+    kind.add_argument("--unholdable", action="store_true", help="list the failures whose remaining path cannot be held everywhere instead")
+    kind.add_argument("--intact", action="store_true", help="the reference runs' error after the split over before it instead")
     args = parser.parse_args()
-    print(unholdable_table(args.folders) if args.unholdable else fault_table(args.folders, args.reference))
+    if args.unholdable:
+        print(unholdable_table(args.folders))
+    elif args.intact:
+        print(intact_table(args.folders, args.reference))
+    else:
+        print(fault_table(args.folders, args.reference))
 
 
 if __name__ == "__main__":

@@ -229,14 +229,19 @@ def test_the_fault_table_of_results_md_is_what_its_command_prints():
     root = Path(__file__).resolve().parents[1]
     text = (root / "docs" / "results.md").read_text()
     lines = [line for line in text.splitlines() if line.startswith("python scripts/fault_table.py ")]
-    assert len(lines) == 2
+    assert len(lines) == 3
     spec = importlib.util.spec_from_file_location("fault_table", root / "scripts" / "fault_table.py")
     script = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(script)
     for line in lines:
         words = shlex.split(line)[2:]
         folders = [str(root / f) for f in words if not f.startswith("--")]
-        expected = script.unholdable_table(folders) if "--unholdable" in words else script.fault_table(folders)
+        if "--unholdable" in words:
+            expected = script.unholdable_table(folders)
+        elif "--intact" in words:
+            expected = script.intact_table(folders)
+        else:
+            expected = script.fault_table(folders)
         start = text.index("\n|", text.index(line)) + 1
         end = text.find("\n\n", start)
         assert text[start:end].strip() == expected, line
