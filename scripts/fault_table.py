@@ -14,7 +14,9 @@ may be harder than its first seconds (the spiral speeds up). A folder holding th
 a weak winch that keeps its whole current, so the run is split at the same time), gives
 each controller's error over the same steps with every cable working; the column
 "after / intact" is the median over runs of a run's median error after its failure over
-that of the reference run on the same path (1: the failure cost nothing). The table of
+that of the reference run on the same path (1: the failure cost nothing), and "after <= 2x
+intact" counts the feasible, finished runs whose ratio is at most 2 (the 2x rule with the
+intact run's error over the same steps in place of the error before the failure). The table of
 docs/results.md, "Cable failures":
 
     python scripts/fault_table.py docs/results/evaluations/faults/cdpr8 docs/results/evaluations/faults/cdpr12
@@ -66,6 +68,7 @@ def fault_table(folders: list[str], reference: str = REFERENCE) -> str:
             keys = list(zip(group["robot"], group["controller"], group["trajectory"]))
             same_steps = intact.reindex(keys)["error_after_fault_median_m"].to_numpy()
             ratio = group["error_after_fault_median_m"].to_numpy() / same_steps
+            row["of those, after <= 2x intact"] = f"{int((finished & holdable & (ratio <= 2)).sum())}"
             row["after / intact"] = round(float(pd.Series(ratio).median()), 2)
             row["worst after / intact"] = round(float(pd.Series(ratio).max()), 2)
         row["mean current A"] = round(group["current_mean_a"].median(), 2)
