@@ -16,6 +16,14 @@ with its mean error (cm) at each mass, ``(ended early)`` marking runs that did.
 
     python scripts/comparison_table.py results/pid --mass 1.0
     python scripts/comparison_table.py results/pid --by-mass
+
+``--against pid``: instead, one row per other controller counting the robot-path pairs
+where it finished every run and where its median error, its mean error (at most the
+reference's) and its mean current (below the reference's) hold, each alone and all
+together (statistics over seeds pooled as with ``--pool-seeds``): issue 10's "beats the
+PID on accuracy while drawing less current" at a glance.
+
+    python scripts/comparison_table.py results/issue10 --against pid
 """
 
 from __future__ import annotations
@@ -56,6 +64,7 @@ def parser() -> argparse.ArgumentParser:
     parser.add_argument("--controllers", nargs="+", default=None, help="only these controllers")
     parser.add_argument("--mass", type=float, default=None, help="only the runs at this end-effector mass (kg)")
     parser.add_argument("--by-mass", action="store_true", help="mean error (cm) per mass, one column each")
+    parser.add_argument("--against", default=None, metavar="CONTROLLER", help="count the pairs where each controller beats this one (see above)")
     return parser
 
 
@@ -65,6 +74,10 @@ def table(args: argparse.Namespace) -> str:
         if args.mass is not None or args.pool_seeds:
             raise SystemExit("comparison_table.py: --by-mass has a column per mass and pools nothing: drop --mass / --pool-seeds")
         return mass_table(args.results, args.robots, args.controllers)
+    if args.against is not None:
+        if args.by_mass or args.pool_seeds:
+            raise SystemExit("comparison_table.py: --against pools the seeds itself and has no mass columns: drop --by-mass / --pool-seeds")
+        return against_table(args.results, args.against, args.robots, args.mass, args.controllers)
     return comparison_table(args.results, args.pool_seeds, args.robots, args.mass, args.controllers)
 
 
@@ -101,6 +114,38 @@ def mass_table(folders: list[Path], robots: list[str] | None = None, controllers
     wide.columns = [f"m = {mass:g} kg" for mass in wide.columns]
     wide = _ordered(wide.reset_index()).rename(columns={"trajectory": "path"})
     return markdown_table(wide)
+
+
+def against_table(
+    folders: list[Path], reference: str, robots: list[str] | None = None, mass: float | None = None,
+    controllers: list[str] | None = None,
+) -> str:
+    """Per controller: the robot-path pairs where it beats ``reference`` (module docs)."""
+    summary = _summaries(folders, robots, None)
+    if mass is not None:
+        summary = summary[summary["mass_kg"] == mass]
+    stats = ["error_median_m", "error_mean_m", "current_mean_a"]
+    pooled = summary.groupby(["robot", "trajectory", "controller"], sort=False).agg(
+        **{stat: (stat, "mean") for stat in stats}, finished=("terminated", lambda t: not t.any())
+    )
+    if reference not in pooled.index.get_level_values("controller"):
+        raise SystemExit(f"comparison_table.py: --against {reference}: no runs of that controller")
+    ref = pooled.xs(reference, level="controller")
+    rows = []
+    for controller, own in pooled.groupby(level="controller", sort=False):
+        if controller == reference or (controllers and controller not in controllers):
+            continue
+        own = own.droplevel("controller")
+        base = ref.reindex(own.index)
+        wins = {
+            "finished": own["finished"],
+            "median <= ref": own["error_median_m"] <= base["error_median_m"],
+            "mean <= ref": own["error_mean_m"] <= base["error_mean_m"],
+            "current < ref": own["current_mean_a"] < base["current_mean_a"],
+        }
+        every = pd.concat(wins, axis=1).all(axis=1)
+        rows.append({"controller": controller, "pairs": len(own), **{k: int(v.sum()) for k, v in wins.items()}, "all four": int(every.sum())})
+    return markdown_table(pd.DataFrame(rows))
 
 
 def comparison_table(

@@ -95,3 +95,20 @@ def test_robustness_page_is_what_its_report_command_writes(tmp_path):
     finally:
         os.chdir(cwd)
     assert out.read_text().replace(str(out), "docs/robustness.md") == page
+
+
+def test_against_table_counts_the_pairs_a_controller_beats_the_reference_on(tmp_path):
+    """comparison_table.py --against: per controller, the robot-path pairs where it finished,
+    matched the reference's median and mean error and drew less current (seeds pooled)."""
+    import pandas as pd
+
+    keys = {"j_max": 12.0, "mass_kg": 1.0, "dynamics": "ideal", "pose_noise_m": 0.0, "anchor_error_m": 0.0, "status": "completed"}
+    rows = []
+    for path, (pid, policy) in {"spiral": ((0.03, 0.04, 2.0), (0.01, 0.02, 1.5)), "cardioid": ((0.005, 0.006, 1.0), (0.006, 0.005, 0.9))}.items():
+        for controller, (median, mean, current) in {"pid": pid, "policy": policy}.items():
+            for seed, terminated in enumerate([False, controller == "policy" and path == "cardioid"]):
+                rows.append({**keys, "robot": "cdpr4", "trajectory": path, "controller": controller, "seed": seed,
+                             "terminated": terminated, "error_median_m": median, "error_mean_m": mean, "current_mean_a": current})
+    pd.DataFrame(rows).to_csv(tmp_path / "summary.csv", index=False)
+    table = _script("comparison_table").against_table([tmp_path], "pid")
+    assert table.splitlines()[2] == "| policy | 2 | 1 | 1 | 2 | 2 | 1 |"
