@@ -239,15 +239,19 @@ class CDPRParallelEnv(CoreViews, ParallelEnv):
         live = self.agents
         observations, rewards, infos = self._unpack(live)
         terminated, truncated = self._buffers["terminated"].item(), self._buffers["truncated"].item()
-        alive = self._buffers["alive"]
-        # An agent whose cable broke at this step terminates; the others go on.
-        terminations = {agent: terminated or not alive[self._index[agent]] for agent in live}
-        truncations = dict.fromkeys(live, truncated)
+        alive = self._buffers["alive"].tolist()  # a list: all() on a few bools beats numpy's
+        if all(alive):
+            terminations = dict.fromkeys(live, terminated)
+        else:
+            # An agent whose cable broke at this step terminates; the others go on.
+            terminations = {agent: terminated or not alive[self._index[agent]] for agent in live}
+            live = [agent for agent in live if alive[self._index[agent]]]
+        truncations = dict.fromkeys(terminations, truncated)
         if terminated or truncated:
             self.agents = []
             self._episode_over = True
         else:
-            self.agents = [agent for agent in live if alive[self._index[agent]]]
+            self.agents = live
         if self._renderer is not None:
             record_frame(self._renderer, self._buffers)
             if self.render_mode == "human":
@@ -290,9 +294,14 @@ class CDPRParallelEnv(CoreViews, ParallelEnv):
         live at its start), as objects of their own (the buffers are overwritten by the
         next step)."""
         b = self._buffers
-        index = [self._index[agent] for agent in agents]
-        observations = dict(zip(agents, b["observation"][index]))
-        rewards = dict(zip(agents, b["reward"][index].tolist()))
+        if len(agents) == len(self.possible_agents):  # every agent: no gather
+            index = range(len(agents))
+            observations = dict(zip(agents, b["observation"].copy()))
+            rewards = dict(zip(agents, b["reward"].tolist()))
+        else:
+            index = [self._index[agent] for agent in agents]
+            observations = dict(zip(agents, b["observation"][index]))
+            rewards = dict(zip(agents, b["reward"][index].tolist()))
         template = self._info_template
         template.update(zip(self._robot_keys, [v.copy() if v.ndim else v.item() for v in self._robot_views]))
         cable_keys = self._cable_keys
