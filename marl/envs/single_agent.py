@@ -115,7 +115,8 @@ class CDPRSingleAgentEnv(CoreViews, gymnasium.Env):
             if self.render_mode == "human":
                 self._renderer.render()
         # Collaborative: every live cable carries the same reward (a broken one's is masked).
-        reward = b["reward"].item(int(np.argmax(b["alive"])))
+        alive = b["alive"]
+        reward = b["reward"].item(0 if alive.item(0) else int(np.argmax(alive)))
         observation = b["central_observation"].copy()
         return observation, reward, b["terminated"].item(), b["truncated"].item(), self._info()
 
