@@ -294,23 +294,25 @@ class CDPRParallelEnv(CoreViews, ParallelEnv):
         live at its start), as objects of their own (the buffers are overwritten by the
         next step)."""
         b = self._buffers
+        rows = zip(*[v.tolist() for v in self._cable_views])
         if len(agents) == len(self.possible_agents):  # every agent: no gather
-            index = range(len(agents))
             observations = dict(zip(agents, b["observation"].copy()))
             rewards = dict(zip(agents, b["reward"].tolist()))
+            per_agent = zip(agents, rows, self._episode)
         else:
             index = [self._index[agent] for agent in agents]
             observations = dict(zip(agents, b["observation"][index]))
             rewards = dict(zip(agents, b["reward"][index].tolist()))
+            rows = list(rows)
+            per_agent = ((agent, rows[k], self._episode[k]) for agent, k in zip(agents, index))
         template = self._info_template
         template.update(zip(self._robot_keys, [v.copy() if v.ndim else v.item() for v in self._robot_views]))
         cable_keys = self._cable_keys
-        rows = list(zip(*[v.tolist() for v in self._cable_views]))
         infos = {}
-        for agent, k in zip(agents, index):
+        for agent, values, episode in per_agent:
             info = template.copy()
-            info.update(zip(cable_keys, rows[k]))
-            info.update(self._episode[k])
+            info.update(zip(cable_keys, values))
+            info.update(episode)
             infos[agent] = info
         return observations, rewards, infos
 
