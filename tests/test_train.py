@@ -234,6 +234,22 @@ def test_validation_over_several_failures_ranks_by_their_mean():
             smoke("ppo", validation_fault=bad)
 
 
+def test_validation_over_several_paths_ranks_by_their_mean():
+    """A list of validation trajectories validates once per path and scores their mean;
+    an unknown path or an empty list is refused naming the setting."""
+    from marl.train import validate_controller
+
+    pid = marl.eval.PIDController()
+    single = [validate_controller(pid, smoke("ppo", validation_trajectory=t, validation_j_max=2)) for t in ("spiral", "cardioid")]
+    both = validate_controller(pid, smoke("ppo", validation_trajectory=["spiral", "cardioid"], validation_j_max=2))
+    assert single[0]["score"] != single[1]["score"]
+    assert both["score"] == pytest.approx((single[0]["score"] + single[1]["score"]) / 2)
+    with pytest.raises(ValueError, match="validation_trajectory: unknown trajectory 'spirale'"):
+        smoke("ppo", validation_trajectory=["spiral", "spirale"])
+    with pytest.raises(ValueError, match="validation_trajectory: one trajectory or a non-empty list"):
+        smoke("ppo", validation_trajectory=[])
+
+
 def test_validation_can_rank_on_current_too():
     """validation_current_weight adds weight x mean current to the score (and nothing to
     the errors); a negative weight is refused naming the setting."""

@@ -122,7 +122,9 @@ class TrainConfig:
     critic_warmup_frames: int = 0
     # -- hygiene --
     validation_every: int = 10
-    validation_trajectory: str = "spiral"
+    #: The validation path, or a list of them (one validation run each, ranked by their
+    #: mean: e.g. ``[spiral, noisy_fixed]`` for a policy that must also hold a jumping target).
+    validation_trajectory: str | list[str] = "spiral"
     validation_j_max: int | None = None
     #: Cable-failure conditions for validation (``cable_3:break@2.0``, the syntax of
     #: ``marl evaluate --fault``, docs/faults.md), one or a list: one validation run per
@@ -204,11 +206,14 @@ class TrainConfig:
                 parse_fault(condition)
             except ValueError as error:
                 raise ValueError(f"validation_fault: {error}") from None
-        for name in ("training_trajectory", "validation_trajectory"):
-            if getattr(self, name) not in _core.trajectory_names():
-                raise ValueError(
-                    f"{name}: unknown trajectory {getattr(self, name)!r}; choose one of {', '.join(_core.trajectory_names())}"
-                )
+        known = _core.trajectory_names()
+        validation = self.validation_trajectory
+        paths = [validation] if isinstance(validation, str) else validation if isinstance(validation, (list, tuple)) else None
+        if not paths:
+            raise ValueError(f"validation_trajectory: one trajectory or a non-empty list of them, got {validation!r}")
+        for name, value in [("training_trajectory", self.training_trajectory), *(("validation_trajectory", p) for p in paths)]:
+            if value not in known:
+                raise ValueError(f"{name}: unknown trajectory {value!r}; choose one of {', '.join(known)}")
 
     @property
     def observation_layout(self) -> str:
@@ -227,6 +232,11 @@ class TrainConfig:
         """The training env's robot overrides for validation: the nominal, intact robot (no
         ``randomize``, no ``faults``), so that runs are ranked on one fixed robot."""
         return {key: value for key, value in self.env_overrides.items() if key not in ("randomize", "faults")}
+
+    def validation_trajectories(self) -> list[str]:
+        """``validation_trajectory`` as a list (one validation run each)."""
+        value = self.validation_trajectory
+        return [value] if isinstance(value, str) else list(value)
 
     def validation_faults(self) -> list[str]:
         """``validation_fault`` as a list of conditions (one validation run each)."""

@@ -180,15 +180,16 @@ def validate_policy(module: torch.nn.Module, config: TrainConfig) -> dict[str, A
 
 
 def validate_controller(controller: Any, config: TrainConfig) -> dict[str, Any]:
-    """Any :class:`marl.eval.Controller` (the PID too) on a run's validation path, one run
-    per ``validation_fault`` condition: the mean over those runs of their mean and median
-    errors and mean current, whether any ended early, and the score that ranks policies."""
+    """Any :class:`marl.eval.Controller` (the PID too) on a run's validation paths, one run
+    per ``validation_trajectory`` and ``validation_fault`` condition: the mean over those
+    runs of their mean and median errors and mean current, whether any ended early, and the
+    score that ranks policies."""
     from marl.eval import run_evaluation
 
     evaluation = run_evaluation(
         controller,
         robots=config.robot,
-        trajectories=config.validation_trajectory,
+        trajectories=config.validation_trajectories(),
         j_max=config.validation_j_max,
         robot_overrides=config.validation_overrides(),
         faults=config.validation_faults(),
