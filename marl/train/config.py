@@ -198,7 +198,7 @@ class TrainConfig:
             raise ValueError(f"env_overrides: must be a mapping of robot-config keys, got {self.env_overrides!r}")
         from marl.eval.faults import parse_fault
 
-        conditions = self.validation_faults()
+        conditions = _one_or_list(self.validation_fault)
         if not conditions or not all(isinstance(c, str) for c in conditions):
             raise ValueError(f"validation_fault: one condition or a non-empty list of them, got {self.validation_fault!r}")
         for condition in conditions:
@@ -207,10 +207,9 @@ class TrainConfig:
             except ValueError as error:
                 raise ValueError(f"validation_fault: {error}") from None
         known = _core.trajectory_names()
-        validation = self.validation_trajectory
-        paths = [validation] if isinstance(validation, str) else validation if isinstance(validation, (list, tuple)) else None
+        paths = _one_or_list(self.validation_trajectory)
         if not paths:
-            raise ValueError(f"validation_trajectory: one trajectory or a non-empty list of them, got {validation!r}")
+            raise ValueError(f"validation_trajectory: one trajectory or a non-empty list of them, got {self.validation_trajectory!r}")
         for name, value in [("training_trajectory", self.training_trajectory), *(("validation_trajectory", p) for p in paths)]:
             if value not in known:
                 raise ValueError(f"{name}: unknown trajectory {value!r}; choose one of {', '.join(known)}")
@@ -235,16 +234,21 @@ class TrainConfig:
 
     def validation_trajectories(self) -> list[str]:
         """``validation_trajectory`` as a list (one validation run each)."""
-        value = self.validation_trajectory
-        return [value] if isinstance(value, str) else list(value)
+        return _one_or_list(self.validation_trajectory) or []
 
     def validation_faults(self) -> list[str]:
         """``validation_fault`` as a list of conditions (one validation run each)."""
-        value = self.validation_fault
-        return [value] if isinstance(value, str) else list(value) if isinstance(value, (list, tuple)) else [value]
+        return _one_or_list(self.validation_fault) or []
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
+
+
+def _one_or_list(value: Any) -> list | None:
+    """A setting that takes one name or a list of them, as a list; None for anything else."""
+    if isinstance(value, str):
+        return [value]
+    return list(value) if isinstance(value, (list, tuple)) else None
 
 
 def _number_or_yaml(raw: str) -> Any:
