@@ -232,8 +232,9 @@ impl FaultState {
     }
 
     /// Whether `self` (from a snapshot) fits `robot`: one entry per cable, planned cables
-    /// that exist, `any_failed` that agrees with the conditions, finite stuck lengths, and weak factors (in effect or planned) that leave
-    /// the upper current limit above the lower (what validation ensures for a config).
+    /// that exist, `any_failed` that agrees with the conditions, finite stuck lengths, and
+    /// weak factors (in effect or planned) that leave the upper current limit above the
+    /// lower (what validation ensures for a config).
     pub(crate) fn fits(&self, robot: &Robot) -> bool {
         let n = robot.n_cables();
         let [lo, hi] = robot.config.motor.current_limits;
