@@ -96,6 +96,7 @@ def main() -> None:
     parser.add_argument("--frames-per-batch", type=int, default=8192)
     parser.add_argument("--batches", type=int, default=5, help="timed batches (collection) and iterations (training)")
     parser.add_argument("--repeats", type=int, default=3, help="repeats of every case, alternated; medians reported")
+    parser.add_argument("--no-training", action="store_true", help="collection only (training columns read nan)")
     parser.add_argument("--cases", nargs="+", default=[f"{c}:{w}" for c, w in CASES], metavar="COLLECTOR:WORKERS")
     args = parser.parse_args()
     torch.manual_seed(0)
@@ -108,7 +109,7 @@ def main() -> None:
     for _ in range(args.repeats):
         for case in cases:  # alternated, so that load changes hit every case alike
             row = collection(args, *case)
-            row["train_fps"] = training(args, *case)
+            row["train_fps"] = float("nan") if args.no_training else training(args, *case)
             measured[case].append(row)
     medians = {case: {k: statistics.median(r[k] for r in rows) for k in rows[0]} for case, rows in measured.items()}
 

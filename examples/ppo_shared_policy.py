@@ -1,8 +1,7 @@
 """Shared-parameter PPO on the native batched cable-robot env.
 
-One small network drives every winch of the robot: torchrl's ``MultiAgentMLP`` with
-``share_params=True`` over the ``"cable"`` group, each cable seeing only its own
-observation (thesis eq. 5.2). Collection is torchrl's ``Collector`` on
+One small network drives every winch of the robot: one MLP applied to every cable of
+the ``"cable"`` group, each cable seeing only its own observation (thesis eq. 5.2). Collection is torchrl's ``Collector`` on
 ``marl.torchrl.CDPREnv`` (256 robots stepped in one call into Rust); the update is
 ``ClipPPOLoss`` with GAE. Because nothing in the policy depends on the number of cables,
 the trained network then runs unchanged on the 12-cable robot.

@@ -2,8 +2,9 @@
 
 Every algorithm works on the ``"cable"`` group of :class:`marl.torchrl.CDPREnv`:
 observations ``[B, n, d]`` (d: the robot's observation layout), actions, rewards and dones ``[B, n, 1]``. Actor and critics are
-``MultiAgentMLP``\\ s with ``share_params=True`` (one network for every cable) behind the
-fixed :class:`~marl.train.networks.CableFeatures`; the losses are torchrl's
+one network shared by every cable (a plain MLP on each cable's features; torchrl's
+``MultiAgentMLP`` for the centralised critics) behind the fixed
+:class:`~marl.train.networks.CableFeatures`; the losses are torchrl's
 (``DDPGLoss``, ``TD3Loss``, ``SACLoss``, ``ClipPPOLoss``), target networks follow ``SoftUpdate``,
 off-policy data goes through a ``TensorDictReplayBuffer``, DDPG explores with additive
 Gaussian noise (``AdditiveGaussianModule``).
@@ -57,7 +58,13 @@ _CRITIC_TERMS = ("loss_critic", "loss_value", "loss_qvalue")
 
 def _shared_mlp(
     config: TrainConfig, n_agents: int, inputs: int, outputs: int, centralised: bool = False, share_params: bool = True
-) -> MultiAgentMLP:
+) -> nn.Module:
+    """A network over the cables ``[..., n, inputs] -> [..., n, outputs]``. One network shared
+    by cables that each see their own input is a plain MLP on the last dimension: torchrl's
+    ``MultiAgentMLP`` computes the same (same initial weights, same outputs) but swaps its
+    parameters into the module on every call (5-10 % of a collection step at 16-256 envs)."""
+    if share_params and not centralised:
+        return make_mlp(inputs, outputs, config.hidden_units, config.hidden_layers, config.activation)
     return MultiAgentMLP(
         n_agent_inputs=inputs,
         n_agent_outputs=outputs,
@@ -169,11 +176,9 @@ class Algorithm:
         shape = (c.hidden_units, c.hidden_layers, c.activation)
         if self.central:
             net = CentralPolicyNet(self.central_dim, self.n_agents, *shape, self.actor_outputs, c.difference_gain)
-            state = {k: v.detach().clone() for k, v in self.actor_mlp.state_dict().items()}
         else:
             net = ActuatorPolicyNet(*shape, c.difference_gain, self.actor_outputs, self.layout, c.residual_gain)
-            state = {k: v.detach().clone() for k, v in self.actor_mlp.params.flatten_keys(".").items()}
-        net.mlp.load_state_dict(state)
+        net.mlp.load_state_dict({k: v.detach().clone() for k, v in self.actor_mlp.state_dict().items()})
         net.eval()
         return net
 
@@ -249,15 +254,17 @@ class Algorithm:
         if self.central:
             self.actor_mlp = self._mlp(self.central_dim, self.n_agents * outputs)
             net: nn.Module = _PerCable(self.actor_mlp, self.n_agents, outputs)
-            in_keys = [CENTRAL_FEATURES]
+            features = self.central_features
         else:
             self.actor_mlp = _shared_mlp(self.config, self.n_agents, self.obs_dim, outputs)
-            net, in_keys = self.actor_mlp, [FEATURES]
+            net, features = self.actor_mlp, self.features
             if self.config.residual_gain:
                 net = ResidualLaw(net, self.config.residual_gain)
-        module = TensorDictModule(net if head is None else nn.Sequential(net, head), in_keys=in_keys, out_keys=out_keys)
+        # One module from observation to parameters, not a sequence of a features module
+        # and a network: each tensordict module a step passes through has a fixed cost.
+        layers = [features.module, net] + ([] if head is None else [head])
         #: Observation -> distribution parameters (what deploy_module reproduces).
-        self.actor_body = TensorDictSequential(self.central_features if self.central else self.features, module)
+        self.actor_body = TensorDictModule(nn.Sequential(*layers), in_keys=features.in_keys, out_keys=out_keys)
         return self.actor_body
 
     def _tanh_normal_actor(self, head: nn.Module) -> ProbabilisticActor:

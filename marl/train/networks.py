@@ -2,9 +2,9 @@
 
 One small network is shared by every winch: it maps one cable's observation
 (eq. 5.2: L_t-3, L_t-2, L_t-1, L_t, L_target,t, I_t, normalised to [-1, 1]) to that
-winch's action. During training it is a torchrl ``MultiAgentMLP`` with
-``share_params=True`` over the ``"cable"`` group; for deployment the same weights are
-loaded into :class:`ActuatorPolicyNet`, a plain module on ``[..., 6]`` that runs on any
+winch's action. During training it is one MLP applied to every cable of the ``"cable"``
+group (what a torchrl ``MultiAgentMLP`` with ``share_params=True`` computes, without
+its per-call cost); for deployment the same weights are loaded into :class:`ActuatorPolicyNet`, a plain module on ``[..., 6]`` that runs on any
 number of cables. The ``anticipation`` layout (``observation.layout`` of the robot config)
 appends L_target,t-1, so that the policy can feed the target's rate forward as a tracking
 controller does; its networks take ``[..., 7]``.
@@ -120,8 +120,9 @@ class CentralFeatures(_FixedMap):
 
 
 def make_mlp(in_features: int, out_features: int, hidden_units: int, hidden_layers: int, activation: str) -> MLP:
-    """A plain MLP with the same structure (and parameter names) as the per-agent network
-    a ``MultiAgentMLP`` builds with ``depth=hidden_layers, num_cells=hidden_units``."""
+    """A plain MLP with the same structure, parameter names and initial weights as the
+    per-agent network a ``MultiAgentMLP`` builds with ``depth=hidden_layers,
+    num_cells=hidden_units``."""
     return MLP(
         in_features=in_features,
         out_features=out_features,

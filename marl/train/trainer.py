@@ -119,7 +119,11 @@ def make_collector(
     if config.collector == "process":
         collector = MultiSyncCollector(
             [worker_env] * config.workers, policy, cat_results=0, use_buffers=True, init_random_frames=init_random_frames,
-            auto_register_policy_transforms=False, **common,
+            auto_register_policy_transforms=False,
+            # torchrl leaves the learner (cores - workers) threads, one on 2 cores; but
+            # the workers of a sync collector wait while it learns: it keeps its threads.
+            num_threads=torch.get_num_threads(),
+            **common,
         )
     else:
         from marl.train.ray_backend import WORKER_RESOURCES, init_options
