@@ -33,8 +33,11 @@ CASES = [("direct", 1), ("process", 1), ("process", 2), ("ray", 1), ("ray", 2)]
 
 
 def config_for(args, collector: str, workers: int, batches: int):
+    # --per-worker: every worker keeps the given envs and frames (weak scaling); else the
+    # run's envs and frames are split over the workers (strong scaling, what a preset does).
+    scale = workers if args.per_worker else 1
     return load_config(args.algo, args.preset, {
-        "robot": args.robot, "num_envs": args.num_envs, "frames_per_batch": args.frames_per_batch,
+        "robot": args.robot, "num_envs": args.num_envs * scale, "frames_per_batch": args.frames_per_batch * scale,
         "total_frames": args.frames_per_batch * batches, "collector": collector, "workers": workers,
         "validation_every": 10**9, "checkpoint_every": 10**9,
     })
@@ -96,6 +99,8 @@ def main() -> None:
     parser.add_argument("--frames-per-batch", type=int, default=8192)
     parser.add_argument("--batches", type=int, default=5, help="timed batches (collection) and iterations (training)")
     parser.add_argument("--repeats", type=int, default=3, help="repeats of every case, alternated; medians reported")
+    parser.add_argument("--per-worker", action="store_true",
+                        help="--num-envs and --frames-per-batch per worker (weak scaling); default: split over the workers")
     parser.add_argument("--no-training", action="store_true", help="collection only (training columns read nan)")
     parser.add_argument("--cases", nargs="+", default=[f"{c}:{w}" for c, w in CASES], metavar="COLLECTOR:WORKERS")
     args = parser.parse_args()
@@ -113,7 +118,8 @@ def main() -> None:
             measured[case].append(row)
     medians = {case: {k: statistics.median(r[k] for r in rows) for k in rows[0]} for case, rows in measured.items()}
 
-    print(f"{args.algo} {args.preset} on {args.robot}: {args.num_envs} envs, {args.frames_per_batch} frames per batch, "
+    per = " per worker" if args.per_worker else ""
+    print(f"{args.algo} {args.preset} on {args.robot}: {args.num_envs} envs, {args.frames_per_batch} frames per batch{per}, "
           f"{args.batches} batches, median of {args.repeats} repeats, {os.cpu_count()} cores\n")
     print("| collector | workers | collection frames/s | training frames/s | batch (ms) | share alone (ms) "
           "| overhead per batch (ms) | overhead share | weight update (ms) |")
@@ -133,7 +139,7 @@ def project(backend: str, one: dict[str, float], two: dict[str, float], args) ->
     overheads; the learner's update costs what it cost per frame with one worker."""
     c1 = max((two["batch_s"] - two["share_s"]) - (one["batch_s"] - one["share_s"]), 0.0)
     c0 = max((one["batch_s"] - one["share_s"]) - c1, 0.0)
-    share_frames = args.frames_per_batch // 2
+    share_frames = args.frames_per_batch if args.per_worker else args.frames_per_batch // 2
     update_per_frame = max(1 / one["train_fps"] - 1 / one["collect_fps"], 0.0)
     print(f"\n{backend}: projection (overhead {1e3 * c0:.1f} ms + {1e3 * c1:.1f} ms per worker per batch, "
           f"update {1e6 * update_per_frame:.1f} us per frame, {share_frames} frames per worker per batch)\n")
