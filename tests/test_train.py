@@ -342,6 +342,24 @@ def test_resume_state_loads_without_unpickling_code(tmp_path):
     assert state["counters"]["iteration"] == 2
 
 
+def test_a_saved_state_of_other_networks_is_refused(tmp_path):
+    """torchrl's losses load a state with other parameter names silently (keeping their own
+    weights): resume and init_from refuse it instead, naming the folder and the entries."""
+    run = tmp_path / "run"
+    train(smoke("ppo", total_frames=512), run, progress=False)
+    path = run / "resume" / (run / "resume" / "latest").read_text().strip() / "state.pt"
+    state = torch.load(path, weights_only=True)
+    loss = state["algorithm"]["loss"]
+    name = next(key for key in loss if key.startswith("actor_network_params.module.0.module.1."))
+    loss[name.replace("module.0.module.1.", "module.0.module.1.module.0.params.")] = loss.pop(name)
+    torch.save(state, path)
+    with pytest.raises(ValueError, match=r"resume/iteration_\d+: the saved networks do not fit this version's \(missing \['actor_network_params"):
+        train(smoke("ppo", total_frames=1024), run, resume=True, progress=False)
+    with pytest.raises(ValueError, match="another version of marl"):
+        train(smoke("ppo", total_frames=512, init_from=str(run)), tmp_path / "tuned", progress=False)
+    assert not (tmp_path / "tuned").exists()
+
+
 def test_mismatched_checkpoints_are_refused(tmp_path):
     result = train(smoke("ppo", total_frames=512, validation_every=100), tmp_path / "run", progress=False)
     blob = torch.load(result.final_checkpoint, weights_only=True)
