@@ -62,7 +62,8 @@ def _shared_mlp(
     """A network over the cables ``[..., n, inputs] -> [..., n, outputs]``. One network shared
     by cables that each see their own input is a plain MLP on the last dimension: torchrl's
     ``MultiAgentMLP`` computes the same (same initial weights, same outputs) but swaps its
-    parameters into the module on every call (3-11 % of a collection step, benchmarks/shared_mlp_ab.py)."""
+    parameters into the module on every call (3-11 % of a collection step:
+    benchmarks/shared_mlp_ab.py)."""
     if share_params and not centralised:
         return make_mlp(inputs, outputs, config.hidden_units, config.hidden_layers, config.activation)
     return MultiAgentMLP(

@@ -4,8 +4,9 @@ One small network is shared by every winch: it maps one cable's observation
 (eq. 5.2: L_t-3, L_t-2, L_t-1, L_t, L_target,t, I_t, normalised to [-1, 1]) to that
 winch's action. During training it is one MLP applied to every cable of the ``"cable"``
 group (what a torchrl ``MultiAgentMLP`` with ``share_params=True`` computes, without
-its per-call cost); for deployment the same weights are loaded into :class:`ActuatorPolicyNet`, a plain module on ``[..., 6]`` that runs on any
-number of cables. The ``anticipation`` layout (``observation.layout`` of the robot config)
+its per-call cost); for deployment the same weights are loaded into
+:class:`ActuatorPolicyNet`, a plain module on ``[..., 6]`` that runs on any number of
+cables. The ``anticipation`` layout (``observation.layout`` of the robot config)
 appends L_target,t-1, so that the policy can feed the target's rate forward as a tracking
 controller does; its networks take ``[..., 7]``.
 
