@@ -330,8 +330,7 @@ def _resume_state(out: Path) -> Path | None:
 
 
 def _load_resume(folder: Path, algorithm: Algorithm) -> dict[str, Any]:
-    state = torch.load(folder / "state.pt", map_location="cpu", weights_only=True)
-    _check_networks(folder, state["algorithm"]["loss"], algorithm)
+    state = _read_state(folder, algorithm)
     algorithm.load_state_dict(state["algorithm"])
     if algorithm.buffer is not None and (folder / "buffer").exists():
         algorithm.buffer.loads(folder / "buffer")
@@ -368,24 +367,25 @@ def _init_networks(config: TrainConfig, algorithm: Algorithm) -> None:
         differ.append(f"env_overrides.observation.layout ({earlier.observation_layout!r} there, {config.observation_layout!r} here)")
     if differ:
         raise ValueError(f"init_from: the networks of {source} do not fit this run: {'; '.join(differ)}")
-    state = torch.load(state_folder / "state.pt", map_location="cpu", weights_only=True)
-    _check_networks(state_folder, state["algorithm"]["loss"], algorithm)
-    algorithm.loss.load_state_dict(state["algorithm"]["loss"])
+    algorithm.loss.load_state_dict(_read_state(state_folder, algorithm)["algorithm"]["loss"])
 
 
-def _check_networks(folder: Path, saved: dict[str, Any], algorithm: Algorithm) -> None:
-    """Refuse a saved loss state whose entries are not this version's: torchrl's losses
-    load a state with other parameter names without a word, keeping their own weights (a
-    state written by another version of marl, e.g. before the shared network stopped
-    being a ``MultiAgentMLP``, would otherwise resume or fine-tune from fresh networks)."""
-    expected = set(algorithm.loss.state_dict())
-    missing, unexpected = sorted(expected - set(saved)), sorted(set(saved) - expected)
+def _read_state(folder: Path, algorithm: Algorithm) -> dict[str, Any]:
+    """The resume state saved in ``folder``, refused if its loss entries are not those of
+    ``algorithm``: torchrl's losses load a state with other parameter names without a word,
+    keeping their own weights (a state written by another version of marl, e.g. before the
+    shared network stopped being a ``MultiAgentMLP``, would otherwise resume or fine-tune
+    from fresh networks)."""
+    state = torch.load(folder / "state.pt", map_location="cpu", weights_only=True)
+    saved, expected = set(state["algorithm"]["loss"]), set(algorithm.loss.state_dict())
+    missing, unexpected = sorted(expected - saved), sorted(saved - expected)
     if missing or unexpected:
         raise ValueError(
             f"{folder}: the saved networks do not fit this version's (missing {missing[:2]}, unexpected "
             f"{unexpected[:2]}, {len(missing)} and {len(unexpected)} in all); it was written by another version of "
             "marl: start a new run, or continue it with the version that wrote it"
         )
+    return state
 
 
 def _best_score(path: Path) -> float:
