@@ -31,10 +31,9 @@ def main() -> None:
         plain = make_algorithm(config, env.base_env).collection_policy
         multi = copy.deepcopy(plain)
         layers = multi.module[0].module  # features, network, scale head
-        c = config
         net = MultiAgentMLP(
             n_agent_inputs=layers[1][0].in_features, n_agent_outputs=1, n_agents=env.base_env.n_cables,
-            centralised=False, share_params=True, depth=c.hidden_layers, num_cells=c.hidden_units,
+            centralised=False, share_params=True, depth=config.hidden_layers, num_cells=config.hidden_units,
             activation_class=type(layers[1][1]),
         )
         with torch.no_grad():
