@@ -36,9 +36,10 @@ def config_for(args, collector: str, workers: int, batches: int):
     # --per-worker: every worker keeps the given envs and frames (weak scaling); else the
     # run's envs and frames are split over the workers (strong scaling, what a preset does).
     scale = workers if args.per_worker else 1
+    frames_per_batch = args.frames_per_batch * scale
     return load_config(args.algo, args.preset, {
-        "robot": args.robot, "num_envs": args.num_envs * scale, "frames_per_batch": args.frames_per_batch * scale,
-        "total_frames": args.frames_per_batch * batches, "collector": collector, "workers": workers,
+        "robot": args.robot, "num_envs": args.num_envs * scale, "frames_per_batch": frames_per_batch,
+        "total_frames": frames_per_batch * batches, "collector": collector, "workers": workers,
         "validation_every": 10**9, "checkpoint_every": 10**9,
     })
 
