@@ -60,10 +60,20 @@ class Env:
 
     def __init__(self, robot: Robot, reward_mode: str, trajectory: str, max_cycles: int, seed: int) -> None: ...
     def reset(self, seed: int | None = None) -> None: ...
-    def step(self, actions: npt.NDArray[np.float64]) -> None: ...
+    def step(self, actions: npt.NDArray[np.float64] | npt.NDArray[np.float32]) -> None: ...
     def buffers(self) -> dict[str, npt.NDArray[Any]]:
         """Zero-copy views by output name (output_fields()), overwritten in place by every
         reset/step: one row of Batch.buffers(), without the env axis (scalars 0-d)."""
+    def copy_infos(self, into: dict[str, Any], cables: bool = True) -> None:
+        """Set copies of the info outputs into ``into``: arrays for per-cable and point
+        fields (as buffers() shows them), Python floats and bools for scalars; only the
+        robot-wide ones unless ``cables``."""
+    def cable_infos(
+        self, template: dict[str, Any], extra: list[tuple[str, list[Any]]], cables: list[int] | None = None
+    ) -> list[dict[str, Any]]:
+        """One dict per cable of ``cables`` (default every cable): a copy of ``template``
+        with the cable's per-cable info outputs (Python floats and bools) and its entry of
+        each ``(key, values)`` of ``extra`` set. ValueError for a cable out of range."""
     def __reduce__(self) -> tuple[type[Env], tuple[Any, ...], bytes]:
         """(Env, constructor arguments, state snapshot): pickle and copy keep the full state."""
     def __setstate__(self, state: bytes) -> None:

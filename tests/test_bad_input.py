@@ -364,7 +364,7 @@ def test_non_finite_actions_raise(value):
     env.reset(seed=0)
     actions = _zero(env)
     actions["cable_3"] = np.array([value], np.float32)
-    with pytest.raises(ValueError, match=r"actions of \['cable_3'\] are not finite"):
+    with pytest.raises(ValueError, match=r"action of agent cable_3 is not finite"):
         env.step(actions)
     # The env is still usable after a refused step.
     env.step(_zero(env))
@@ -453,7 +453,7 @@ def test_huge_actions_clip_and_non_finite_ones_name_the_agent():
     single = marl.single_agent_env(robot="cdpr4")
     single.reset(seed=0)
     single.step(np.array([1e300, -1e300, 0.0, 0.0]))
-    with pytest.raises(ValueError, match="cable 1"):
+    with pytest.raises(ValueError, match="agent cable_1 is not finite"):
         single.step(np.array([0.0, np.nan, 0.0, 0.0]))
 
 

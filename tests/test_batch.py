@@ -316,3 +316,46 @@ def test_core_env_views_are_zero_copy():
     env.step(np.full(4, 0.3))
     assert not np.array_equal(before, views["cable_length"]), "the view shows the new step"
     assert np.shares_memory(views["state"], env.buffers()["state"])
+
+
+def test_the_core_env_converts_its_infos_to_fresh_python_objects(robot_name):
+    """copy_infos and cable_infos (what the PettingZoo and gymnasium envs build their infos
+    with) give the values of the buffers' info views, as new objects of their types:
+    arrays of the view's dtype and shape, Python floats and bools for scalars and per
+    cable; a cable out of range is refused."""
+    from marl import _core
+    from marl.envs.cdpr import OUTPUT_FIELDS
+
+    robot = marl.Robot(robot_name)
+    n = robot.n_cables
+    env = _core.Env(robot._core, "collaborative", "spiral", 1000, 3)
+    views = env.buffers()
+    env.reset()
+    env.step(np.full(n, 0.2))
+    fields = [f for f in OUTPUT_FIELDS if f["info"]]
+    copies: dict = {}
+    env.copy_infos(copies)
+    assert list(copies) == [f["name"] for f in fields]
+    robot_wide: dict = {}
+    env.copy_infos(robot_wide, cables=False)
+    assert list(robot_wide) == [f["name"] for f in fields if f["shape"] != "cable"]
+    for f in fields:
+        view, value = views[f["name"]], copies[f["name"]]
+        if f["shape"] == "scalar":
+            assert type(value) is type(view.item()) and value == view.item(), f
+        else:
+            assert value.dtype == view.dtype and value.shape == view.shape, f
+            assert np.array_equal(value, view) and not np.shares_memory(value, view), f
+    template = {"kept": 1}
+    extra = [("episode_x", [f"x{k}" for k in range(n)])]
+    per_cable = env.cable_infos(template, extra)
+    assert len(per_cable) == n and template == {"kept": 1}
+    cable_fields = [f["name"] for f in fields if f["shape"] == "cable"]
+    for k, info in enumerate(per_cable):
+        assert list(info) == ["kept", *cable_fields, "episode_x"] and info["episode_x"] == f"x{k}"
+        for name in cable_fields:
+            expected = views[name].tolist()[k]
+            assert type(info[name]) is type(expected) and info[name] == expected, name
+    assert [i["cable_length"] for i in env.cable_infos({}, extra, [n - 1, 0])] == views["cable_length"][[n - 1, 0]].tolist()
+    with pytest.raises(ValueError, match=f"cable {n} is out of range"):
+        env.cable_infos({}, [], [n])

@@ -49,7 +49,7 @@ def test_matches_the_parallel_env_physics():
 def test_rejects_non_finite_and_badly_typed_actions():
     env = marl.single_agent_env()
     env.reset(seed=0)
-    with pytest.raises(ValueError, match=r"action for cable 2 is not finite"):
+    with pytest.raises(ValueError, match=r"action of agent cable_2 is not finite"):
         env.step(np.array([0.0, 0.0, np.nan, 0.0]))
     with pytest.raises(TypeError, match=r"real numbers"):
         env.step(np.array(["a", "b", "c", "d"]))

@@ -150,21 +150,17 @@ class CDPRParallelEnv(CoreViews, ParallelEnv):
         state_dim = _core.central_dims(self.robot.n_cables, self.robot.dof)[1]
         self.state_space = spaces.Box(-1.0, 1.0, shape=(state_dim,), dtype=np.float32)
         self._actions = np.zeros(self.robot.n_cables, dtype=np.float64)
+        self._action_values = [0.0] * self.robot.n_cables
         self._episode_over = False
         # Until a reset: the first reset without a seed draws one, so that copies of a
         # never-reset env run episodes of their own (as gymnasium envs do; docs/scaling.md).
         self._seeded = False
 
-    _derived = ("_buffers", "_cable_keys", "_cable_views", "_robot_keys", "_robot_views", "_renderer")
+    _derived = ("_buffers", "_renderer")
 
     def _bind(self) -> None:
         # Views of the core's outputs, made once: every reset and step refills them in place.
         self._buffers = self._core.buffers()
-        views = info_views(self._buffers)
-        self._cable_keys = [key for key, _, per_cable in views if per_cable]
-        self._cable_views = [view for _, view, per_cable in views if per_cable]
-        self._robot_keys = [key for key, _, per_cable in views if not per_cable]
-        self._robot_views = [view for _, view, per_cable in views if not per_cable]
         self._renderer = make_renderer(self.robot, self.render_mode, self.metadata["render_fps"])
 
     # -- spaces ---------------------------------------------------------------------
@@ -215,10 +211,8 @@ class CDPRParallelEnv(CoreViews, ParallelEnv):
         episode = episode_infos(self.robot, self._buffers["episode_parameters"].copy())
         # Each agent sees the robot-wide draws and its own cable's offsets.
         self._info_template.update((key, float(value)) for key, value in episode.items() if key in ROBOT_INFO_KEYS)
-        self._episode = [
-            {key: value[k] for key, value in episode.items() if key not in ROBOT_INFO_KEYS}
-            for k in range(self.robot.n_cables)
-        ]
+        # ... as (key, one value per cable) pairs, set beside the per-cable outputs.
+        self._episode_columns = [(key, list(value)) for key, value in episode.items() if key not in ROBOT_INFO_KEYS]
         observations, _, infos = self._unpack(self.agents)
         if self._renderer is not None:
             self._renderer.reset()
@@ -277,43 +271,33 @@ class CDPRParallelEnv(CoreViews, ParallelEnv):
             missing = [a for a in self.agents if a not in actions]
             if missing:
                 raise ValueError(f"missing actions for live agents {missing} (every live cable must act each step)")
-        buffer = self._actions
+        values = self._action_values  # filled per agent, copied into the core's array at once
         for agent, action in actions.items():
             k = self._index[agent]
             # Fast path: what action_space.sample() and most policies produce.
             if type(action) is np.ndarray and action.shape == (1,) and action.dtype.kind == "f":
-                buffer[k] = action[0]
+                values[k] = action.item()
                 continue
-            buffer[k] = _scalar_action(agent, action)
-        if not np.isfinite(buffer).all():
-            bad = [self.possible_agents[k] for k in np.flatnonzero(~np.isfinite(buffer))]
-            raise ValueError(f"actions of {bad} are not finite: {buffer[~np.isfinite(buffer)].tolist()}")
+            values[k] = _scalar_action(agent, action)
+        # Non-finite values are left to the core, which refuses them naming the cable.
+        self._actions[:] = values
 
     def _unpack(self, agents: list[str]):
         """Observations, rewards and infos of the last reset/step for ``agents`` (those
         live at its start), as objects of their own (the buffers are overwritten by the
         next step)."""
         b = self._buffers
-        rows = zip(*[v.tolist() for v in self._cable_views])
+        template = self._info_template
+        self._core.copy_infos(template, cables=False)  # the robot-wide infos of this step
         if len(agents) == len(self.possible_agents):  # every agent: no gather
             observations = dict(zip(agents, b["observation"].copy()))
             rewards = dict(zip(agents, b["reward"].tolist()))
-            per_agent = zip(agents, rows, self._episode)
+            infos = dict(zip(agents, self._core.cable_infos(template, self._episode_columns)))
         else:
             index = [self._index[agent] for agent in agents]
             observations = dict(zip(agents, b["observation"][index]))
             rewards = dict(zip(agents, b["reward"][index].tolist()))
-            rows = list(rows)
-            per_agent = ((agent, rows[k], self._episode[k]) for agent, k in zip(agents, index))
-        template = self._info_template
-        template.update(zip(self._robot_keys, [v.copy() if v.ndim else v.item() for v in self._robot_views]))
-        cable_keys = self._cable_keys
-        infos = {}
-        for agent, values, episode in per_agent:
-            info = template.copy()
-            info.update(zip(cable_keys, values))
-            info.update(episode)
-            infos[agent] = info
+            infos = dict(zip(agents, self._core.cable_infos(template, self._episode_columns, index)))
         return observations, rewards, infos
 
     def state(self) -> np.ndarray:

@@ -20,11 +20,13 @@ from gymnasium import spaces
 
 from marl import _core
 from marl._util import CoreViews, exclusive, in_use_error
-from marl.envs.cdpr import episode_infos, info_views, make_renderer, record_frame
+from marl.envs.cdpr import INFO_KEYS, episode_infos, make_renderer, record_frame
 from marl.envs.spec import EnvSpec, check_seed
 from marl.robot import Robot
 
 __all__ = ["CDPRSingleAgentEnv", "single_agent_env"]
+
+_CORE_DTYPES = frozenset((np.dtype(np.float32), np.dtype(np.float64)))
 
 
 class CDPRSingleAgentEnv(CoreViews, gymnasium.Env):
@@ -60,23 +62,21 @@ class CDPRSingleAgentEnv(CoreViews, gymnasium.Env):
         self._core = spec.core_env(secrets.randbits(64))
         self._bind()
         # The info dict's key order (INFO_KEYS'); every step fills a copy.
-        self._info_template: dict[str, Any] = dict.fromkeys(key for key, _, _ in info_views(self._buffers))
+        self._info_template: dict[str, Any] = dict.fromkeys(INFO_KEYS)
         n, dof = self.robot.n_cables, self.robot.dof
         obs_dim = _core.central_dims(n, dof)[0]
         self.observation_space = spaces.Box(-1.0, 1.0, shape=(obs_dim,), dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float32)
+        self._action_shape = (n,)
         # Until a reset: the first reset without a seed draws one, so that copies of a
         # never-reset env run episodes of their own (docs/scaling.md).
         self._seeded = False
 
-    _derived = ("_buffers", "_array_infos", "_scalar_infos", "_renderer")
+    _derived = ("_buffers", "_renderer")
 
     def _bind(self) -> None:
         # Views of the core's outputs, made once: every reset and step refills them in place.
         self._buffers = self._core.buffers()
-        views = info_views(self._buffers)
-        self._array_infos = [(key, view) for key, view, _ in views if view.ndim]
-        self._scalar_infos = [(key, view) for key, view, _ in views if not view.ndim]
         self._renderer = make_renderer(self.robot, self.render_mode, self.metadata["render_fps"])
 
     @exclusive
@@ -100,13 +100,15 @@ class CDPRSingleAgentEnv(CoreViews, gymnasium.Env):
 
     @exclusive
     def step(self, action):
-        array = np.asarray(action)
+        array = action if type(action) is np.ndarray else np.asarray(action)
         if array.dtype.kind not in "fiu":
             raise TypeError(f"action must be real numbers, got dtype {array.dtype}")
-        if array.shape != self.action_space.shape:
-            raise ValueError(f"action must have shape {self.action_space.shape} (one set speed per cable), got {array.shape}")
+        if array.shape != self._action_shape:
+            raise ValueError(f"action must have shape {self._action_shape} (one set speed per cable), got {array.shape}")
+        if array.dtype not in _CORE_DTYPES:  # the core takes float32 and float64 as they are
+            array = array.astype(np.float64)
         try:
-            self._core.step(array.astype(np.float64))
+            self._core.step(array)
         except RuntimeError as error:
             raise in_use_error(error, self) from None
         b = self._buffers
@@ -121,11 +123,10 @@ class CDPRSingleAgentEnv(CoreViews, gymnasium.Env):
         return observation, reward, b["terminated"].item(), b["truncated"].item(), self._info()
 
     def _info(self) -> dict[str, Any]:
-        """The core's info outputs as arrays over the cables and robot-wide values, copied
-        out of the buffers, and the episode's draws."""
+        """The core's info outputs, copied out of its buffers (arrays over the cables,
+        robot-wide values), and the episode's draws."""
         info = self._info_template.copy()
-        info.update([(key, view.copy()) for key, view in self._array_infos])
-        info.update([(key, view.item()) for key, view in self._scalar_infos])
+        self._core.copy_infos(info)
         return info
 
     def render(self):

@@ -925,8 +925,9 @@ impl Env {
     }
 
     /// Apply one normalised action per cable (values outside [-1, 1] are clipped; NaN or
-    /// infinite values are rejected) and advance one control step.
-    pub fn step(&mut self, actions: &[f64]) -> Result<OutputsRef<'_>, EnvError> {
+    /// infinite values are rejected) and advance one control step. Actions are `f64`, or
+    /// `f32` as policies produce them (widened exactly).
+    pub fn step<A: Copy + Into<f64>>(&mut self, actions: &[A]) -> Result<OutputsRef<'_>, EnvError> {
         self.state.check_running()?;
         check_actions(self.robot.n_cables(), actions)?;
         self.state.step(&self.robot, &self.options, actions, &mut self.out.env_mut(0));

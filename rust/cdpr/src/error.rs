@@ -24,7 +24,7 @@ pub enum EnvError {
     Config(#[from] ConfigError),
     #[error("expected {expected} actions (one per cable), got {got}")]
     ActionCount { expected: usize, got: usize },
-    #[error("action for cable {cable} is not finite ({value})")]
+    #[error("action of agent cable_{cable} is not finite ({value})")]
     NonFiniteAction { cable: usize, value: f64 },
     #[error("step() called before reset()")]
     NotReset,

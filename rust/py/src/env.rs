@@ -3,13 +3,15 @@
 use std::sync::Arc;
 
 use cdpr::{Env, EnvOptions};
-use numpy::PyReadonlyArray1;
+use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1};
 use pyo3::prelude::*;
-use pyo3::types::{PyBytes, PyDict};
+use pyo3::exceptions::PyValueError;
+use pyo3::types::{PyBytes, PyDict, PyList, PyString};
 
 use crate::batch::output_views;
 use crate::convert::Reduced;
 use crate::errors::{config_err, env_err, guard, snapshot_err};
+use crate::infos::{cable_infos, copy_infos, InfoKeys};
 use crate::robot::PyRobot;
 
 /// One robot following one trajectory (see `cdpr::env`): its outputs are a batch's row.
@@ -18,6 +20,7 @@ use crate::robot::PyRobot;
 pub(crate) struct PyEnv {
     inner: Env,
     robot: Py<PyRobot>,
+    info_keys: InfoKeys,
 }
 
 /// The arguments of `Env(...)`, in order.
@@ -38,7 +41,8 @@ impl PyEnv {
             let options = EnvOptions::parse(reward_mode, trajectory, max_cycles, seed).map_err(config_err)?;
             let r = robot.get();
             let inner = Env::new(Arc::clone(&r.inner), options, r.config_dir.as_deref()).map_err(env_err)?;
-            Ok(Self { inner, robot: robot.unbind() })
+            let info_keys = InfoKeys::new(robot.py(), inner.buffers());
+            Ok(Self { inner, robot: robot.unbind(), info_keys })
         })
     }
 
@@ -65,11 +69,27 @@ impl PyEnv {
     }
 
     /// Step with one normalised action per cable (float64, shape (n,)).
-    fn step(&mut self, py: Python<'_>, actions: PyReadonlyArray1<'_, f64>) -> PyResult<()> {
+    /// One step with one action per cable: a float64 or float32 array, contiguous or not
+    /// (a float32 policy output needs no conversion).
+    fn step(&mut self, py: Python<'_>, actions: &Bound<'_, PyAny>) -> PyResult<()> {
         guard(|| {
-            let actions = actions.as_slice()?;
             let inner = &mut self.inner;
-            py.detach(|| inner.step(actions).map(|_| ())).map_err(env_err)
+            // Dtype by cast (cheap on a miss), not by extraction: a failed extraction
+            // builds an exception, which costs more than the step.
+            if let Ok(a) = actions.cast::<PyArray1<f32>>() {
+                let a = a.readonly();
+                match a.as_slice() {
+                    Ok(a) => py.detach(|| inner.step(a).map(|_| ())),
+                    Err(_) => inner.step(&a.as_array().to_vec()).map(|_| ()), // a strided view
+                }
+            } else {
+                let a = actions.extract::<PyReadonlyArray1<'_, f64>>()?;
+                match a.as_slice() {
+                    Ok(a) => py.detach(|| inner.step(a).map(|_| ())),
+                    Err(_) => inner.step(&a.as_array().to_vec()).map(|_| ()),
+                }
+            }
+            .map_err(env_err)
         })
     }
 
@@ -77,6 +97,34 @@ impl PyEnv {
     /// `Batch.buffers()`; overwritten in place by every reset and step.
     fn buffers<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyDict>> {
         guard(|| output_views(slf.as_any(), slf.borrow().inner.buffers(), false))
+    }
+
+    /// Set copies of the info outputs of the last reset or step into `into` (arrays for
+    /// per-cable and point fields, Python floats and bools for scalar ones), the
+    /// robot-wide ones only unless `cables`.
+    #[pyo3(signature = (into, cables=true))]
+    fn copy_infos(&self, into: &Bound<'_, PyDict>, cables: bool) -> PyResult<()> {
+        guard(|| copy_infos(into, self.inner.buffers(), &self.info_keys, cables))
+    }
+
+    /// One dict per cable of `cables` (default: every cable, in order): a copy of
+    /// `template` with that cable's per-cable info outputs and its entry of each
+    /// `(key, values)` pair of `extra` (a value per cable) set.
+    #[pyo3(signature = (template, extra, cables=None))]
+    fn cable_infos<'py>(
+        &self,
+        template: &Bound<'py, PyDict>,
+        extra: Vec<(Bound<'py, PyString>, Bound<'py, PyList>)>,
+        cables: Option<Vec<usize>>,
+    ) -> PyResult<Bound<'py, PyList>> {
+        guard(|| {
+            let n = self.inner.robot().n_cables();
+            let cables = cables.unwrap_or_else(|| (0..n).collect());
+            if let Some(bad) = cables.iter().find(|&&k| k >= n) {
+                return Err(PyValueError::new_err(format!("cable {bad} is out of range: this robot has {n} cables")));
+            }
+            cable_infos(template, &extra, self.inner.buffers(), &self.info_keys, &cables)
+        })
     }
 
     #[getter]

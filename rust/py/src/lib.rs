@@ -10,6 +10,7 @@ mod control;
 mod convert;
 mod env;
 mod errors;
+mod infos;
 mod robot;
 mod trajectory;
 mod workspace;

@@ -1,0 +1,102 @@
+//! The single env's info outputs (the fields the table marks `info`) as fresh Python
+//! objects, for the infos the Python envs hand out every step. Converting them here costs
+//! a fraction of what per-element numpy calls cost in Python, which was more than the
+//! step itself (benchmarks/RESULTS.md, "Per-step infos built in the binding").
+
+use cdpr::outputs::{FieldData, OutputField, Shape};
+use cdpr::BatchOutputs;
+use numpy::PyArray1;
+use pyo3::prelude::*;
+use pyo3::types::{PyBool, PyDict, PyList, PyString};
+
+/// The info fields' names as Python strings, made once per env: a dict lookup hashes a
+/// cached string's hash once.
+pub(crate) struct InfoKeys {
+    keys: Vec<(&'static OutputField, Py<PyString>)>,
+}
+
+impl InfoKeys {
+    pub(crate) fn new(py: Python<'_>, outputs: &BatchOutputs) -> Self {
+        let keys = outputs.fields().filter(|(f, _)| f.info).map(|(f, _)| (f, PyString::intern(py, f.name).unbind())).collect();
+        Self { keys }
+    }
+
+    fn key<'py>(&self, py: Python<'py>, field: &OutputField) -> &Bound<'py, PyString> {
+        // The fields come in table order, as `keys` does; a linear find over ~20 entries.
+        let (_, key) = self.keys.iter().find(|(f, _)| f.name == field.name).expect("an info field");
+        key.bind(py)
+    }
+}
+
+/// One value of a buffer as a Python float or bool (what numpy's `item` and `tolist`
+/// give: float32 widens exactly).
+fn item<'py>(py: Python<'py>, data: &FieldData<'_>, i: usize) -> PyResult<Bound<'py, PyAny>> {
+    Ok(match data {
+        FieldData::F64(d) => d[i].into_pyobject(py)?.into_any(),
+        FieldData::F32(d) => f64::from(d[i]).into_pyobject(py)?.into_any(),
+        FieldData::Bool(d) => PyBool::new(py, d[i]).to_owned().into_any(),
+    })
+}
+
+/// `len` entries of a buffer, `step` apart, as a new 1-D numpy array of its dtype.
+fn array<'py>(py: Python<'py>, data: &FieldData<'_>, len: usize, step: usize) -> Bound<'py, PyAny> {
+    match data {
+        FieldData::F64(d) => PyArray1::from_iter(py, d.iter().step_by(step).take(len).copied()).into_any(),
+        FieldData::F32(d) => PyArray1::from_iter(py, d.iter().step_by(step).take(len).copied()).into_any(),
+        FieldData::Bool(d) => PyArray1::from_iter(py, d.iter().step_by(step).take(len).copied()).into_any(),
+    }
+}
+
+/// Set copies of the info outputs into `into`: arrays for per-cable and point fields (as
+/// the views of `Env.buffers()` show them), Python scalars for scalar ones; only the
+/// robot-wide ones unless `cables`.
+pub(crate) fn copy_infos(
+    into: &Bound<'_, PyDict>,
+    outputs: &BatchOutputs,
+    keys: &InfoKeys,
+    cables: bool,
+) -> PyResult<()> {
+    let py = into.py();
+    let dims = outputs.dims();
+    for (field, data) in outputs.fields() {
+        if !field.info || (!cables && field.shape == Shape::Cable) {
+            continue;
+        }
+        let value = match field.shape {
+            Shape::Scalar => item(py, &data, 0)?,
+            shape => {
+                let (len, step) = shape.view(&dims);
+                array(py, &data, len[0], step[0])
+            }
+        };
+        into.set_item(keys.key(py, field), value)?;
+    }
+    Ok(())
+}
+
+/// One dict per cable of `cables`: a copy of `template` with that cable's per-cable info
+/// outputs (Python floats and bools) and its entry of every `(key, values)` of `extra`
+/// (`values`: one per cable) set.
+pub(crate) fn cable_infos<'py>(
+    template: &Bound<'py, PyDict>,
+    extra: &[(Bound<'py, PyString>, Bound<'py, PyList>)],
+    outputs: &BatchOutputs,
+    keys: &InfoKeys,
+    cables: &[usize],
+) -> PyResult<Bound<'py, PyList>> {
+    let py = template.py();
+    let fields: Vec<_> = outputs.fields().filter(|(f, _)| f.info && f.shape == Shape::Cable).collect();
+    let field_keys: Vec<_> = fields.iter().map(|(f, _)| keys.key(py, f)).collect();
+    let infos = PyList::empty(py);
+    for &k in cables {
+        let info = template.copy()?;
+        for ((_, data), key) in fields.iter().zip(&field_keys) {
+            info.set_item(key, item(py, data, k)?)?;
+        }
+        for (key, values) in extra {
+            info.set_item(key, values.get_item(k)?)?;
+        }
+        infos.append(info)?;
+    }
+    Ok(infos)
+}
