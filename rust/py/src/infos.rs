@@ -6,6 +6,7 @@
 use cdpr::outputs::{FieldData, OutputField, Shape};
 use cdpr::BatchOutputs;
 use numpy::PyArray1;
+use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyList, PyString};
 
@@ -38,13 +39,19 @@ fn item<'py>(py: Python<'py>, data: &FieldData<'_>, i: usize) -> PyResult<Bound<
     })
 }
 
-/// `len` entries of a buffer, `step` apart, as a new 1-D numpy array of its dtype.
-fn array<'py>(py: Python<'py>, data: &FieldData<'_>, len: usize, step: usize) -> Bound<'py, PyAny> {
-    match data {
+/// A copy of one env's entries of a buffer, seen with `shape` and `strides` (elements;
+/// those of `Shape::view`), as a new numpy array of the buffer's dtype. Info fields are
+/// 1-D (points and per-cable values); numpy fills its own memory, which costs less than
+/// handing it a Rust array.
+fn array<'py>(py: Python<'py>, name: &str, data: &FieldData<'_>, shape: &[usize], strides: &[usize]) -> PyResult<Bound<'py, PyAny>> {
+    let (&[len], &[step]) = (shape, strides) else {
+        return Err(PyRuntimeError::new_err(format!("info output `{name}` has shape {shape:?}: only 1-D infos are converted")));
+    };
+    Ok(match data {
         FieldData::F64(d) => PyArray1::from_iter(py, d.iter().step_by(step).take(len).copied()).into_any(),
         FieldData::F32(d) => PyArray1::from_iter(py, d.iter().step_by(step).take(len).copied()).into_any(),
         FieldData::Bool(d) => PyArray1::from_iter(py, d.iter().step_by(step).take(len).copied()).into_any(),
-    }
+    })
 }
 
 /// Set copies of the info outputs into `into`: arrays for per-cable and point fields (as
@@ -65,8 +72,8 @@ pub(crate) fn copy_infos(
         let value = match field.shape {
             Shape::Scalar => item(py, &data, 0)?,
             shape => {
-                let (len, step) = shape.view(&dims);
-                array(py, &data, len[0], step[0])
+                let (shape, strides) = shape.view(&dims);
+                array(py, field.name, &data, &shape, &strides)?
             }
         };
         into.set_item(keys.key(py, field), value)?;
