@@ -2,7 +2,7 @@
 checkout: a comparison of two commits' per-step cost that this VM's timing noise does
 not blur (alternated timings of the same code vary by 30 % here).
 
-    .venv/bin/python benchmarks/env_instructions.py [--baseline OTHER_CHECKOUT] [--robots cdpr4 cdpr12]
+    .venv/bin/python benchmarks/env_instructions.py [--baseline OTHER_CHECKOUT] [--robots cdpr4 cdpr12] [--apis dict single torchrl] [--envs 1]
 
 For each robot and API, a short and a long run of the step loop of
 ``benchmarks/pettingzoo_steps.py`` (the same precomputed actions in [-0.1, 0.1], episodes
@@ -10,7 +10,9 @@ reset when they end) run under callgrind with ``PYTHONPATH`` set to the checkout
 difference of the two instruction totals over the extra steps is the cost of one step,
 free of imports and start-up. APIs: ``dict`` (``marl.parallel_env(...).step(dict)``,
 observations, rewards and infos dicts built every step), ``single``
-(``marl.single_agent_env(...).step(float32 array)``). ``OTHER_CHECKOUT`` needs its own
+(``marl.single_agent_env(...).step(float32 array)``), ``torchrl`` (``--apis``: one env of
+``marl.torchrl.CDPREnv`` of ``--envs`` envs, ``step_and_maybe_reset`` as a collector
+calls it, on the spiral; counted per batch step). ``OTHER_CHECKOUT`` needs its own
 build of the extension in its ``marl/`` folder; this script runs with this checkout's
 virtualenv for both. Instructions are not time (memory stalls and branch misses are not
 counted), but for interpreter-bound code like these layers they follow it closely.
@@ -35,7 +37,7 @@ import sys, warnings
 warnings.filterwarnings("ignore")
 import numpy as np
 import marl
-api, robot, steps = sys.argv[1], sys.argv[2], int(sys.argv[3])
+api, robot, steps, num_envs = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
 n = marl.Robot(robot).n_cables
 actions = np.random.default_rng(0).uniform(-0.1, 0.1, size=(1000, n))
 if api == "dict":
@@ -46,6 +48,15 @@ if api == "dict":
         env.step(dicts[i % 1000])
         if not env.agents:
             env.reset()
+elif api == "torchrl":
+    import torch
+    from marl.torchrl import CDPREnv
+    env = CDPREnv(robot=robot, num_envs=num_envs, trajectory="spiral", max_cycles=1000, seed=0)
+    batch_actions = [torch.from_numpy(np.repeat(row[None, :, None], num_envs, 0).astype(np.float32)) for row in actions[:100]]
+    td = env.reset()
+    for i in range(steps):
+        td = td.set(("cable", "action"), batch_actions[i % 100])
+        _, td = env.step_and_maybe_reset(td)
 else:
     env = marl.single_agent_env(robot=robot)
     rows = actions.astype(np.float32)
@@ -57,12 +68,12 @@ else:
 """
 
 
-def instructions(checkout: Path, api: str, robot: str, steps: int) -> int:
+def instructions(checkout: Path, api: str, robot: str, steps: int, num_envs: int) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "callgrind.out"
         env = {**os.environ, "PYTHONPATH": str(checkout), "OMP_NUM_THREADS": "1"}
         subprocess.run(
-            ["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", sys.executable, "-c", LOOP, api, robot, str(steps)],
+            ["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", sys.executable, "-c", LOOP, api, robot, str(steps), str(num_envs)],
             check=True,
             capture_output=True,
             env=env,
@@ -79,6 +90,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--steps", type=int, nargs=2, default=(500, 2000), metavar=("SHORT", "LONG"))
     parser.add_argument("--robots", nargs="+", default=["cdpr4", "cdpr12"])
+    parser.add_argument("--apis", nargs="+", default=["dict", "single"], choices=["dict", "single", "torchrl"])
+    parser.add_argument("--envs", type=int, default=1, help="envs in the torchrl API's batch (default 1)")
     parser.add_argument("--baseline", type=Path, default=None, help="another checkout, with its extension built")
     args = parser.parse_args()
     if args.baseline is not None and not any((args.baseline / "marl").glob("_core*.so")):
@@ -86,7 +99,8 @@ def main() -> None:
     short, long = args.steps
 
     def per_step(checkout: Path, api: str, robot: str) -> float:
-        return (instructions(checkout, api, robot, long) - instructions(checkout, api, robot, short)) / (long - short)
+        envs = args.envs if api == "torchrl" else 1
+        return (instructions(checkout, api, robot, long, envs) - instructions(checkout, api, robot, short, envs)) / (long - short)
 
     header = "| robot | API | instructions / step |"
     if args.baseline:
@@ -94,7 +108,7 @@ def main() -> None:
     print(header)
     print("|---" * (header.count("|") - 1) + "|")
     for robot in args.robots:
-        for api in ("dict", "single"):
+        for api in args.apis:
             count = per_step(ROOT, api, robot)
             line = f"| {robot} | {api} | {count:,.0f} |"
             if args.baseline:
