@@ -68,9 +68,8 @@ impl PyEnv {
         guard(|| self.inner.reset(seed).map(|_| ()).map_err(env_err))
     }
 
-    /// Step with one normalised action per cable (float64, shape (n,)).
-    /// One step with one action per cable: a float64 or float32 array, contiguous or not
-    /// (a float32 policy output needs no conversion).
+    /// Step with one normalised action per cable (shape (n,)): a float64 or float32
+    /// array, contiguous or not (a float32 policy output needs no conversion).
     fn step(&mut self, py: Python<'_>, actions: &Bound<'_, PyAny>) -> PyResult<()> {
         guard(|| {
             let inner = &mut self.inner;

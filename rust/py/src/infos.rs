@@ -10,8 +10,8 @@ use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyList, PyString};
 
-/// The info fields' names as Python strings, made once per env: a dict lookup hashes a
-/// cached string's hash once.
+/// The info fields' names as interned Python strings, made once per env: a string keeps
+/// its hash, so setting it in a dict does not hash it again.
 pub(crate) struct InfoKeys {
     keys: Vec<(&'static OutputField, Py<PyString>)>,
 }
