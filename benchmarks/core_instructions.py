@@ -31,6 +31,7 @@ import re
 import subprocess
 import tempfile
 from pathlib import Path
+from typing import Any
 
 import marl
 
@@ -43,19 +44,21 @@ def floor_flops(n_cables: int, substeps: int) -> int:
     return substeps * (40 * n_cables + 91) + 100 * n_cables + 100
 
 
-def instructions(robot: str, envs: int, steps: int, binary: Path = BINARY) -> int:
+def callgrind_instructions(command: list[str], **run: Any) -> int:
+    """Instructions `command` executes under valgrind's callgrind (`run`: more arguments
+    of subprocess.run, such as env and cwd)."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "callgrind.out"
-        subprocess.run(
-            ["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", str(binary), robot, str(envs), str(steps), "1"],
-            check=True,
-            capture_output=True,
-        )
+        subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", *command], check=True, capture_output=True, **run)
         text = out.read_text()
     match = re.search(r"^(?:summary|totals):\s+(\d+)", text, flags=re.MULTILINE)
     if match is None:
         raise RuntimeError("no instruction total in the callgrind output")
     return int(match.group(1))
+
+
+def instructions(robot: str, envs: int, steps: int, binary: Path = BINARY) -> int:
+    return callgrind_instructions([str(binary), robot, str(envs), str(steps), "1"])
 
 
 def main() -> None:

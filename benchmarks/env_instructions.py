@@ -22,11 +22,11 @@ from __future__ import annotations
 
 import argparse
 import os
-import re
-import subprocess
 import sys
 import tempfile
 from pathlib import Path
+
+from core_instructions import callgrind_instructions
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -70,20 +70,11 @@ else:
 
 def instructions(checkout: Path, api: str, robot: str, steps: int, num_envs: int) -> int:
     with tempfile.TemporaryDirectory() as tmp:
-        out = Path(tmp) / "callgrind.out"
-        env = {**os.environ, "PYTHONPATH": str(checkout), "OMP_NUM_THREADS": "1"}
-        subprocess.run(
-            ["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", sys.executable, "-c", LOOP, api, robot, str(steps), str(num_envs)],
-            check=True,
-            capture_output=True,
-            env=env,
+        return callgrind_instructions(
+            [sys.executable, "-c", LOOP, api, robot, str(steps), str(num_envs)],
+            env={**os.environ, "PYTHONPATH": str(checkout), "OMP_NUM_THREADS": "1"},
             cwd=tmp,  # not the checkout: its marl/ would shadow PYTHONPATH's
         )
-        text = out.read_text()
-    match = re.search(r"^(?:summary|totals):\s+(\d+)", text, flags=re.MULTILINE)
-    if match is None:
-        raise RuntimeError("no instruction total in the callgrind output")
-    return int(match.group(1))
 
 
 def main() -> None:

@@ -2,8 +2,8 @@
 
 use std::sync::Arc;
 
-use cdpr::{Env, EnvOptions};
-use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1};
+use cdpr::{Env, EnvError, EnvOptions};
+use numpy::{Element, PyArray1, PyArrayMethods, PyReadonlyArray1};
 use pyo3::prelude::*;
 use pyo3::exceptions::PyValueError;
 use pyo3::types::{PyBytes, PyDict, PyList, PyString};
@@ -21,6 +21,15 @@ pub(crate) struct PyEnv {
     inner: Env,
     robot: Py<PyRobot>,
     info_keys: InfoKeys,
+}
+
+/// One step with `actions` of either float width; the GIL is released for a contiguous
+/// array, a strided view is copied first.
+fn step_with<T: Element + Copy + Into<f64>>(py: Python<'_>, env: &mut Env, actions: PyReadonlyArray1<'_, T>) -> Result<(), EnvError> {
+    match actions.as_slice() {
+        Ok(a) => py.detach(|| env.step(a).map(|_| ())),
+        Err(_) => env.step(&actions.as_array().to_vec()).map(|_| ()),
+    }
 }
 
 /// The arguments of `Env(...)`, in order.
@@ -75,18 +84,9 @@ impl PyEnv {
             let inner = &mut self.inner;
             // Dtype by cast (cheap on a miss), not by extraction: a failed extraction
             // builds an exception, which costs more than the step.
-            if let Ok(a) = actions.cast::<PyArray1<f32>>() {
-                let a = a.readonly();
-                match a.as_slice() {
-                    Ok(a) => py.detach(|| inner.step(a).map(|_| ())),
-                    Err(_) => inner.step(&a.as_array().to_vec()).map(|_| ()), // a strided view
-                }
-            } else {
-                let a = actions.extract::<PyReadonlyArray1<'_, f64>>()?;
-                match a.as_slice() {
-                    Ok(a) => py.detach(|| inner.step(a).map(|_| ())),
-                    Err(_) => inner.step(&a.as_array().to_vec()).map(|_| ()),
-                }
+            match actions.cast::<PyArray1<f32>>() {
+                Ok(a) => step_with(py, inner, a.readonly()),
+                Err(_) => step_with(py, inner, actions.extract::<PyReadonlyArray1<'_, f64>>()?),
             }
             .map_err(env_err)
         })

@@ -10,23 +10,28 @@ use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyList, PyString};
 
-/// The info fields' names as interned Python strings, made once per env: a string keeps
-/// its hash, so setting it in a dict does not hash it again.
-pub(crate) struct InfoKeys {
-    keys: Vec<(&'static OutputField, Py<PyString>)>,
-}
+/// The info fields' names as interned Python strings, made once per env, in table order:
+/// a string keeps its hash, so setting it in a dict does not hash it again.
+pub(crate) struct InfoKeys(Vec<Py<PyString>>);
 
 impl InfoKeys {
     pub(crate) fn new(py: Python<'_>, outputs: &BatchOutputs) -> Self {
-        let keys = outputs.fields().filter(|(f, _)| f.info).map(|(f, _)| (f, PyString::intern(py, f.name).unbind())).collect();
-        Self { keys }
+        Self(info_fields(outputs).map(|(f, _)| PyString::intern(py, f.name).unbind()).collect())
     }
 
-    fn key<'py>(&self, py: Python<'py>, field: &OutputField) -> &Bound<'py, PyString> {
-        // The fields come in table order, as `keys` does; a linear find over ~20 entries.
-        let (_, key) = self.keys.iter().find(|(f, _)| f.name == field.name).expect("an info field");
-        key.bind(py)
+    /// The info fields of `outputs` with their data and keys.
+    fn fields<'a>(
+        &'a self,
+        py: Python<'a>,
+        outputs: &'a BatchOutputs,
+    ) -> impl Iterator<Item = (&'static OutputField, FieldData<'a>, &'a Bound<'a, PyString>)> {
+        info_fields(outputs).zip(&self.0).map(move |((f, data), key)| (f, data, key.bind(py)))
     }
+}
+
+/// The fields of `outputs` the table marks `info`, in table order.
+fn info_fields(outputs: &BatchOutputs) -> impl Iterator<Item = (&'static OutputField, FieldData<'_>)> {
+    outputs.fields().filter(|(f, _)| f.info)
 }
 
 /// One value of a buffer as a Python float or bool (what numpy's `item` and `tolist`
@@ -65,8 +70,8 @@ pub(crate) fn copy_infos(
 ) -> PyResult<()> {
     let py = into.py();
     let dims = outputs.dims();
-    for (field, data) in outputs.fields() {
-        if !field.info || (!cables && field.shape == Shape::Cable) {
+    for (field, data, key) in keys.fields(py, outputs) {
+        if !cables && field.shape == Shape::Cable {
             continue;
         }
         let value = match field.shape {
@@ -76,7 +81,7 @@ pub(crate) fn copy_infos(
                 array(py, field.name, &data, &shape, &strides)?
             }
         };
-        into.set_item(keys.key(py, field), value)?;
+        into.set_item(key, value)?;
     }
     Ok(())
 }
@@ -92,13 +97,12 @@ pub(crate) fn cable_infos<'py>(
     cables: &[usize],
 ) -> PyResult<Bound<'py, PyList>> {
     let py = template.py();
-    let fields: Vec<_> = outputs.fields().filter(|(f, _)| f.info && f.shape == Shape::Cable).collect();
-    let field_keys: Vec<_> = fields.iter().map(|(f, _)| keys.key(py, f)).collect();
+    let fields: Vec<_> = keys.fields(py, outputs).filter(|(f, _, _)| f.shape == Shape::Cable).collect();
     let infos = PyList::empty(py);
     for &k in cables {
         let info = template.copy()?;
-        for ((_, data), key) in fields.iter().zip(&field_keys) {
-            info.set_item(key, item(py, data, k)?)?;
+        for (_, data, key) in &fields {
+            info.set_item(*key, item(py, data, k)?)?;
         }
         for (key, values) in extra {
             info.set_item(key, values.get_item(k)?)?;
