@@ -12,7 +12,8 @@ free of imports and start-up. APIs: ``dict`` (``marl.parallel_env(...).step(dict
 observations, rewards and infos dicts built every step), ``single``
 (``marl.single_agent_env(...).step(float32 array)``), ``torchrl`` (``--apis``: one env of
 ``marl.torchrl.CDPREnv`` of ``--envs`` envs, ``step_and_maybe_reset`` as a collector
-calls it, on the spiral; counted per batch step). ``OTHER_CHECKOUT`` needs its own
+calls it, on the spiral, stepped on one thread so that no thread pool's spinning is
+counted; counted per batch step). ``OTHER_CHECKOUT`` needs its own
 build of the extension in its ``marl/`` folder; this script runs with this checkout's
 virtualenv for both. Instructions are not time (memory stalls and branch misses are not
 counted), but for interpreter-bound code like these layers they follow it closely.
@@ -51,7 +52,7 @@ if api == "dict":
 elif api == "torchrl":
     import torch
     from marl.torchrl import CDPREnv
-    env = CDPREnv(robot=robot, num_envs=num_envs, trajectory="spiral", max_cycles=1000, seed=0)
+    env = CDPREnv(robot=robot, num_envs=num_envs, trajectory="spiral", max_cycles=1000, seed=0, num_threads=1)
     batch_actions = [torch.from_numpy(np.repeat(row[None, :, None], num_envs, 0).astype(np.float32)) for row in actions[:100]]
     td = env.reset()
     for i in range(steps):

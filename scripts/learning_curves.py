@@ -40,8 +40,9 @@ def load_run(folder: Path) -> tuple[dict, pd.DataFrame] | None:
 
 def pid_validation_error(config: dict) -> float:
     """The PID's mean error on the run's validation path (the trainer's own validation)."""
-    keys = ("robot", "validation_trajectory", "validation_j_max", "env_overrides")
-    return _pid_error(yaml.safe_dump({k: config[k] for k in keys}))
+    # Runs recorded before faults existed have no validation_fault (then: none).
+    keys = ("robot", "validation_trajectory", "validation_j_max", "validation_fault", "env_overrides")
+    return _pid_error(yaml.safe_dump({k: config[k] for k in keys if k in config}))
 
 
 @functools.cache  # one evaluation per distinct validation setting: groups usually share it
