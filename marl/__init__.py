@@ -13,14 +13,13 @@ from pettingzoo import register as _register
 
 from marl import _core
 from marl._core import ConfigError, EnvStateError, InternalError
+from marl._core import __version__ as __version__  # the Cargo workspace version
 from marl.envs.batch import CDPRBatch, env_seed, make_batch
 from marl.envs.cdpr import INFO_KEYS, CDPRParallelEnv
 from marl.envs.cdpr_v0 import env, parallel_env, raw_env
 from marl.envs.single_agent import CDPRSingleAgentEnv, single_agent_env
 from marl.robot import Robot, shipped_robots
 from marl import workspace  # noqa: E402  (marl.workspace.analyze after `import marl`)
-
-__version__ = "0.1.0"
 
 # The core's exceptions are marl's: tracebacks and reprs name them marl.ConfigError, ...
 for _error in (ConfigError, EnvStateError, InternalError):

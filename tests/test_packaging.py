@@ -9,6 +9,7 @@ import json
 import shutil
 import subprocess
 import sysconfig
+import tomllib
 import venv
 from pathlib import Path
 
@@ -51,6 +52,16 @@ def test_wheel_is_named_for_the_free_distribution(wheel_env):
         cwd=work,
     )
     assert json.loads(meta)["name"] == DISTRIBUTION
+
+
+def test_wheel_version_is_the_cargo_workspace_version(wheel_env):
+    work, env = wheel_env
+    cargo = tomllib.loads((ROOT / "Cargo.toml").read_text())["workspace"]["package"]["version"]
+    versions = _run(
+        [env / "bin" / "python", "-c", f"import importlib.metadata as m, marl; print(m.version('{DISTRIBUTION}'), marl.__version__)"],
+        cwd=work,
+    )
+    assert versions.split() == [cargo, cargo]
 
 
 def test_wheel_imports_from_its_own_install(wheel_env):

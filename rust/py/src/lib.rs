@@ -69,6 +69,8 @@ fn observation_layouts() -> Vec<(&'static str, Vec<&'static str>)> {
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    // marl.__version__: the workspace version the package is built with (Cargo.toml).
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_class::<robot::PyRobot>()?;
     m.add_class::<env::PyEnv>()?;
     m.add_class::<control::PyPidController>()?;
