@@ -64,6 +64,8 @@ __all__ = ["GROUP", "CDPREnv"]
 #: The agents' group name (torchrl's PettingZooWrapper derives it from ``cable_k``).
 GROUP = "cable"
 
+_CPU = torch.device("cpu")
+
 
 class CDPREnv(EnvBase):
     """``num_envs`` cable robots as one batched multi-agent torchrl environment.
@@ -232,14 +234,18 @@ class CDPREnv(EnvBase):
             group["reward"] = torch.from_numpy(buffers["reward"]).to(torch.float32).unsqueeze(-1)
         for key, value in flags.items():
             group[key] = value.unsqueeze(1).expand(b, n, 1).clone()
+        # Built on the CPU, where the core's buffers are, with the device named: a
+        # TensorDict without one goes through `.to(device)`, which costs as much as the
+        # rest of this method even when the device is the CPU (measured at one env).
         if self.return_info:
-            group["info"] = TensorDict({key: self._info(key) for key in INFO_KEYS}, batch_size=(b, n))
-        out = {GROUP: TensorDict(group, batch_size=(b, n)), **flags}
+            group["info"] = TensorDict({key: self._info(key) for key in INFO_KEYS}, batch_size=(b, n), device=_CPU)
+        out = {GROUP: TensorDict(group, batch_size=(b, n), device=_CPU), **flags}
         if self.return_state:
             out["state"] = torch.from_numpy(buffers["state"]).clone()
         if self.return_central_observation:
             out["central_observation"] = torch.from_numpy(buffers["central_observation"]).clone()
-        return TensorDict(out, batch_size=(b,)).to(self.device, non_blocking=True)
+        tensordict = TensorDict(out, batch_size=(b,), device=_CPU)
+        return tensordict if self.device == _CPU else tensordict.to(self.device, non_blocking=True)
 
     def _info(self, key: str) -> torch.Tensor:
         """One info as float32 [B, n, ...] (a copy: infos are float64 or bool in the core);
