@@ -60,8 +60,14 @@ def comparison_table(arguments: list[str]) -> str:
 
 
 def table_span(text: str, line: str) -> tuple[int, int]:
-    """(start, end) of the first markdown table after ``line`` in ``text``."""
-    start = text.index("\n|", text.index(line)) + 1
+    """(start, end) of the markdown table that belongs to the command ``line``: the first
+    after the command's code block, before the next code block or heading (a command
+    without one is an error, not a licence to overwrite the next command's table)."""
+    after_block = text.index("\n```", text.index(line)) + len("\n```")
+    start = text.find("\n|", after_block) + 1
+    limits = [i for i in (text.find("\n```", after_block), text.find("\n#", after_block)) if i >= 0]
+    if start == 0 or (limits and start > min(limits)):
+        raise ValueError(f"no table follows the command {line!r} before the next code block or heading: put one there")
     end = text.find("\n\n", start)
     return start, end if end >= 0 else len(text)
 

@@ -4,6 +4,8 @@ import os
 import re
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
 
@@ -73,6 +75,19 @@ def test_comparison_tables_are_what_their_commands_print():
     for line, arguments in commands:
         start, end = pages.table_span(text, line)
         assert text[start:end].strip() == pages.comparison_table(arguments), f"docs/results.md's table after `{line}` differs from what it prints"
+
+
+def test_a_command_without_its_own_table_is_refused_not_given_the_next_one():
+    """A table belongs to the command above it: one whose code block is followed by
+    another command's block, not a table, must not take (and overwrite) that one's table."""
+    pages = _script("regenerate_tables")
+    command = "python scripts/comparison_table.py docs/results/evaluations/first"
+    text = f"```\n{command}\n```\n\n```\npython scripts/comparison_table.py docs/results/evaluations/second\n```\n\n| a |\n|---|\n| 1 |\n"
+    with pytest.raises(ValueError, match="no table follows the command"):
+        pages.table_span(text, command)
+    own = f"```\n{command}\n```\n\nWhat it shows:\n\n| a |\n|---|\n| 1 |\n\nMore.\n"
+    start, end = pages.table_span(own, command)
+    assert own[start:end] == "| a |\n|---|\n| 1 |"
 
 
 def test_robustness_page_is_what_its_report_command_writes(tmp_path):
