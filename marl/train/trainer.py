@@ -133,9 +133,7 @@ def make_collector(
             [worker_env] * config.workers,
             policy,
             collector_class=_SeededCollector,
-            # A batch travels through Ray's object store: one packed storage pickles in a
-            # third of the time of its two dozen tensors (docs/scaling.md).
-            collector_kwargs={"auto_register_policy_transforms": False, "postproc": _consolidate},
+            collector_kwargs={"auto_register_policy_transforms": False},
             sync=True,  # one batch from every worker per iteration, in worker order
             ray_init_config=init_options(ray_address),
             remote_configs=dict(WORKER_RESOURCES),
@@ -165,11 +163,6 @@ class _SeededCollector(Collector):
     def __repr__(self) -> str:
         # Ray prefixes an actor's log lines with its repr: torchrl's spans dozens of lines.
         return f"collection worker {self.worker_idx}"
-
-
-def _consolidate(batch: Any) -> Any:
-    """A Ray worker's batch with its tensors packed into one storage, for the trip to the learner."""
-    return batch.consolidate()
 
 
 def _workers_to_envs(batch: Any) -> Any:
