@@ -118,6 +118,16 @@ class Robot:
         effector still at ``position``; raises ValueError where none exist."""
         return self._core.static_tensions(_coords(position))
 
+    def path_current_floor(self, points: np.ndarray, dt: float | None = None, *, within_limits: bool = False) -> np.ndarray:
+        """The current floor of a path: for each row of ``points`` (end-effector centres,
+        shape (n, dof), every ``dt`` s, default the control period), the least mean current
+        over the cables (A) whose tensions produce the force its acceleration needs: with
+        tensions >= 0, a bound on the current of any controller that moves the end
+        effector along the path; ``within_limits``, with the tensions of the current
+        limits. NaN where no tensions do (model.md §8).
+        """
+        return self._core.path_current_floor(np.ascontiguousarray(points, dtype=np.float64), dt, within_limits)
+
     def trajectory_path(self, trajectory: str) -> np.ndarray | None:
         """Target positions (steps + 1, dof) of a precomputed trajectory (``spiral``,
         ``cardioid``, ``insect``, ``recorded``), or None for ``random``/``noisy_fixed``."""

@@ -24,6 +24,16 @@ together (statistics over seeds pooled as with ``--pool-seeds``): issue 10's "be
 PID on accuracy while drawing less current" at a glance.
 
     python scripts/comparison_table.py results/issue10 --against pid
+
+``--current-floor``: instead, one row per robot, path and controller with its median and
+mean error, its mean current and the current floors of the path it took (model.md §8):
+the least mean current that moves the end effector along it with tensions >= 0 (a bound
+for every controller) and with the tensions of the current limits (the least of a
+controller whose currents stay inside them), and how much it draws above the latter
+(cables pulling against each other beyond what the lower current limit holds them at),
+in A to the milliampere: how much current a controller that tracks as well could save.
+
+    python scripts/comparison_table.py results/issue10 --current-floor
 """
 
 from __future__ import annotations
@@ -65,6 +75,7 @@ def parser() -> argparse.ArgumentParser:
     parser.add_argument("--mass", type=float, default=None, help="only the runs at this end-effector mass (kg)")
     parser.add_argument("--by-mass", action="store_true", help="mean error (cm) per mass, one column each")
     parser.add_argument("--against", default=None, metavar="CONTROLLER", help="count the pairs where each controller beats this one (see above)")
+    parser.add_argument("--current-floor", action="store_true", help="current against the current floor of the paths (see above)")
     return parser
 
 
@@ -78,6 +89,10 @@ def table(args: argparse.Namespace) -> str:
         if args.by_mass or args.pool_seeds:
             raise SystemExit("comparison_table.py: --against pools the seeds itself and has no mass columns: drop --by-mass / --pool-seeds")
         return against_table(args.results, args.against, args.robots, args.mass, args.controllers)
+    if args.current_floor:
+        if args.by_mass or args.pool_seeds:
+            raise SystemExit("comparison_table.py: --current-floor has one row per run and no mass columns: drop --by-mass / --pool-seeds")
+        return floor_table(args.results, args.robots, args.mass, args.controllers)
     return comparison_table(args.results, args.pool_seeds, args.robots, args.mass, args.controllers)
 
 
@@ -146,6 +161,31 @@ def against_table(
         every = pd.concat(wins, axis=1).all(axis=1)
         rows.append({"controller": controller, "pairs": len(own), **{k: int(v.sum()) for k, v in wins.items()}, "all four": int(every.sum())})
     return markdown_table(pd.DataFrame(rows))
+
+
+def floor_table(
+    folders: list[Path], robots: list[str] | None = None, mass: float | None = None, controllers: list[str] | None = None
+) -> str:
+    """Per robot, path and controller: errors, current and the current floors (module docs)."""
+    summary = _summaries(folders, robots, controllers)
+    if mass is not None:
+        summary = summary[summary["mass_kg"] == mass]
+    if "current_floor_a" not in summary or summary["current_floor_a"].isna().all():
+        raise SystemExit("comparison_table.py: --current-floor: these folders have no current floors (evaluate again, with ideal cables)")
+    summary = summary.assign(
+        median_cm=(100 * summary["error_median_m"]).round(2),
+        mean_cm=(100 * summary["error_mean_m"]).round(2),
+        current=summary["current_mean_a"].round(3),
+        floor=summary["current_floor_a"].round(3),
+        floor_limits=summary["current_floor_within_limits_a"].round(3),
+        above=(summary["current_mean_a"] - summary["current_floor_within_limits_a"]).round(3),
+    )
+    columns = {
+        "robot": "robot", "trajectory": "path", "controller": "controller", "status": "status", "median_cm": "median cm",
+        "mean_cm": "mean cm", "current": "current A", "floor": "floor A", "floor_limits": "floor within limits A",
+        "above": "above it A",
+    }
+    return markdown_table(_ordered(summary)[list(columns)].rename(columns=columns))
 
 
 def comparison_table(

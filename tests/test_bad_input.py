@@ -401,6 +401,12 @@ def test_robot_methods_reject_bad_input():
         robot.forward_kinematics([1.0, np.nan, 1.0, 1.0])
     with pytest.raises(ValueError, match=r"no cable tensions within the current limits"):
         robot.static_tensions([3.41, 2.6])
+    with pytest.raises(ValueError, match=r"points must have shape \(n, 2\)"):
+        robot.path_current_floor(np.zeros((5, 3)))
+    with pytest.raises(marl.ConfigError, match=r"points\[1\]"):
+        robot.path_current_floor(np.array([[3.4, 1.3], [np.nan, 1.3], [3.4, 1.3]]))
+    with pytest.raises(ValueError, match=r"dt must be a positive number of seconds, got -0.01"):
+        robot.path_current_floor(np.array([[3.4, 1.3]] * 3), dt=-0.01)
 
 
 def test_a_core_panic_is_an_ordinary_exception():

@@ -239,6 +239,25 @@ def test_summary_reports_how_much_of_the_path_the_current_limits_allow():
     assert np.isnan(nominal["spiral", 1.0]) and nominal["noisy_fixed", 1.0] >= 0
 
 
+def test_current_floor_bounds_the_current_and_is_left_out_where_it_bounds_nothing():
+    """No controller draws less than the floor of the path it took; the PID on cdpr4's
+    cardioid comes within about 2 % of the floor within the current limits (its lower
+    cables sit near the lower limit), and that floor lies above the one that lets slack
+    cables carry nothing; a standing-still target has a floor at its hold; elastic cables
+    and cable failures, where the floor bounds nothing, report NaN."""
+    summary = evaluate(["pid", naive()], "cdpr4", ["cardioid", "noisy_fixed"], progress=False)
+    for _, row in summary.iterrows():
+        assert 0.3 < row["current_floor_a"] < row["current_mean_a"], row.to_dict()
+        assert row["current_floor_a"] < row["current_floor_within_limits_a"] - 0.1, row.to_dict()
+    pid = summary.set_index(["controller", "trajectory"]).loc["pid"]
+    assert pid.loc["cardioid", "current_floor_within_limits_a"] == pytest.approx(pid.loc["cardioid", "current_mean_a"], rel=0.03)
+    assert pid.loc["cardioid", "target_current_floor_a"] == pytest.approx(pid.loc["cardioid", "current_floor_a"], rel=0.02)
+    assert np.isnan(pid.loc["noisy_fixed", "target_current_floor_a"])
+    other = evaluate("pid", "cdpr8", "cardioid", dynamics="elastic", faults=["none", "cable_0:break@0.5"], max_cycles=100, progress=False)
+    floors = ["current_floor_a", "current_floor_within_limits_a", "target_current_floor_a", "target_current_floor_within_limits_a"]
+    assert other[floors].isna().all().all()
+
+
 def _alone(robot, trajectory, seed, act, steps):
     """One run stepped alone, as the harness stepped runs before it batched them: a core
     env reset with the run's seed, ``act(outputs)`` giving each step's actions."""

@@ -177,11 +177,12 @@ def run_evaluation(
             for spec in specs[layout].values():
                 spec.core_env(0)  # the robot's own checks of the trajectory (a recorded track's file, ...)
         infeasible = {t: _path_infeasible_shares(robot, t, failure_time(fault)) for t in trajectory_list}
-        variants.append((robot, by_layout, specs, anchors, infeasible, fault))
+        floors = {t: _target_current_floor(robot, t, anchors, fault) for t in trajectory_list}
+        variants.append((robot, by_layout, specs, anchors, infeasible, floors, fault))
 
     jobs = [
-        (controller, by_layout[layout], specs[layout][trajectory], noise, seed, anchors, infeasible[trajectory], fault)
-        for robot, by_layout, specs, anchors, infeasible, fault in variants
+        (controller, by_layout[layout], specs[layout][trajectory], noise, seed, anchors, infeasible[trajectory], floors[trajectory], fault)
+        for robot, by_layout, specs, anchors, infeasible, floors, fault in variants
         for trajectory in trajectory_list
         for noise in noise_list
         for seed in seed_list
@@ -205,10 +206,12 @@ def run_evaluation(
             nominal_point=_nominal_point(robot) if spec.trajectory == "noisy_fixed" else None,
             path_infeasible_share=infeasible_share[0],
             path_unholdable_after_fault_share=infeasible_share[1],
+            target_current_floor_a=target_floor[0],
+            target_current_floor_within_limits_a=target_floor[1],
             fault=fault,
             fault_time_s=failure_time(fault),
         )
-        for controller, robot, spec, noise, seed, anchors, infeasible_share, fault in jobs
+        for controller, robot, spec, noise, seed, anchors, infeasible_share, target_floor, fault in jobs
     ]
     started = time.perf_counter()
     with tqdm(total=len(jobs), desc="evaluate", unit="run", disable=not progress, file=sys.stderr) as bar:
@@ -229,6 +232,9 @@ def run_evaluation(
                 else:
                     members.append(member)
             _run_together(members, bar)
+    for (_, robot, *_), run in zip(jobs, runs):
+        if _floor_bounds_current(robot, run.anchor_error_m, run.fault):
+            run.current_floor_a, run.current_floor_within_limits_a = _current_floors(robot, run.ee_position)
     elapsed = time.perf_counter() - started
 
     config = {
@@ -249,7 +255,7 @@ def run_evaluation(
     }
     robot_yaml = {
         f"{robot.name}__m{robot.mass:g}__{robot.dynamics}" + (f"__ae{anchors:g}" if anchors else "") + fault_id(fault): robot.to_yaml()
-        for robot, _, _, anchors, _, fault in variants
+        for robot, _, _, anchors, _, _, fault in variants
     }
     return Evaluation(runs=runs, config=config, robot_yaml=robot_yaml, elapsed_s=elapsed)
 
@@ -293,6 +299,30 @@ def _path_infeasible_shares(robot: Robot, trajectory: str, fault_time: float) ->
     after = np.arange(feasible.size) * robot.dt >= fault_time - 1e-9 * robot.dt
     holdable = robot._core.path_holdability(trajectory)[after] if after.any() else None
     return float(1.0 - feasible.mean()), float("nan") if holdable is None else float(1.0 - holdable.mean())
+
+
+def _floor_bounds_current(robot: Robot, anchor_error: float, fault: str) -> bool:
+    """Whether the core's path current floor bounds the current of a run: ideal cables
+    (an elastic drum's inertia takes current too), all cables working, and the simulated
+    anchors where ``robot`` has them."""
+    return robot.dynamics == "ideal" and anchor_error == 0.0 and fault == NO_FAULT
+
+
+def _target_current_floor(robot: Robot, trajectory: str, anchor_error: float, fault: str) -> tuple[float, float]:
+    """The mean current floors along the target's path, with tensions >= 0 and within the
+    current limits (NaN without a path or where the floor bounds nothing)."""
+    path = robot.trajectory_path(trajectory)
+    if path is None or not _floor_bounds_current(robot, anchor_error, fault):
+        return float("nan"), float("nan")
+    return tuple(float(np.nanmean(robot.path_current_floor(path, within_limits=w))) for w in (False, True))
+
+
+def _current_floors(robot: Robot, positions: np.ndarray) -> tuple[float, float]:
+    """The mean current floors along a run's recorded positions, their two ends left out
+    (no acceleration is known there); NaN for runs of fewer than three steps."""
+    if len(positions) < 3:
+        return float("nan"), float("nan")
+    return tuple(float(np.nanmean(robot.path_current_floor(positions, within_limits=w)[1:-1])) for w in (False, True))
 
 
 def _nominal_point(robot: Robot) -> np.ndarray:

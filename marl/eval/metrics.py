@@ -35,6 +35,16 @@ METRIC_COLUMNS = {
     "when the run ended before it)",
     "current_mean_a": "mean |i| over steps and cables, A",
     "current_peak_a": "largest |i| of a step and cable, A",
+    "current_floor_a": "the least mean current that moves the end effector along the path the run took, with "
+    "tensions >= 0 (the core's path current floor, model.md §8): current_mean_a above it is internal tension, "
+    "cables pulling against each other; NaN for elastic cables, cable failures and anchor errors, where it bounds "
+    "nothing",
+    "current_floor_within_limits_a": "the same with the tensions of the current limits: the least a controller "
+    "whose currents stay inside them draws (a step's current drifts out of them as the winding speed changes, so "
+    "this is no strict bound)",
+    "target_current_floor_a": "current_floor_a along the target's path: what a controller that tracks it exactly "
+    "draws at least (NaN for targets without a path)",
+    "target_current_floor_within_limits_a": "current_floor_within_limits_a along the target's path",
     "energy_a2s": "energy proxy: sum over steps and cables of i^2 dt, A^2 s",
     "saturation_share": "share of (step, cable) commands the current limits changed",
     "zero_tension_share": "share of (step, cable) measurements with zero tension (a cable not pulling)",
@@ -58,7 +68,9 @@ def summarize_run(run: Run) -> dict[str, Any]:
             | {"steps": 0, "terminated": False}
             | {k: float("nan") for k in list(METRIC_COLUMNS)[2:]}
             | {"path_infeasible_share": run.path_infeasible_share,
-               "path_unholdable_after_fault_share": run.path_unholdable_after_fault_share}
+               "path_unholdable_after_fault_share": run.path_unholdable_after_fault_share,
+               "target_current_floor_a": run.target_current_floor_a,
+               "target_current_floor_within_limits_a": run.target_current_floor_within_limits_a}
         )
     current = run.current
     after = run.after_fault
@@ -81,6 +93,10 @@ def summarize_run(run: Run) -> dict[str, Any]:
         "error_after_fault_median_m": float(np.median(e[after])) if failed and after.any() else float("nan"),
         "current_mean_a": float(np.abs(current).mean()),
         "current_peak_a": float(np.abs(current).max()),
+        "current_floor_a": run.current_floor_a,
+        "current_floor_within_limits_a": run.current_floor_within_limits_a,
+        "target_current_floor_a": run.target_current_floor_a,
+        "target_current_floor_within_limits_a": run.target_current_floor_within_limits_a,
         "energy_a2s": float((current**2).sum() * run.dt),
         "saturation_share": float(run.saturated.mean()),
         "zero_tension_share": float((run.tension <= 0.0).mean()),

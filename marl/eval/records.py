@@ -46,6 +46,18 @@ class Run:
     #: cannot hold the end effector (the env's per-step wrench check; 0: the remaining
     #: path stays wrench feasible); NaN without a failure.
     path_unholdable_after_fault_share: float = float("nan")
+    #: The current floors of the target's path (the core's path current floor, model.md
+    #: §8, averaged over the path), A: the least mean current over the cables that moves
+    #: the end effector along it with tensions >= 0, and with the tensions of the current
+    #: limits. NaN for targets without a path and where the floor bounds nothing (below).
+    target_current_floor_a: float = float("nan")
+    target_current_floor_within_limits_a: float = float("nan")
+    #: The same along the path the run took (its recorded positions): what the run's mean
+    #: current has above them is internal tension, cables pulling against each other. NaN
+    #: where the floor bounds nothing: elastic cables (the drums' inertia takes current
+    #: too), cable failures, anchors off their nominal places.
+    current_floor_a: float = float("nan")
+    current_floor_within_limits_a: float = float("nan")
     #: The cable-failure condition (``cable_3:break@2.0``, :mod:`marl.eval.faults`) and
     #: when its first failure happens, s (NaN for ``none``).
     fault: str = NO_FAULT

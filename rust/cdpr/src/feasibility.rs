@@ -32,7 +32,7 @@ use crate::error::ConfigError;
 use crate::faults::FaultState;
 use crate::kinematics::cable_direction;
 use crate::robot::{checked_point, embed, Robot, Vec3};
-use crate::statics::{solve_tensions, Objective, StaticsError};
+use crate::statics::{path_acceleration, solve_tensions, Objective, StaticsError};
 use crate::trajectory::Trajectory;
 
 /// Facet normals shorter than this (from parallel cables) are skipped.
@@ -274,14 +274,7 @@ pub fn trajectory_holdability(robot: &Robot, trajectory: &Trajectory) -> Option<
 /// lowered limit, so the result says where the remaining cables cannot follow the path.
 pub fn path_feasibility(robot: &Robot, points: &[Vec3], dt: f64) -> Vec<bool> {
     let m = robot.mass();
-    along_path(robot, points, |i| {
-        let acceleration = if i == 0 || i + 1 == points.len() {
-            Vec3::zeros()
-        } else {
-            (points[i + 1] - 2.0 * points[i] + points[i - 1]) / (dt * dt)
-        };
-        ForceBox { centre: acceleration * m, half: Vec3::zeros() }
-    })
+    along_path(robot, points, |i| ForceBox { centre: path_acceleration(points, dt, i) * m, half: Vec3::zeros() })
 }
 
 /// Which points of a path (one per control step) the cables can hold the end effector

@@ -4,9 +4,11 @@
 mod common;
 
 use cdpr::dynamics::{integrate_ideal, net_force, EeState};
-use cdpr::statics::tension_distribution;
+use cdpr::kinematics::cable_direction;
+use cdpr::statics::{least_total_tension, path_current_floor, tension_distribution, FloorTensions};
 use cdpr::Vec3;
 use common::{hold_speeds, random_point, rng, robot, ROBOTS};
+use rand::Rng;
 
 /// Control steps in 1 s (dt = 0.01 s).
 const STEPS: usize = 100;
@@ -90,4 +92,79 @@ fn tension_distribution_produces_the_required_force() {
             assert!((f - required).norm() < 1e-6, "{name} at {x:?}: force {f:?} vs {required:?}");
         }
     }
+}
+
+/// The least-sum tensions produce the required force within the limits, and no other
+/// tensions that do so sum to less: not the minimum-norm ones, and none along cdpr4's
+/// null space (internal tension) around them.
+#[test]
+fn least_total_tension_is_the_smallest_sum() {
+    let mut rng = rng(9);
+    for name in ROBOTS {
+        let robot = robot(name);
+        let [t_min, t_max] = robot.tension_limits();
+        let mut checked = 0;
+        for _ in 0..20 {
+            let x = random_point(&mut rng, &robot.target_box);
+            // Planar robots (cdpr4) act in x-z only.
+            let required = Vec3::new(1.0, 0.0, 1.5);
+            let (Ok(least), Ok(norm)) =
+                (least_total_tension(&robot, &x, &required), tension_distribution(&robot, &x, &required))
+            else {
+                continue;
+            };
+            checked += 1;
+            assert!(least.iter().all(|t| (t_min..=t_max).contains(t)), "{name} at {x:?}: {least:?}");
+            let f = net_force(&robot, &x, &least);
+            assert!((f - required).norm() < 1e-6, "{name} at {x:?}: force {f:?} vs {required:?}");
+            let sum: f64 = least.iter().sum();
+            let norm_sum: f64 = norm.iter().sum();
+            assert!(sum <= norm_sum + 1e-6, "{name} at {x:?}: least sum {sum} > minimum-norm sum {norm_sum}");
+            // Tensions that differ by a null-space vector z (sum_k z_k n_k = 0) produce the
+            // same force; step along random ones from the minimum-norm tensions.
+            let n = robot.n_cables();
+            let dirs = nalgebra::DMatrix::from_fn(3, n, |r, k| cable_direction(&robot.pivots[k], &x).0[r]);
+            let projector = nalgebra::DMatrix::identity(n, n) - dirs.clone().pseudo_inverse(1e-12).unwrap() * &dirs;
+            for _ in 0..20 {
+                let z = &projector * nalgebra::DVector::from_fn(n, |_, _| rng.random_range(-1.0..1.0));
+                assert!((&dirs * &z).norm() < 1e-9);
+                for step in -40..=40 {
+                    let other: Vec<f64> = (0..n).map(|k| norm[k] + step as f64 * 0.5 * z[k]).collect();
+                    if other.iter().all(|t| (t_min..=t_max).contains(t)) {
+                        let other_sum: f64 = other.iter().sum();
+                        assert!(sum <= other_sum + 1e-6, "{name} at {x:?}: {other:?} sums to {other_sum} < {sum}");
+                    }
+                }
+            }
+        }
+        assert!(checked >= 15, "{name}: only {checked} of 20 poses produce the force");
+    }
+}
+
+/// A path that stands still costs the static floor at every point; one that accelerates
+/// upwards costs more in its middle; a pose no tensions within the limits can hold has no
+/// floor within them; without the limits the floor is lower (slack cables may carry 0).
+#[test]
+fn path_current_floor_follows_the_acceleration() {
+    use FloorTensions::{NonNegative, WithinLimits};
+    let robot = robot("cdpr4");
+    let dt = robot.config.dt;
+    let per_cable = 1.0 / (robot.tension_per_amp * 4.0);
+    let centre = robot.workspace.centre();
+    let still = path_current_floor(&robot, &[centre; 5], dt, WithinLimits);
+    let hold: f64 = least_total_tension(&robot, &centre, &Vec3::zeros()).unwrap().iter().sum::<f64>() * per_cable;
+    assert!(still.iter().all(|c| (c - hold).abs() < 1e-9), "{still:?} vs {hold}");
+    let free = path_current_floor(&robot, &[centre; 3], dt, NonNegative);
+    let [i_min, _] = robot.config.motor.current_limits;
+    assert!(free[1] < hold - 0.5 * i_min && free[1] > 0.0, "{free:?} vs {hold}");
+    // x_i = centre + a/2 (i dt)^2 e_z: the second difference is a = 5 m/s^2 upwards.
+    let up: Vec<Vec3> = (0..5).map(|i| centre + Vec3::z() * 2.5 * (i as f64 * dt).powi(2)).collect();
+    let floor = path_current_floor(&robot, &up, dt, WithinLimits);
+    let pulled: f64 =
+        least_total_tension(&robot, &up[2], &Vec3::new(0.0, 0.0, 5.0 * robot.mass())).unwrap().iter().sum::<f64>()
+            * per_cable;
+    assert!((floor[2] - pulled).abs() < 1e-6 && floor[2] > hold + 0.1, "{floor:?}: {pulled} vs the hold's {hold}");
+    let top = Vec3::new(centre.x, 0.0, 2.6);
+    assert!(path_current_floor(&robot, &[top; 3], dt, WithinLimits).iter().all(|c| c.is_nan()));
+    assert!(path_current_floor(&robot, &[top; 3], dt, NonNegative).iter().all(|c| c.is_finite()));
 }

@@ -7,11 +7,12 @@ use std::sync::Arc;
 use cdpr::checks;
 use cdpr::feasibility::{self, ForceBox, WrenchModel};
 use cdpr::robot::to_coords;
+use cdpr::statics::FloorTensions;
 use cdpr::trajectory::Trajectory;
 use cdpr::workspace::{self, FeasibilityMethod};
 use cdpr::{kinematics, shipped, statics, Robot, RobotConfig, Vec3};
 use numpy::ndarray::Array2;
-use numpy::{IntoPyArray, PyArray1, PyArray2};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyType};
@@ -186,6 +187,42 @@ impl PyRobot {
         guard(|| {
             let t = Trajectory::named(&self.inner, trajectory, self.config_dir.as_deref()).map_err(config_err)?;
             Ok(feasibility::trajectory_feasibility(&self.inner, &t).map(|f| PyArray1::from_vec(py, f)))
+        })
+    }
+    /// The current floor of a path (`cdpr::statics::path_current_floor`): for each row of
+    /// `points` (end-effector centres every `dt` s, default the control period), the least
+    /// mean current over the cables, A, that produces the force the point's acceleration
+    /// needs, with tensions >= 0 or, `within_limits`, within the current limits; NaN where
+    /// none do.
+    #[pyo3(signature = (points, dt=None, within_limits=false))]
+    fn path_current_floor<'py>(
+        &self,
+        py: Python<'py>,
+        points: PyReadonlyArray2<'py, f64>,
+        dt: Option<f64>,
+        within_limits: bool,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        guard(|| {
+            let dof = self.inner.dof;
+            let shape = points.shape();
+            if shape[1] != dof {
+                return Err(PyValueError::new_err(format!(
+                    "points must have shape (n, {dof}) (one end-effector centre per row), got {shape:?}"
+                )));
+            }
+            let dt = dt.unwrap_or(self.inner.config.dt);
+            if !(dt.is_finite() && dt > 0.0) {
+                return Err(PyValueError::new_err(format!("dt must be a positive number of seconds, got {dt}")));
+            }
+            let view = points.as_array();
+            let path = view
+                .rows()
+                .into_iter()
+                .enumerate()
+                .map(|(i, row)| vec3_from(&row.to_vec(), dof, &format!("points[{i}]")))
+                .collect::<PyResult<Vec<Vec3>>>()?;
+            let tensions = if within_limits { FloorTensions::WithinLimits } else { FloorTensions::NonNegative };
+            Ok(PyArray1::from_vec(py, statics::path_current_floor(&self.inner, &path, dt, tensions)))
         })
     }
     /// For each point of a precomputed trajectory's path, whether the cables can hold the
