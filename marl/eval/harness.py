@@ -314,7 +314,7 @@ def _target_current_floor(robot: Robot, trajectory: str, anchor_error: float, fa
     path = robot.trajectory_path(trajectory)
     if path is None or not _floor_bounds_current(robot, anchor_error, fault):
         return float("nan"), float("nan")
-    return tuple(float(np.nanmean(robot.path_current_floor(path, within_limits=w))) for w in (False, True))
+    return tuple(_finite_mean(robot.path_current_floor(path, within_limits=w)) for w in (False, True))
 
 
 def _current_floors(robot: Robot, positions: np.ndarray) -> tuple[float, float]:
@@ -322,7 +322,14 @@ def _current_floors(robot: Robot, positions: np.ndarray) -> tuple[float, float]:
     (no acceleration is known there); NaN for runs of fewer than three steps."""
     if len(positions) < 3:
         return float("nan"), float("nan")
-    return tuple(float(np.nanmean(robot.path_current_floor(positions, within_limits=w)[1:-1])) for w in (False, True))
+    return tuple(_finite_mean(robot.path_current_floor(positions, within_limits=w)[1:-1]) for w in (False, True))
+
+
+def _finite_mean(floor: np.ndarray) -> float:
+    """The mean over the points that have a floor (NaN where none has: no tensions within
+    the limits produce the force anywhere)."""
+    finite = floor[np.isfinite(floor)]
+    return float(finite.mean()) if finite.size else float("nan")
 
 
 def _nominal_point(robot: Robot) -> np.ndarray:

@@ -41,7 +41,7 @@ METRIC_COLUMNS = {
     "nothing",
     "current_floor_within_limits_a": "the same with the tensions of the current limits: the least a controller "
     "whose currents stay inside them draws (a step's current drifts out of them as the winding speed changes, so "
-    "this is no strict bound)",
+    "this is no strict bound), averaged over the points where such tensions exist",
     "target_current_floor_a": "current_floor_a along the target's path: what a controller that tracks it exactly "
     "draws at least (NaN for targets without a path)",
     "target_current_floor_within_limits_a": "current_floor_within_limits_a along the target's path",
