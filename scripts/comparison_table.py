@@ -96,9 +96,11 @@ def table(args: argparse.Namespace) -> str:
     return comparison_table(args.results, args.pool_seeds, args.robots, args.mass, args.controllers)
 
 
-def _summaries(folders: list[Path], robots: list[str] | None, controllers: list[str] | None) -> pd.DataFrame:
+def _summaries(
+    folders: list[Path], robots: list[str] | None, controllers: list[str] | None, mass: float | None = None
+) -> pd.DataFrame:
     """The runs of ``folders``' summary.csv files with their Mann-Whitney marks, only
-    ``robots`` and ``controllers`` where given."""
+    ``robots``, ``controllers`` and the end-effector ``mass`` where given."""
     frames = []
     for folder in folders:
         frame = pd.read_csv(folder / "summary.csv")
@@ -112,6 +114,8 @@ def _summaries(folders: list[Path], robots: list[str] | None, controllers: list[
         summary = summary[summary["robot"].isin(robots)]
     if controllers:
         summary = summary[summary["controller"].isin(controllers)]
+    if mass is not None:
+        summary = summary[summary["mass_kg"] == mass]
     return summary.copy()
 
 
@@ -136,9 +140,7 @@ def against_table(
     controllers: list[str] | None = None,
 ) -> str:
     """Per controller: the robot-path pairs where it beats ``reference`` (module docs)."""
-    summary = _summaries(folders, robots, None)
-    if mass is not None:
-        summary = summary[summary["mass_kg"] == mass]
+    summary = _summaries(folders, robots, None, mass)
     stats = ["error_median_m", "error_mean_m", "current_mean_a"]
     pooled = summary.groupby(["robot", "trajectory", "controller"], sort=False).agg(
         **{stat: (stat, "mean") for stat in stats}, finished=("terminated", lambda t: not t.any())
@@ -167,9 +169,7 @@ def floor_table(
     folders: list[Path], robots: list[str] | None = None, mass: float | None = None, controllers: list[str] | None = None
 ) -> str:
     """Per robot, path and controller: errors, current and the current floors (module docs)."""
-    summary = _summaries(folders, robots, controllers)
-    if mass is not None:
-        summary = summary[summary["mass_kg"] == mass]
+    summary = _summaries(folders, robots, controllers, mass)
     if "current_floor_a" not in summary or summary["current_floor_a"].isna().all():
         raise SystemExit("comparison_table.py: --current-floor: these folders have no current floors (evaluate again, with ideal cables)")
     summary = summary.assign(
@@ -193,9 +193,7 @@ def comparison_table(
     controllers: list[str] | None = None,
 ) -> str:
     """The markdown table of ``folders`` (see the module docs)."""
-    summary = _summaries(folders, robots, controllers)
-    if mass is not None:
-        summary = summary[summary["mass_kg"] == mass]
+    summary = _summaries(folders, robots, controllers, mass)
     if pool_seeds:
         keys = ["robot", "trajectory", "controller"]
         stats = ["error_median_m", "error_mean_m", "error_p95_m", "error_max_m", "error_over_5cm_share", "current_mean_a", "saturation_share", "smoothness_rps"]
