@@ -176,43 +176,21 @@ def run_evaluation(
             specs[layout] = {t: EnvSpec.build(r, _REWARD_MODE, t, _episode_cap(r, t, max_cycles)) for t in trajectory_list}
             for spec in specs[layout].values():
                 spec.core_env(0)  # the robot's own checks of the trajectory (a recorded track's file, ...)
-        infeasible = {t: _path_infeasible_shares(robot, t, failure_time(fault)) for t in trajectory_list}
-        floors = {t: _target_current_floor(robot, t, anchors, fault) for t in trajectory_list}
-        variants.append((robot, by_layout, specs, anchors, infeasible, floors, fault))
+        variants.append(_Variant(
+            robot=robot, by_layout=by_layout, specs=specs, anchor_error=anchors, fault=fault,
+            infeasible={t: _path_infeasible_shares(robot, t, failure_time(fault)) for t in trajectory_list},
+            target_floors={t: _target_current_floor(robot, t, anchors, fault) for t in trajectory_list},
+        ))
 
     jobs = [
-        (controller, by_layout[layout], specs[layout][trajectory], noise, seed, anchors, infeasible[trajectory], floors[trajectory], fault)
-        for robot, by_layout, specs, anchors, infeasible, floors, fault in variants
+        _Job(controller, variant, trajectory, noise, seed)
+        for variant in variants
         for trajectory in trajectory_list
         for noise in noise_list
         for seed in seed_list
         for controller in resolved
-        for layout in [controller.observation_layout or robot.observation_layout]
     ]
-    runs = [
-        Run(
-            controller=controller.name,
-            robot=robot.name,
-            n_cables=robot.n_cables,
-            dof=robot.dof,
-            trajectory=spec.trajectory,
-            j_max=int(robot.config["trajectories"]["spiral"]["j_max"]) if spec.trajectory == "spiral" else None,
-            mass_kg=robot.mass,
-            dynamics=robot.dynamics,
-            pose_noise_m=noise,
-            seed=seed,
-            dt=robot.dt,
-            anchor_error_m=anchors,
-            nominal_point=_nominal_point(robot) if spec.trajectory == "noisy_fixed" else None,
-            path_infeasible_share=infeasible_share[0],
-            path_unholdable_after_fault_share=infeasible_share[1],
-            target_current_floor_a=target_floor[0],
-            target_current_floor_within_limits_a=target_floor[1],
-            fault=fault,
-            fault_time_s=failure_time(fault),
-        )
-        for controller, robot, spec, noise, seed, anchors, infeasible_share, target_floor, fault in jobs
-    ]
+    runs = [_new_run(job) for job in jobs]
     started = time.perf_counter()
     with tqdm(total=len(jobs), desc="evaluate", unit="run", disable=not progress, file=sys.stderr) as bar:
         for wave in _waves(jobs, runs):
@@ -232,18 +210,18 @@ def run_evaluation(
                 else:
                     members.append(member)
             _run_together(members, bar)
-    for (_, robot, *_), run in zip(jobs, runs):
-        if _floor_bounds_current(robot, run.anchor_error_m, run.fault):
-            run.current_floor_a, run.current_floor_within_limits_a = _current_floors(robot, run.ee_position)
+    for job, run in zip(jobs, runs):
+        if _floor_bounds_current(job.robot, run.anchor_error_m, run.fault):
+            run.current_floor_a, run.current_floor_within_limits_a = _current_floors(job.robot, run.ee_position)
     elapsed = time.perf_counter() - started
 
     config = {
         "marl_version": marl.__version__,
         "controllers": {c.name: c.describe() for c in resolved},
-        "robots": list(dict.fromkeys(robot.name for robot, *_ in variants)),
+        "robots": list(dict.fromkeys(v.robot.name for v in variants)),
         "trajectories": trajectory_list,
-        "masses_kg": sorted({robot.mass for robot, *_ in variants}),
-        "dynamics": sorted({robot.dynamics for robot, *_ in variants}),
+        "masses_kg": sorted({v.robot.mass for v in variants}),
+        "dynamics": sorted({v.robot.dynamics for v in variants}),
         "pose_noise_m": noise_list,
         "anchor_error_m": anchor_list,
         "faults": fault_list,
@@ -254,8 +232,9 @@ def run_evaluation(
         "reward_mode": _REWARD_MODE,
     }
     robot_yaml = {
-        f"{robot.name}__m{robot.mass:g}__{robot.dynamics}" + (f"__ae{anchors:g}" if anchors else "") + fault_id(fault): robot.to_yaml()
-        for robot, _, _, anchors, _, _, fault in variants
+        f"{v.robot.name}__m{v.robot.mass:g}__{v.robot.dynamics}" + (f"__ae{v.anchor_error:g}" if v.anchor_error else "")
+        + fault_id(v.fault): v.robot.to_yaml()
+        for v in variants
     }
     return Evaluation(runs=runs, config=config, robot_yaml=robot_yaml, elapsed_s=elapsed)
 
@@ -346,6 +325,74 @@ def _episode_cap(robot: Robot, trajectory: str, max_cycles: int | None) -> int:
     return len(path) - 1 if path is not None else _UNBOUNDED_STEPS
 
 
+@dataclass
+class _Variant:
+    """One robot variant of an evaluation: the robot, its copies for the observation
+    layouts other controllers read, their env specs per trajectory, and what the core says
+    of each trajectory's path on it."""
+
+    robot: Robot
+    by_layout: dict[str, Robot]
+    specs: dict[str, dict[str, EnvSpec]]
+    anchor_error: float
+    fault: str
+    #: Per trajectory: :func:`_path_infeasible_shares`.
+    infeasible: dict[str, tuple[float, float]]
+    #: Per trajectory: :func:`_target_current_floor`.
+    target_floors: dict[str, tuple[float, float]]
+
+
+@dataclass
+class _Job:
+    """One run to make: a controller on a variant, trajectory, pose-estimation error and seed."""
+
+    controller: Controller
+    variant: _Variant
+    trajectory: str
+    pose_noise: float
+    seed: int
+
+    @property
+    def layout(self) -> str:
+        """The observation layout the controller reads (the robot's own if it reads any)."""
+        return self.controller.observation_layout or self.variant.robot.observation_layout
+
+    @property
+    def robot(self) -> Robot:
+        return self.variant.by_layout[self.layout]
+
+    @property
+    def spec(self) -> EnvSpec:
+        return self.variant.specs[self.layout][self.trajectory]
+
+
+def _new_run(job: _Job) -> Run:
+    """The record of ``job`` before it runs: its condition and what the core says of its path."""
+    robot, spec = job.robot, job.spec
+    infeasible, target_floor = job.variant.infeasible[job.trajectory], job.variant.target_floors[job.trajectory]
+    return Run(
+        controller=job.controller.name,
+        robot=robot.name,
+        n_cables=robot.n_cables,
+        dof=robot.dof,
+        trajectory=spec.trajectory,
+        j_max=int(robot.config["trajectories"]["spiral"]["j_max"]) if spec.trajectory == "spiral" else None,
+        mass_kg=robot.mass,
+        dynamics=robot.dynamics,
+        pose_noise_m=job.pose_noise,
+        seed=job.seed,
+        dt=robot.dt,
+        anchor_error_m=job.variant.anchor_error,
+        nominal_point=_nominal_point(robot) if spec.trajectory == "noisy_fixed" else None,
+        path_infeasible_share=infeasible[0],
+        path_unholdable_after_fault_share=infeasible[1],
+        target_current_floor_a=target_floor[0],
+        target_current_floor_within_limits_a=target_floor[1],
+        fault=job.variant.fault,
+        fault_time_s=failure_time(job.variant.fault),
+    )
+
+
 #: The outputs a run records each step.
 _RECORDED = ("tracking_error", "ee_position", "target_position", "current", "tension", "set_speed", "action", "saturated")
 
@@ -372,13 +419,14 @@ def _runs_in_core(controller: Controller) -> bool:
     return isinstance(controller, PIDController) and type(controller).act is PIDController.act
 
 
-def _waves(jobs: list[tuple], runs: list[Run]) -> list[list[_Member]]:
+def _waves(jobs: list[_Job], runs: list[Run]) -> list[list[_Member]]:
     """The members stepped together, wave by wave: the PIDs' and stateless controllers'
     in the first; a controller with state runs one run per wave."""
     pid_members: dict[tuple[int, int], _Member] = {}
     waves: list[list[_Member]] = [[]]
     stateful_runs: dict[int, int] = {}
-    for (controller, _, spec, *_), run in zip(jobs, runs):
+    for job, run in zip(jobs, runs):
+        controller, spec = job.controller, job.spec
         if _runs_in_core(controller):
             key = (id(controller), id(spec))
             if key not in pid_members:
