@@ -16,6 +16,7 @@ from marl.eval.artifacts import write_artifacts
 from marl.train.config import TRANSFER_ROBOTS
 
 TRACKS = Path(__file__).resolve().parents[1] / "configs" / "trajectories"
+TRACK_NAMES = ("lemniscate", "pick_place", "ellipse_slow")
 
 
 def main() -> None:
@@ -25,7 +26,7 @@ def main() -> None:
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args()
     controllers = [controller_from_spec(spec) for spec in args.controllers]
-    for track in ("lemniscate", "pick_place"):
+    for track in TRACK_NAMES:
         overrides = {"trajectories": {"recorded": {"track": str(TRACKS / f"{track}.csv"), "placement": "centre"}}}
         evaluation = run_evaluation(
             controllers, robots=args.robots, trajectories="recorded", robot_overrides=overrides,

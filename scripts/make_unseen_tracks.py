@@ -1,11 +1,14 @@
-"""Two test tracks that no policy was trained or validated on, written as `recorded`
-CSV tracks (t, x, y, z; placed at the workspace centre with `placement: centre`):
+"""Test tracks that no policy was trained or validated on, written as `recorded` CSV
+tracks (t, x, y, z; placed at the workspace centre with `placement: centre`):
 
 - `configs/trajectories/lemniscate.csv`: a figure eight (lemniscate of Bernoulli, half
   width 0.45 m in x, 0.2 m in z) whose loop time shrinks from 5 s to 2 s over 12 s
   (peak speed 1.26 m/s);
 - `configs/trajectories/pick_place.csv`: straight moves between four stations with a
-  trapezoidal speed profile (1.5 m/s, 6 m/s^2) and 0.6 s holds, 12 s.
+  trapezoidal speed profile (1.5 m/s, 6 m/s^2) and 0.6 s holds, 12 s;
+- `configs/trajectories/ellipse_slow.csv`: a slow ellipse (half axes 0.35 m in x, 0.2 m
+  in z) whose loop time sweeps from 6 s to 3 s and back over 10 s (peak speed 0.72 m/s):
+  where a controller's error is its precision, not its lag.
 
     python scripts/make_unseen_tracks.py
 """
@@ -57,8 +60,17 @@ def pick_place() -> np.ndarray:
     return np.column_stack([t, xyz])
 
 
+def ellipse_slow() -> np.ndarray:
+    t = np.arange(0.0, 10.0 + DT / 2, DT)
+    period = 6.0 - 3.0 * np.sin(np.pi * t / 10.0)
+    phase = 2 * np.pi * np.cumsum(DT / period)
+    x = 0.35 * np.sin(phase)
+    z = 0.2 * (1 - np.cos(phase))
+    return np.column_stack([t, CENTRE[0] + x, np.full_like(t, CENTRE[1]), CENTRE[2] + z])
+
+
 def main() -> None:
-    for name, track in (("lemniscate", lemniscate()), ("pick_place", pick_place())):
+    for name, track in (("lemniscate", lemniscate()), ("pick_place", pick_place()), ("ellipse_slow", ellipse_slow())):
         path = OUT / f"{name}.csv"
         np.savetxt(path, track, fmt="%.6f", delimiter=",", header="t,x,y,z", comments="")
         speed = np.linalg.norm(np.diff(track[:, 1:], axis=0), axis=1) / DT

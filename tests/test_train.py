@@ -205,6 +205,24 @@ def test_critic_warmup_holds_the_actor(tmp_path, algo):
     assert any(not torch.equal(first[k], second[k]) for k in first)
 
 
+def test_fixed_log_std_holds_the_exploration_noise(tmp_path):
+    """PPO with fixed_log_std explores with exactly that std through a fine-tuning run
+    (set after init_from's networks load; the earlier run learned its own) while its mean
+    learns; other algorithms and bad values are refused naming the setting."""
+    with pytest.raises(ValueError, match="fixed_log_std: only PPO"):
+        smoke("sac", fixed_log_std=-4.0)
+    with pytest.raises(ValueError, match="fixed_log_std: must be a finite number"):
+        smoke("ppo", fixed_log_std=float("nan"))
+    train(smoke("ppo", total_frames=1024, validation_every=100), tmp_path / "earlier", progress=False)
+    result = train(smoke("ppo", total_frames=1024, init_from=str(tmp_path / "earlier"), fixed_log_std=-4.5,
+                         validation_every=100), tmp_path / "held", progress=False)
+    log_std = lambda run: [v for k, v in torch.load(next((run / "resume").glob("iteration_*")) / "state.pt",
+                                                    weights_only=True)["algorithm"]["loss"].items() if k.endswith("log_std")]
+    assert [float(v) for v in log_std(result.out)] == [-4.5]
+    assert float(log_std(tmp_path / "earlier")[0]) != -4.5
+    assert all(math.isfinite(float(r["loss_actor"])) for r in rows(result.out))
+
+
 def test_validation_can_run_under_a_cable_failure(tmp_path):
     """validation_fault validates (and ranks best.pt) with the failure in effect; a bad
     condition is refused naming the setting."""

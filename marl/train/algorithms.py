@@ -459,6 +459,14 @@ class PPO(Algorithm):
         self.loss.make_value_estimator(ValueEstimators.GAE, gamma=config.gamma, lmbda=config.gae_lambda)
         self.optimizer = torch.optim.Adam(self._param_groups(self.loss.actor_network_params, self.loss.critic_network_params))
 
+    def hold_log_std(self, value: float) -> None:
+        """Set the policy's log std to ``value`` and stop learning it (``fixed_log_std``);
+        the collection policy shares the parameter, so it explores with that std too."""
+        (log_std,) = [p for name, p in self.loss.named_parameters() if name.endswith("log_std")]
+        with torch.no_grad():
+            log_std.fill_(value)
+        log_std.requires_grad_(False)
+
     def update(self, batch: TensorDictBase, learn: bool = True) -> dict[str, float]:
         """Write GAE's advantages and value targets into ``batch`` and, if ``learn``, take
         ``epochs`` passes of minibatch steps over it; returns mean losses."""

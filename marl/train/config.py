@@ -11,6 +11,7 @@ the key.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -107,6 +108,10 @@ class TrainConfig:
     epochs: int = 4
     minibatch_size: int = 4096
     init_log_std: float = -1.3
+    #: PPO: hold the policy's log std at this value (after ``init_from``'s networks are
+    #: loaded) instead of learning it from ``init_log_std``: exploration noise small enough
+    #: for a fine-tuning run to resolve millimetres (docs/training.md). None: learned.
+    fixed_log_std: float | None = None
     entropy_coef: float = 0.0
     centralised_critic: bool = False
     # -- start --
@@ -192,6 +197,11 @@ class TrainConfig:
                 f"frames_per_batch ({self.frames_per_batch}) must be a multiple of num_envs ({self.num_envs}): "
                 "each iteration advances every env by the same number of steps"
             )
+        if self.fixed_log_std is not None:
+            if self.algo != "ppo":
+                raise ValueError(f"fixed_log_std: only PPO's policy has a log std to hold (algo is {self.algo!r})")
+            if isinstance(self.fixed_log_std, bool) or not isinstance(self.fixed_log_std, (int, float)) or not math.isfinite(self.fixed_log_std):
+                raise ValueError(f"fixed_log_std: must be a finite number or null, got {self.fixed_log_std!r}")
         if self.init_from is not None and not isinstance(self.init_from, str):
             raise ValueError(f"init_from: must be the path of a run folder, got {self.init_from!r}")
         if not isinstance(self.env_overrides, dict):

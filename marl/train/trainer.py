@@ -434,6 +434,8 @@ def train(
     algorithm = make_algorithm(config, env.base_env)
     if config.init_from is not None and not resume:
         _init_networks(config, algorithm)
+    if config.fixed_log_std is not None:
+        algorithm.hold_log_std(config.fixed_log_std)
     out.mkdir(parents=True, exist_ok=True)
     (out / "config.yaml").write_text(yaml.safe_dump(config.to_dict(), sort_keys=False))
     counters = {"iteration": 0, "frames": 0, "wall_s": 0.0, "best_score": math.inf, "best_error_m": math.inf}

@@ -142,6 +142,10 @@ randomize:
   cable_stiffness_scale: null
   cable_damping_scale: null
   motor_inertia_scale: null
+faults:
+  scheduled: []
+  random: null
+  infeasible_grace_s: 0.5
 observation:
   layout: thesis
   length_scale: 8.0
