@@ -15,8 +15,8 @@ from marl.eval import controller_from_spec, run_evaluation
 from marl.eval.artifacts import write_artifacts
 from marl.train.config import TRANSFER_ROBOTS
 
-TRACKS = Path(__file__).resolve().parents[1] / "configs" / "trajectories"
-TRACK_NAMES = ("lemniscate", "pick_place", "ellipse_slow")
+from make_unseen_tracks import OUT as TRACK_FOLDER
+from make_unseen_tracks import TRACKS
 
 
 def main() -> None:
@@ -26,8 +26,8 @@ def main() -> None:
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args()
     controllers = [controller_from_spec(spec) for spec in args.controllers]
-    for track in TRACK_NAMES:
-        overrides = {"trajectories": {"recorded": {"track": str(TRACKS / f"{track}.csv"), "placement": "centre"}}}
+    for track in TRACKS:
+        overrides = {"trajectories": {"recorded": {"track": str(TRACK_FOLDER / f"{track}.csv"), "placement": "centre"}}}
         evaluation = run_evaluation(
             controllers, robots=args.robots, trajectories="recorded", robot_overrides=overrides,
             progress=False, on_incompatible="record",

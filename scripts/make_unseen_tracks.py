@@ -69,8 +69,13 @@ def ellipse_slow() -> np.ndarray:
     return np.column_stack([t, CENTRE[0] + x, np.full_like(t, CENTRE[1]), CENTRE[2] + z])
 
 
+#: Every track of this script, by the name of its CSV file.
+TRACKS = {"lemniscate": lemniscate, "pick_place": pick_place, "ellipse_slow": ellipse_slow}
+
+
 def main() -> None:
-    for name, track in (("lemniscate", lemniscate()), ("pick_place", pick_place()), ("ellipse_slow", ellipse_slow())):
+    for name, make in TRACKS.items():
+        track = make()
         path = OUT / f"{name}.csv"
         np.savetxt(path, track, fmt="%.6f", delimiter=",", header="t,x,y,z", comments="")
         speed = np.linalg.norm(np.diff(track[:, 1:], axis=0), axis=1) / DT

@@ -213,9 +213,12 @@ def test_fixed_log_std_holds_the_exploration_noise(tmp_path):
         smoke("sac", fixed_log_std=-4.0)
     with pytest.raises(ValueError, match="fixed_log_std: must be a finite number"):
         smoke("ppo", fixed_log_std=float("nan"))
-    train(smoke("ppo", total_frames=1024, validation_every=100), tmp_path / "earlier", progress=False)
+    earlier = train(smoke("ppo", total_frames=1024, validation_every=100), tmp_path / "earlier", progress=False)
     result = train(smoke("ppo", total_frames=1024, init_from=str(tmp_path / "earlier"), fixed_log_std=-4.5,
                          validation_every=100), tmp_path / "held", progress=False)
+    observation = np.random.default_rng(0).uniform(-1, 1, (5, 4, 6)).astype(np.float32)
+    before = module_outputs(load_policy(earlier.final_checkpoint).module, observation)
+    assert not np.allclose(module_outputs(load_policy(result.final_checkpoint).module, observation), before, atol=1e-6)
     log_std = lambda run: [v for k, v in torch.load(next((run / "resume").glob("iteration_*")) / "state.pt",
                                                     weights_only=True)["algorithm"]["loss"].items() if k.endswith("log_std")]
     assert [float(v) for v in log_std(result.out)] == [-4.5]
