@@ -176,6 +176,27 @@ def test_pid_ff_spec_feeds_the_target_velocity_forward():
     assert errors["pid_ff"] < 0.5 * errors["pid"]
 
 
+def test_pid_spec_takes_settings():
+    proportional = controller_from_spec("p=pid:ki=0,kd=0")
+    assert (proportional.name, proportional.config["ki"], proportional.config["kd"]) == ("p", 0.0, 0.0)
+    assert controller_from_spec("pid_ff:kp=50").config["feedforward"] == 1.0
+    assert controller_from_spec("pid:pose_bias=[0.01,0,0]").config["pose_bias"] == [0.01, 0.0, 0.0]
+    # A NAME= prefix is optional where a setting or a path holds '='.
+    assert controller_from_spec("pid:kp=50").name == "pid"
+    summary = evaluate(["pid", proportional], "cdpr4", "cardioid", max_cycles=300, progress=False)
+    errors = dict(zip(summary["controller"], summary["error_mean_m"]))
+    # Without its integral and derivative terms the PID lags the moving target more.
+    assert errors["p"] > 1.5 * errors["pid"]
+    with pytest.raises(marl.ConfigError, match="`kq`: unknown field"):
+        controller_from_spec("pid:kq=1")
+    with pytest.raises(marl.ConfigError, match="`kp`: invalid type"):
+        controller_from_spec("pid:kp=fast")
+    with pytest.raises(ValueError, match="write the settings as KEY=VALUE"):
+        controller_from_spec("pid:kp")
+    with pytest.raises(ValueError, match="cannot read the settings 'kp=\\[1,2'"):
+        controller_from_spec("pid:kp=[1,2")
+
+
 def test_bad_input_gives_clear_errors():
     with pytest.raises(ValueError, match="unknown controller 'pdi'"):
         controller_from_spec("pdi")

@@ -71,17 +71,20 @@ def test_smoke_training_has_finite_losses_and_a_checkpoint_that_round_trips(tmp_
 
 
 ANTICIPATION = ["L_t-3", "L_t-2", "L_t-1", "L_t", "L_target_t", "I_t", "L_target_t-1"]
+LAYOUTS = {"anticipation": ANTICIPATION, "incremental": [*ANTICIPATION, "u_t-1"]}
 
 
+@pytest.mark.parametrize("layout", list(LAYOUTS))
 @pytest.mark.parametrize("algo", ["ddpg", "td3", "sac", "ppo"])
-def test_anticipation_layout_trains_and_is_recorded(tmp_path, algo):
-    config = smoke(algo, total_frames=1024, env_overrides={"observation": {"layout": "anticipation"}})
+def test_other_layouts_train_and_are_recorded(tmp_path, algo, layout):
+    config = smoke(algo, total_frames=1024, env_overrides={"observation": {"layout": layout}})
     result = train(config, tmp_path / algo, progress=False)
     policy = load_policy(result.final_checkpoint)
-    assert policy.metadata["observation"]["layout"] == ANTICIPATION
-    assert policy.metadata["observation"]["dim"] == 7
-    assert env_overrides(policy)["observation"]["layout"] == "anticipation"
-    observation = np.random.default_rng(1).uniform(-1, 1, size=(2, 8, 7)).astype(np.float32)
+    dim = len(LAYOUTS[layout])
+    assert policy.metadata["observation"]["layout"] == LAYOUTS[layout]
+    assert policy.metadata["observation"]["dim"] == dim
+    assert env_overrides(policy)["observation"]["layout"] == layout
+    observation = np.random.default_rng(1).uniform(-1, 1, size=(2, 8, dim)).astype(np.float32)
     assert module_outputs(policy.module, observation).shape == (2, 8, 1)
 
 
@@ -103,6 +106,9 @@ def test_policy_refuses_the_other_observation_layout(tmp_path):
     thesis = load_policy(train(smoke("ppo", total_frames=512, validation_every=100), tmp_path / "thesis", progress=False).final_checkpoint)
     with pytest.raises(PolicyMismatchError, match="observation layout 'anticipation'.*the policy reads 'thesis'"):
         check_compatible(thesis, marl.Robot("cdpr4", observation={"layout": "anticipation"}))
+    # ... and a layout that extends the policy's is refused too, not cut to its prefix.
+    with pytest.raises(PolicyMismatchError, match="observation layout 'incremental'.*the policy reads 'anticipation'"):
+        check_compatible(policy, marl.Robot("cdpr4", observation={"layout": "incremental"}))
 
 
 def test_same_seed_same_run(tmp_path):

@@ -17,6 +17,7 @@ controller is built or run.
 from __future__ import annotations
 
 import importlib
+import re
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -103,7 +104,7 @@ class Controller(ABC):
     #: Whether the controller estimates the end-effector pose (so that a pose-estimation
     #: error applies to it).
     uses_pose_estimate: bool = False
-    #: The ``observation.layout`` the controller reads (``"thesis"``, ``"anticipation"``);
+    #: The ``observation.layout`` the controller reads (``"thesis"``, ``"anticipation"``, ...);
     #: None: any. The harness runs it on robots built with that layout.
     observation_layout: str | None = None
     #: Whether ``act`` depends on nothing but the batch it is given (no state kept from
@@ -274,7 +275,7 @@ class ActuatorPolicy(Controller):
     cable's observation [..., d] to its action [..., 1], so the same weights drive 4, 8
     or 12 cables. The module is put in eval mode and run without gradients.
     ``observation_layout`` names the layout the module reads (d = 6 for ``"thesis"``,
-    7 for ``"anticipation"``); a robot of another layout is refused."""
+    7 for ``"anticipation"``, 8 for ``"incremental"``); a robot of another layout is refused."""
 
     stateless = True
 
@@ -382,7 +383,9 @@ def as_controller(obj: Any, name: str | None = None) -> Controller:
     raise TypeError(f"cannot use a {type(obj).__name__} as a controller: pass a marl.eval.Controller, 'pid' or a callable")
 
 
-CONTROLLER_KINDS = ("pid", "pid_ff", "pid_known", "actuator:PATH", "central:PATH", "callable:MODULE:ATTR")
+CONTROLLER_KINDS = ("pid[:SETTINGS]", "pid_ff", "pid_known", "actuator:PATH", "central:PATH", "callable:MODULE:ATTR")
+#: The PID kinds of a spec and the settings each stands for.
+_PID_KINDS = {"pid": {}, "pid_ff": {"feedforward": 1.0}, "pid_known": {"known_faults": True}}
 
 
 def controller_from_spec(spec: str, *, trust_pickle: bool = False) -> Controller:
@@ -391,6 +394,9 @@ def controller_from_spec(spec: str, *, trust_pickle: bool = False) -> Controller
     - ``pid``: the PID baseline with the shipped gains;
     - ``pid_ff``: the same PID with the target's velocity fed forward (``feedforward: 1``);
     - ``pid_known``: the PID told which cables failed (``known_faults: true``, docs/faults.md);
+    - any of the three followed by ``:KEY=VALUE,...``: with those settings changed
+      (``configs/controllers/pid.yaml``; values in YAML, e.g. ``p=pid:ki=0,kd=0`` for a
+      proportional law, ``pid:pose_bias=[0.01,0,0]``);
     - ``actuator:PATH``: a policy checkpoint of ``marl train`` (``best.pt``) or a
       ``torch.export`` archive (``.pt2``), shared by every cable; a pickled module
       (``torch.save(module)``) only with ``trust_pickle=True`` (``--trust-pickle``):
@@ -399,15 +405,15 @@ def controller_from_spec(spec: str, *, trust_pickle: bool = False) -> Controller
     - ``callable:MODULE:ATTR``: ``MODULE.ATTR``, a Controller (instance or class) or a
       function of the :class:`ObservationBatch`.
     """
-    name, _, kind = spec.rpartition("=")
+    # A NAME= prefix holds neither ':' nor '=' (a PID's settings and a path may hold '=').
+    name, equals, kind = spec.partition("=")
+    if not equals or ":" in name:
+        name, kind = "", spec
     head, _, rest = kind.partition(":")
     label = name or None
-    if kind == "pid":
-        return PIDController(name=label or "pid")
-    if kind == "pid_ff":
-        return PIDController(name=label or "pid_ff", feedforward=1.0)
-    if kind == "pid_known":
-        return PIDController(name=label or "pid_known", known_faults=True)
+    if head in _PID_KINDS and (rest or kind == head):
+        settings = {**_PID_KINDS[head], **_pid_settings(spec, rest)}
+        return PIDController(name=label or head, **settings)
     if head in ("actuator", "central") and rest:
         default = Path(rest).stem
         if _is_policy_checkpoint(rest):
@@ -431,6 +437,22 @@ def controller_from_spec(spec: str, *, trust_pickle: bool = False) -> Controller
             target = target()
         return as_controller(target, name=label or attr)
     raise ValueError(f"unknown controller {spec!r}; use [NAME=]KIND with KIND one of {', '.join(CONTROLLER_KINDS)}")
+
+
+def _pid_settings(spec: str, text: str) -> dict[str, Any]:
+    """``KEY=VALUE,...`` of a PID spec as settings (values parsed as YAML; the PID
+    validates the keys and values, naming the one at fault)."""
+    if not text:
+        return {}
+    import yaml
+
+    try:
+        settings = yaml.safe_load("{" + re.sub(r"(^|,)\s*([A-Za-z_]\w*)\s*=", r"\1\2: ", text) + "}")
+    except yaml.YAMLError as error:
+        raise ValueError(f"controller {spec!r}: cannot read the settings {text!r} as KEY=VALUE,... ({str(error).splitlines()[0]})") from None
+    if not isinstance(settings, dict) or any(value is None and key != "pose_bias" for key, value in settings.items()):
+        raise ValueError(f"controller {spec!r}: write the settings as KEY=VALUE,... (got {text!r})")
+    return settings
 
 
 def _is_policy_checkpoint(path: str) -> bool:

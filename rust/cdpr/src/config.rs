@@ -488,18 +488,23 @@ pub enum ObservationLayout {
     /// Eq. 5.2 followed by L_target,t-1: the target length's rate, the reference
     /// information a tracking controller's feed-forward uses.
     Anticipation,
+    /// Anticipation followed by u_t-1, the set speed applied in the previous step
+    /// (after saturation) over the speed limit: the winch's own last command, so that a
+    /// policy can act in increments on it (the velocity form of integral action).
+    Incremental,
 }
 
 impl ObservationLayout {
-    pub const ALL: [Self; 2] = [Self::Thesis, Self::Anticipation];
+    pub const ALL: [Self; 3] = [Self::Thesis, Self::Anticipation, Self::Incremental];
 
-    /// The entries of one agent's observation, in order.
+    /// The entries of one agent's observation, in order; each layout's are a prefix of
+    /// the next one's.
     pub fn entries(self) -> &'static [&'static str] {
-        const THESIS: [&str; 6] = ["L_t-3", "L_t-2", "L_t-1", "L_t", "L_target_t", "I_t"];
-        const ANTICIPATION: [&str; 7] = ["L_t-3", "L_t-2", "L_t-1", "L_t", "L_target_t", "I_t", "L_target_t-1"];
+        const ENTRIES: [&str; 8] = ["L_t-3", "L_t-2", "L_t-1", "L_t", "L_target_t", "I_t", "L_target_t-1", "u_t-1"];
         match self {
-            Self::Thesis => &THESIS,
-            Self::Anticipation => &ANTICIPATION,
+            Self::Thesis => &ENTRIES[..6],
+            Self::Anticipation => &ENTRIES[..7],
+            Self::Incremental => &ENTRIES,
         }
     }
 
@@ -512,6 +517,7 @@ impl ObservationLayout {
         match self {
             Self::Thesis => "thesis",
             Self::Anticipation => "anticipation",
+            Self::Incremental => "incremental",
         }
     }
 }

@@ -585,6 +585,7 @@ impl EnvState {
         for k in 0..robot.n_cables() {
             let h = self.length_history[k];
             // Every layout's entries in ObservationLayout::entries order; a layout takes a prefix.
+            const U_PREVIOUS: usize = 7;
             let row = [
                 length(h[0]),
                 length(h[1]),
@@ -593,9 +594,11 @@ impl EnvState {
                 length(out.target_length[k]),
                 amps(out.current[k]),
                 length(self.previous_target_length[k]),
+                self.applied_normalised[k].clamp(-1.0, 1.0),
             ];
             for (j, value) in row.into_iter().take(dim).enumerate() {
-                let value = if noisy {
+                // The winch's own command (u_t-1) is known exactly; sensor readings are noisy.
+                let value = if noisy && j < U_PREVIOUS {
                     (value + truncated_normal(&mut self.noise_rng, std, trunc)).clamp(-1.0, 1.0)
                 } else {
                     value

@@ -168,6 +168,39 @@ fn anticipation_layout_appends_the_previous_target_length() {
     }
 }
 
+/// The incremental layout is the anticipation layout followed by the set speed the winch
+/// applied over the last step over the speed limit: its first seven entries equal the
+/// anticipation layout's bit for bit, noise included (the command itself carries none),
+/// and its eighth is the reported set speed (the hold speed at reset).
+#[test]
+fn incremental_layout_appends_the_applied_set_speed() {
+    for name in ROBOTS {
+        let anticipation = arc_robot(name, Some("observation: {layout: anticipation}"));
+        let incremental = arc_robot(name, Some("observation: {layout: incremental}"));
+        assert_eq!(incremental.config.observation.layout.entries()[7], "u_t-1");
+        let (n, limit) = (incremental.n_cables(), incremental.config.motor.speed_limit);
+        let (mut a, mut b) =
+            (env(&anticipation, TrajectoryKind::Spiral, 1000, 3), env(&incremental, TrajectoryKind::Spiral, 1000, 3));
+        let (mut out_a, mut out_b) = (a.reset(None).unwrap(), b.reset(None).unwrap());
+        let mut controller = Controller::new(out_a);
+        let mut moved = false;
+        for step in 0..200 {
+            assert_eq!(out_b.observation.len(), n * 8);
+            for k in 0..n {
+                let (row_a, row_b) = (&out_a.observation[k * 7..(k + 1) * 7], &out_b.observation[k * 8..(k + 1) * 8]);
+                assert_eq!(row_a, &row_b[..7], "{name} step {step} cable {k}");
+                let u = (out_b.set_speed[k] / limit).clamp(-1.0, 1.0) as f32;
+                assert_eq!(row_b[7], u, "{name} step {step} cable {k}");
+                moved |= u.abs() > 0.05;
+            }
+            let actions = controller.actions(&anticipation, out_a);
+            out_a = a.step(&actions).unwrap();
+            out_b = b.step(&actions).unwrap();
+        }
+        assert!(moved, "{name}: the set speeds never left the hold");
+    }
+}
+
 /// Shapes and ranges of one step's outputs.
 #[test]
 fn outputs_have_the_documented_shapes_and_ranges() {
