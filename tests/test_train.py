@@ -71,7 +71,7 @@ def test_smoke_training_has_finite_losses_and_a_checkpoint_that_round_trips(tmp_
 
 
 ANTICIPATION = ["L_t-3", "L_t-2", "L_t-1", "L_t", "L_target_t", "I_t", "L_target_t-1"]
-LAYOUTS = {"anticipation": ANTICIPATION, "incremental": [*ANTICIPATION, "u_t-1"]}
+LAYOUTS = {"anticipation": ANTICIPATION, "incremental": [*ANTICIPATION, "u_t-1"], "integral": [*ANTICIPATION, "E_t"]}
 
 
 @pytest.mark.parametrize("layout", list(LAYOUTS))
@@ -109,6 +109,17 @@ def test_policy_refuses_the_other_observation_layout(tmp_path):
     # ... and a layout that extends the policy's is refused too, not cut to its prefix.
     with pytest.raises(PolicyMismatchError, match="observation layout 'incremental'.*the policy reads 'anticipation'"):
         check_compatible(policy, marl.Robot("cdpr4", observation={"layout": "incremental"}))
+
+
+def test_integral_policy_records_its_integral_scale(tmp_path):
+    overrides = {"observation": {"layout": "integral", "integral_scale": 0.02}}
+    policy = load_policy(train(smoke("ppo", total_frames=512, validation_every=100, env_overrides=overrides),
+                               tmp_path / "run", progress=False).final_checkpoint)
+    assert policy.metadata["observation"]["integral_scale"] == 0.02
+    assert env_overrides(policy)["observation"]["integral_scale"] == 0.02
+    check_compatible(policy, marl.Robot("cdpr12", **env_overrides(policy)))
+    with pytest.raises(PolicyMismatchError, match=r"integral_scale 0.01 m s \(trained with 0.02 m s\)"):
+        check_compatible(policy, marl.Robot("cdpr12", observation={"layout": "integral"}))
 
 
 def test_same_seed_same_run(tmp_path):

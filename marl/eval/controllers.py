@@ -275,7 +275,7 @@ class ActuatorPolicy(Controller):
     cable's observation [..., d] to its action [..., 1], so the same weights drive 4, 8
     or 12 cables. The module is put in eval mode and run without gradients.
     ``observation_layout`` names the layout the module reads (d = 6 for ``"thesis"``,
-    7 for ``"anticipation"``, 8 for ``"incremental"``); a robot of another layout is refused."""
+    7 for ``"anticipation"``, 8 for ``"incremental"`` and ``"integral"``); a robot of another layout is refused."""
 
     stateless = True
 

@@ -29,8 +29,8 @@ With ``return_info``, the ``episode_*`` infos carry what each env's episode drew
 randomisation, the mixture's component; ``marl.envs.cdpr.EPISODE_INFO_KEYS``).
 
 d is the length of the robot's observation layout (6 for the thesis's eq. 5.2, 7 for
-``observation.layout: anticipation``, 8 for ``incremental``; ``robot.observation_entries``
-names them).
+``observation.layout: anticipation``, 8 for ``incremental`` and ``integral``;
+``robot.observation_entries`` names them).
 
 A cable that breaks (the robot config's ``faults:``, docs/faults.md) stays in the batch with
 ``("cable", "mask")`` False and a zero reward from the step it breaks in, and a zero

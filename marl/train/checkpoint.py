@@ -113,6 +113,7 @@ def policy_metadata(
             "current_range": [float(x) for x in observation["current_range"]],
             "noise_std": float(observation["noise_std"]),
             "noise_truncation": float(observation["noise_truncation"]),
+            "integral_scale": float(observation["integral_scale"]),
         },
         "action": {"meaning": "set speed / speed_limit, in [-1, 1]", "speed_limit": robot.speed_limit},
         "network": network,
@@ -205,6 +206,8 @@ def env_overrides(policy: LoadedPolicy | dict[str, Any]) -> dict[str, Any]:
             "current_range": obs["current_range"],
             "noise_std": obs["noise_std"],
             "noise_truncation": obs["noise_truncation"],
+            # Recorded since the integral layout (whose E_t it normalises); older files lack it.
+            **({"integral_scale": obs["integral_scale"]} if "integral_scale" in obs else {}),
         },
         "speed_limit": metadata["action"]["speed_limit"],
     }
@@ -227,6 +230,8 @@ def check_compatible(policy: LoadedPolicy | dict[str, Any], robot: Robot) -> Non
         problems.append(f"length_scale {here['length_scale']} m (trained with {trained['length_scale']} m)")
     if [float(x) for x in here["current_range"]] != trained["current_range"]:
         problems.append(f"current_range {here['current_range']} A (trained with {trained['current_range']} A)")
+    if "E_t" in trained["layout"] and float(here["integral_scale"]) != trained["integral_scale"]:
+        problems.append(f"integral_scale {here['integral_scale']} m s (trained with {trained['integral_scale']} m s)")
     if robot.speed_limit != metadata["action"]["speed_limit"]:
         problems.append(f"speed_limit {robot.speed_limit} rps (trained with {metadata['action']['speed_limit']} rps)")
     if metadata["kind"] == "central":

@@ -10,7 +10,9 @@ cables. The ``anticipation`` layout (``observation.layout`` of the robot config)
 appends L_target,t-1, so that the policy can feed the target's rate forward as a tracking
 controller does; its networks take ``[..., 7]``. The ``incremental`` layout appends
 u_t-1, the winch's last applied set speed, as well (``[..., 8]``): a policy can then
-step from its last command, the velocity form of integral action.
+step from its last command, the velocity form of integral action. The ``integral``
+layout appends E_t instead, the integral of the cable's length error (``[..., 8]``):
+integral action itself, as in the PID.
 
 :class:`CableFeatures` is a fixed (not learned) linear map placed in front of every
 network: length *differences* matter at the millimetre scale, which in the normalised
@@ -19,8 +21,8 @@ turns the observation into the target-length error and the three most recent len
 changes, multiplied by ``difference_gain``, plus L_t and I_t unchanged. It is part of the
 policy (recorded in every checkpoint) and identical for every cable, so it changes
 nothing about transfer; ``difference_gain=0`` selects the thesis's raw vector instead.
-For the anticipation layout it adds the target-length change L_target,t - L_target,t-1;
-for the incremental layout also u_t-1, unchanged.
+For the other layouts it adds the target-length change L_target,t - L_target,t-1 and
+passes u_t-1 or E_t unchanged.
 """
 
 from __future__ import annotations
@@ -73,8 +75,8 @@ class _FixedMap(nn.Module):
 
 class CableFeatures(_FixedMap):
     """[L_t - L_target, L_t - L_t-1, L_t-1 - L_t-2, L_t-2 - L_t-3] x gain, then L_t, I_t;
-    for the anticipation and incremental layouts also (L_target,t - L_target,t-1) x gain,
-    the target's rate, and for the incremental layout u_t-1 unchanged.
+    for the other layouts also (L_target,t - L_target,t-1) x gain, the target's rate, and
+    their last entry (u_t-1 or E_t) unchanged.
 
     With ``gain == 0`` the observation passes through unchanged (the thesis's vector).
     """
@@ -95,10 +97,13 @@ class CableFeatures(_FixedMap):
             weight[current, 5] = 1.0
             entries = OBSERVATION_LAYOUTS[layout]
             if "L_target_t-1" in entries:
-                weight[target, 6] = g
-                weight[6, 6] = -g
-            if "u_t-1" in entries:
-                weight[7, 7] = 1.0  # already in the action's units
+                previous_target = entries.index("L_target_t-1")
+                weight[target, previous_target] = g
+                weight[previous_target, previous_target] = -g
+            # u_t-1 (the action's units) and E_t (normalised by integral_scale) pass unchanged.
+            for name in ("u_t-1", "E_t"):
+                if name in entries:
+                    weight[entries.index(name), entries.index(name)] = 1.0
         super().__init__(weight)
         self.difference_gain = g
 

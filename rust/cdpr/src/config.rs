@@ -492,25 +492,40 @@ pub enum ObservationLayout {
     /// (after saturation) over the speed limit: the winch's own last command, so that a
     /// policy can act in increments on it (the velocity form of integral action).
     Incremental,
+    /// Anticipation followed by E_t, the integral of the cable's length error
+    /// (L - L_target) over the episode, over `observation.integral_scale` (integral action:
+    /// the integral stops moving only where the error is zero).
+    Integral,
 }
 
-impl ObservationLayout {
-    pub const ALL: [Self; 3] = [Self::Thesis, Self::Anticipation, Self::Incremental];
+/// Every entry an agent's observation may hold, in the order [`EnvState`] computes them;
+/// a layout picks some by [`ObservationLayout::columns`].
+///
+/// [`EnvState`]: crate::env::EnvState
+pub const OBSERVATION_ENTRIES: [&str; 9] =
+    ["L_t-3", "L_t-2", "L_t-1", "L_t", "L_target_t", "I_t", "L_target_t-1", "u_t-1", "E_t"];
 
-    /// The entries of one agent's observation, in order; each layout's are a prefix of
-    /// the next one's.
-    pub fn entries(self) -> &'static [&'static str] {
-        const ENTRIES: [&str; 8] = ["L_t-3", "L_t-2", "L_t-1", "L_t", "L_target_t", "I_t", "L_target_t-1", "u_t-1"];
+impl ObservationLayout {
+    pub const ALL: [Self; 4] = [Self::Thesis, Self::Anticipation, Self::Incremental, Self::Integral];
+
+    /// Which of [`OBSERVATION_ENTRIES`] one agent observes, in order.
+    pub fn columns(self) -> &'static [usize] {
         match self {
-            Self::Thesis => &ENTRIES[..6],
-            Self::Anticipation => &ENTRIES[..7],
-            Self::Incremental => &ENTRIES,
+            Self::Thesis => &[0, 1, 2, 3, 4, 5],
+            Self::Anticipation => &[0, 1, 2, 3, 4, 5, 6],
+            Self::Incremental => &[0, 1, 2, 3, 4, 5, 6, 7],
+            Self::Integral => &[0, 1, 2, 3, 4, 5, 6, 8],
         }
+    }
+
+    /// The names of one agent's observation entries, in order.
+    pub fn entries(self) -> Vec<&'static str> {
+        self.columns().iter().map(|&c| OBSERVATION_ENTRIES[c]).collect()
     }
 
     /// Length of one agent's observation.
     pub fn dim(self) -> usize {
-        self.entries().len()
+        self.columns().len()
     }
 
     pub fn name(self) -> &'static str {
@@ -518,6 +533,7 @@ impl ObservationLayout {
             Self::Thesis => "thesis",
             Self::Anticipation => "anticipation",
             Self::Incremental => "incremental",
+            Self::Integral => "integral",
         }
     }
 }
@@ -538,6 +554,15 @@ pub struct ObservationConfig {
     pub noise_std: f64,
     /// Truncation of that noise, in normalised units.
     pub noise_truncation: f64,
+    /// The integral layout's E_t is normalised by this, m s; the integral itself is held
+    /// within +-integral_scale (anti-windup). Default 0.01 (a PI law's integral at 1 m/s
+    /// of cable speed is of the order of 2e-3 m s, docs/model.md §5).
+    #[serde(default = "default_integral_scale")]
+    pub integral_scale: f64,
+}
+
+fn default_integral_scale() -> f64 {
+    0.01
 }
 
 /// Reward coefficients (thesis eq. 3.11 / 5.11) and scale.
@@ -923,6 +948,7 @@ impl RobotConfig {
         check_range("observation.current_range", o.current_range, false)?;
         check_in("observation.noise_std", o.noise_std, 0.0, 1.0)?;
         check_in("observation.noise_truncation", o.noise_truncation, 0.0, 10.0)?;
+        check_positive_upto("observation.integral_scale", o.integral_scale, 1.0e3)?;
 
         let r = &self.reward;
         for (i, a) in r.alpha.iter().enumerate() {

@@ -161,6 +161,9 @@ pub struct EnvState {
     length_history: Vec<[f64; 4]>,
     /// Per cable: L_target,t-1 (the anticipation layout's last entry).
     previous_target_length: Vec<f64>,
+    /// Per cable: the integral of L - L_target over the episode, m s, held within
+    /// +-`observation.integral_scale` (the integral layout's E_t).
+    error_integral: Vec<f64>,
     /// Measured winding speeds of time t (the `winding_speed` output; the next step
     /// saturates with these, never with what a caller may have written to the output).
     winding: Vec<f64>,
@@ -235,6 +238,7 @@ impl EnvState {
             cable_error: vec![0.0; n],
             length_history: vec![[0.0; 4]; n],
             previous_target_length: vec![0.0; n],
+            error_integral: vec![0.0; n],
             winding: vec![0.0; n],
             applied_normalised: vec![0.0; n],
             winch,
@@ -358,6 +362,7 @@ impl EnvState {
         }
         // A target at rest before the first step (as the PID's feed-forward assumes).
         self.previous_target_length.copy_from_slice(out.target_length);
+        self.error_integral.fill(0.0);
         self.previous_error = self.target - start;
         self.previous_position_error = self.position_error;
         self.previous_cable_error.copy_from_slice(&self.cable_error);
@@ -413,6 +418,12 @@ impl EnvState {
         self.measure(robot, body, out);
         for (history, &length) in self.length_history.iter_mut().zip(out.cable_length.iter()) {
             *history = [history[1], history[2], history[3], length];
+        }
+        let bound = robot.config.observation.integral_scale;
+        for ((integral, &length), &target) in
+            self.error_integral.iter_mut().zip(out.cable_length.iter()).zip(out.target_length.iter())
+        {
+            *integral = (*integral + (length - target) * robot.config.dt).clamp(-bound, bound);
         }
         self.observe(robot, out);
         self.previous_target_length.copy_from_slice(out.target_length);
@@ -580,12 +591,12 @@ impl EnvState {
         let amps = |i: f64| (((i - i_lo) / (i_hi - i_lo) - 0.5) * 2.0).clamp(-1.0, 1.0);
         let (std, trunc) = (self.draw.noise_std, self.draw.noise_truncation);
         let noisy = std > 0.0 && trunc > 0.0;
-        let dim = obs_cfg.layout.dim();
+        let columns = obs_cfg.layout.columns();
+        let dim = columns.len();
         let failed = self.faults.any_failed();
         for k in 0..robot.n_cables() {
             let h = self.length_history[k];
-            // Every layout's entries in ObservationLayout::entries order; a layout takes a prefix.
-            const U_PREVIOUS: usize = 7;
+            // Every entry in config::OBSERVATION_ENTRIES order; a layout picks its columns.
             let row = [
                 length(h[0]),
                 length(h[1]),
@@ -595,10 +606,13 @@ impl EnvState {
                 amps(out.current[k]),
                 length(self.previous_target_length[k]),
                 self.applied_normalised[k].clamp(-1.0, 1.0),
+                self.error_integral[k] / obs_cfg.integral_scale,
             ];
-            for (j, value) in row.into_iter().take(dim).enumerate() {
-                // The winch's own command (u_t-1) is known exactly; sensor readings are noisy.
-                let value = if noisy && j < U_PREVIOUS {
+            for (j, &column) in columns.iter().enumerate() {
+                let value = row[column];
+                // Sensor readings (entries 0-6) are noisy; the winch's own command (u_t-1)
+                // and the controller's integral (E_t) are known exactly.
+                let value = if noisy && column < 7 {
                     (value + truncated_normal(&mut self.noise_rng, std, trunc)).clamp(-1.0, 1.0)
                 } else {
                     value
@@ -685,6 +699,7 @@ pub(crate) struct EnvStateSnapshot {
     cable_error: Vec<f64>,
     length_history: Vec<[f64; 4]>,
     previous_target_length: Vec<f64>,
+    error_integral: Vec<f64>,
     winding: Vec<f64>,
     applied_normalised: Vec<f64>,
     /// The elastic model's drum speeds and rest lengths.
@@ -719,6 +734,7 @@ impl EnvState {
             cable_error,
             length_history,
             previous_target_length,
+            error_integral,
             winding,
             applied_normalised,
             winch,
@@ -748,6 +764,7 @@ impl EnvState {
             cable_error: cable_error.clone(),
             length_history: length_history.clone(),
             previous_target_length: previous_target_length.clone(),
+            error_integral: error_integral.clone(),
             winding: winding.clone(),
             applied_normalised: applied_normalised.clone(),
             winch: winch.as_ref().map(|w| (w.angular_speed.clone(), w.rest_length.clone())),
@@ -768,6 +785,7 @@ impl EnvState {
             ("cable_error", saved.cable_error.len()),
             ("length_history", saved.length_history.len()),
             ("previous_target_length", saved.previous_target_length.len()),
+            ("error_integral", saved.error_integral.len()),
             ("winding", saved.winding.len()),
             ("applied_normalised", saved.applied_normalised.len()),
             ("raw_tension", saved.raw_tension.len()),
@@ -818,6 +836,7 @@ impl EnvState {
             cable_error: saved.cable_error,
             length_history: saved.length_history,
             previous_target_length: saved.previous_target_length,
+            error_integral: saved.error_integral,
             winding: saved.winding,
             applied_normalised: saved.applied_normalised,
             winch,

@@ -141,6 +141,8 @@ fn nan_values_name_their_field() {
     assert_field(with_overrides("cdpr4", "motor: {drum_radius: .nan}"), "motor.drum_radius");
     assert_field(with_overrides("cdpr4", "current_limits: [0.3, .nan]"), "motor.current_limits");
     assert_field(with_overrides("cdpr4", "obs_noise: .nan"), "observation.noise_std");
+    assert_field(with_overrides("cdpr4", "observation: {integral_scale: 0.0}"), "observation.integral_scale");
+    assert_field(with_overrides("cdpr4", "observation: {layout: integrl}"), "observation.layout");
     assert_field(with_overrides("cdpr4", "start: [.nan, 1.0]"), "start[0]");
     assert_field(
         with_overrides("cdpr12", "workspace: {min: [0.1, 0.1, .nan], max: [6.7, 2.9, 2.5]}"),
@@ -255,6 +257,7 @@ fn unbounded_values_are_refused_with_their_range() {
         ("trajectories: {noisy_fixed: {hold_steps: 4294967295}}", "trajectories.noisy_fixed.hold_steps"),
         ("motor: {speed_limit: 1.0e300}", "motor.speed_limit"),
         ("observation: {noise_std: 1.0e6}", "observation.noise_std"),
+        ("observation: {integral_scale: 1.0e6}", "observation.integral_scale"),
         ("reward: {scale: 1.0e300}", "reward.scale"),
         ("elastic: {cable_stiffness: 1.0e300}", "elastic.cable_stiffness"),
         ("start: [1.0e300, 1.0]", "start[0]"),

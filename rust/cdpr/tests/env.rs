@@ -201,6 +201,46 @@ fn incremental_layout_appends_the_applied_set_speed() {
     }
 }
 
+/// The integral layout is the anticipation layout followed by E_t, the integral of each
+/// cable's length error (L - L_target) dt over integral_scale, held within +-1: zero at
+/// reset, the running sum of the reported errors while unclamped, its first seven entries
+/// those of the anticipation layout, noise included.
+#[test]
+fn integral_layout_appends_the_integral_of_the_length_error() {
+    for name in ROBOTS {
+        let anticipation = arc_robot(name, Some("observation: {layout: anticipation}"));
+        let integral = arc_robot(name, Some("observation: {layout: integral, integral_scale: 0.02}"));
+        assert_eq!(integral.config.observation.layout.entries()[7], "E_t");
+        let (n, dt, scale) = (integral.n_cables(), integral.config.dt, 0.02);
+        let (mut a, mut b) =
+            (env(&anticipation, TrajectoryKind::Spiral, 1000, 3), env(&integral, TrajectoryKind::Spiral, 1000, 3));
+        let (mut out_a, mut out_b) = (a.reset(None).unwrap(), b.reset(None).unwrap());
+        let mut sums = vec![0.0f64; n];
+        let mut controller = Controller::new(out_a);
+        let mut grew = false;
+        for step in 0..300 {
+            assert_eq!(out_b.observation.len(), n * 8);
+            for k in 0..n {
+                let (row_a, row_b) = (&out_a.observation[k * 7..(k + 1) * 7], &out_b.observation[k * 8..(k + 1) * 8]);
+                assert_eq!(row_a, &row_b[..7], "{name} step {step} cable {k}");
+                assert!((-1.0..=1.0).contains(&row_b[7]), "{name} step {step} cable {k}: {}", row_b[7]);
+                if sums[k].abs() < scale {
+                    let expected = (sums[k] / scale) as f32;
+                    assert!((row_b[7] - expected).abs() <= 1e-4, "{name} step {step} cable {k}: {} vs {expected}", row_b[7]);
+                }
+                grew |= row_b[7].abs() > 0.01;
+            }
+            let actions = controller.actions(&anticipation, out_a);
+            out_a = a.step(&actions).unwrap();
+            out_b = b.step(&actions).unwrap();
+            for (k, sum) in sums.iter_mut().enumerate() {
+                *sum = (*sum + (out_b.cable_length[k] - out_b.target_length[k]) * dt).clamp(-scale, scale);
+            }
+        }
+        assert!(grew, "{name}: the integral never moved");
+    }
+}
+
 /// Shapes and ranges of one step's outputs.
 #[test]
 fn outputs_have_the_documented_shapes_and_ranges() {

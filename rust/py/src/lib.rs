@@ -64,7 +64,7 @@ fn episode_scalar_parameters() -> Vec<&'static str> {
 /// Every `observation.layout` with its per-cable entries, in order.
 #[pyfunction]
 fn observation_layouts() -> Vec<(&'static str, Vec<&'static str>)> {
-    ObservationLayout::ALL.iter().map(|layout| (layout.name(), layout.entries().to_vec())).collect()
+    ObservationLayout::ALL.iter().map(|layout| (layout.name(), layout.entries())).collect()
 }
 
 #[pymodule]

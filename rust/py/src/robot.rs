@@ -71,7 +71,7 @@ impl PyRobot {
     /// The entries of each agent's observation (`observation.layout`), in order.
     #[getter]
     fn observation_entries(&self) -> Vec<&'static str> {
-        self.inner.config.observation.layout.entries().to_vec()
+        self.inner.config.observation.layout.entries()
     }
     #[getter]
     fn dof(&self) -> usize {
