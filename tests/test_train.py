@@ -129,6 +129,15 @@ def test_same_seed_same_run(tmp_path):
     assert [{k: r[k] for k in keep} for r in rows(tmp_path / "a")] == [{k: r[k] for k in keep} for r in rows(tmp_path / "b")]
 
 
+def test_final_validation_is_logged(tmp_path):
+    # 3 iterations, validated every 2: the last row holds the final policy's validation.
+    result = train(smoke("ppo", total_frames=3 * 512, validation_every=2), tmp_path / "run", progress=False)
+    logged = rows(tmp_path / "run")
+    assert [bool(r["val_error_mean_m"]) for r in logged] == [False, True, True]
+    assert float(logged[-1]["val_error_mean_m"]) == result.final_validation_error_m
+    assert load_policy(result.final_checkpoint).metadata["training"]["validation"]["error_mean_m"] == result.final_validation_error_m
+
+
 def test_centralised_policy_trains_and_refuses_other_robots(tmp_path):
     result = train(smoke("ppo", policy="central"), tmp_path / "central", progress=False)
     policy = load_policy(result.final_checkpoint)

@@ -4,7 +4,8 @@ A run lives in one folder (``runs/NAME``):
 
 - ``config.yaml``: the resolved :class:`~marl.train.config.TrainConfig`;
 - ``metrics.csv`` and ``tb/`` (TensorBoard): per iteration, frames, wall time, mean
-  episode return of the episodes that ended, losses, and the validation error when run;
+  episode return of the episodes that ended, losses, and the validation error when run
+  (every ``validation_every`` iterations and at the last one: the final policy's);
 - ``best.pt``: the policy with the lowest validation error so far (mean tracking error
   on the validation trajectory; a policy that terminated early ranks behind every one
   that finished it; thesis 3.7.1 keeps the best network on the validation trajectory the
@@ -159,6 +160,12 @@ class _SeededCollector(Collector):
         np.random.seed(seed % 2**32)
         self.reset()
         return out
+
+    def next(self) -> Any:
+        # A batch packed into one storage: Ray then ships one buffer instead of pickling
+        # every key (a 512-frame batch: ~6 against ~26 ms to put and get, docs/scaling.md).
+        batch = super().next()
+        return None if batch is None else batch.consolidate()
 
     def __repr__(self) -> str:
         # Ray prefixes an actor's log lines with its repr: torchrl's spans dozens of lines.
@@ -461,6 +468,7 @@ def train(
     logs = _Logs(out, resumed_at=(counters["iteration"], counters["frames"]) if resume else None)
     best_path = out / "best.pt" if (out / "best.pt").exists() else None
     collector = None
+    final_validation: dict[str, Any] | None = None
     try:
         if remaining > 0:
             # A resumed off-policy run has its buffer back: no second warm-up.
@@ -473,6 +481,7 @@ def train(
                 desc=f"train {config.algo}", disable=not progress, file=sys.stderr,
             )
             start = time.perf_counter() - counters["wall_s"]
+            end = counters["frames"] + collected
             for batch in collector:
                 frames = batch.numel()
                 counters["frames"] += frames
@@ -484,11 +493,15 @@ def train(
                 counters["wall_s"] = time.perf_counter() - start
                 row = {"iteration": counters["iteration"], "frames": counters["frames"], "wall_s": round(counters["wall_s"], 3),
                        "episodes": episodes, "episode_return": episode_return, **_losses_for_log(losses)}
-                if counters["iteration"] % config.validation_every == 0:
+                last = counters["frames"] >= end
+                if counters["iteration"] % config.validation_every == 0 or last:
                     # deploy_module() builds a network (drawing its initial weights from torch's
                     # RNG), so validation and checkpoints are part of a run's random stream:
-                    # changing how often they call it changes every later iteration.
+                    # changing how often they call it changes every later iteration. The
+                    # last iteration's validation is the final policy's, logged like the others.
                     validation = validate_policy(algorithm.deploy_module(), config)
+                    if last:
+                        final_validation = validation
                     row.update(val_error_mean_m=validation["error_mean_m"], val_error_median_m=validation["error_median_m"],
                                val_terminated=validation["terminated"], val_current_mean_a=validation["current_mean_a"])
                     if validation["score"] < counters["best_score"]:
@@ -502,7 +515,8 @@ def train(
                     logs.sync()
                     _save_resume(out, algorithm, counters)
             bar.close()
-        final_validation = validate_policy(algorithm.deploy_module(), config)
+        if final_validation is None:  # a resumed run with nothing left to train
+            final_validation = validate_policy(algorithm.deploy_module(), config)
         final_path = checkpoint(out / "final.pt", final_validation)
         if final_validation["score"] < counters["best_score"]:
             counters["best_score"] = final_validation["score"]

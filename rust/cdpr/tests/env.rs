@@ -226,7 +226,11 @@ fn integral_layout_appends_the_integral_of_the_length_error() {
                 assert!((-1.0..=1.0).contains(&row_b[7]), "{name} step {step} cable {k}: {}", row_b[7]);
                 if sums[k].abs() < scale {
                     let expected = (sums[k] / scale) as f32;
-                    assert!((row_b[7] - expected).abs() <= 1e-4, "{name} step {step} cable {k}: {} vs {expected}", row_b[7]);
+                    assert!(
+                        (row_b[7] - expected).abs() <= 1e-4,
+                        "{name} step {step} cable {k}: {} vs {expected}",
+                        row_b[7]
+                    );
                 }
                 grew |= row_b[7].abs() > 0.01;
             }
