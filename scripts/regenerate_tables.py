@@ -63,7 +63,8 @@ def table_span(text: str, line: str) -> tuple[int, int]:
     """(start, end) of the markdown table that belongs to the command ``line``: the first
     after the command's code block, before the next code block or heading (a command
     without one is an error, not a licence to overwrite the next command's table)."""
-    after_block = text.index("\n```", text.index(line)) + len("\n```")
+    # The command as a whole line: one command may begin with another's text.
+    after_block = text.index("\n```", text.index(f"\n{line}\n")) + len("\n```")
     start = text.find("\n|", after_block) + 1
     limits = [i for i in (text.find("\n```", after_block), text.find("\n#", after_block)) if i >= 0]
     if start == 0 or (limits and start > min(limits)):

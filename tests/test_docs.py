@@ -90,6 +90,16 @@ def test_a_command_without_its_own_table_is_refused_not_given_the_next_one():
     assert own[start:end] == "| a |\n|---|\n| 1 |"
 
 
+def test_a_command_that_begins_another_finds_its_own_table():
+    """`... --against pid` is the beginning of `... --against pid_ff`: each gets the table
+    below its own line, wherever the longer one stands."""
+    pages = _script("regenerate_tables")
+    short = "python scripts/comparison_table.py docs/results/evaluations/x --against pid"
+    text = f"```\n{short}_ff\n```\n\n| a |\n|---|\n| 1 |\n\n```\n{short}\n```\n\n| b |\n|---|\n| 2 |\n\nMore.\n"
+    start, end = pages.table_span(text, short)
+    assert text[start:end] == "| b |\n|---|\n| 2 |"
+
+
 def test_robustness_page_is_what_its_report_command_writes(tmp_path):
     """docs/robustness.md is `marl report` run on the committed result folders its header
     names: rerun, it writes the same page."""
