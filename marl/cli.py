@@ -234,7 +234,7 @@ def _add_train_parsers(commands) -> None:
     tr.add_argument(
         "--observation", choices=list(OBSERVATION_LAYOUTS), default=None,
         help="per-cable observation layout: thesis (eq. 5.2), anticipation (eq. 5.2 and the previous target "
-        "length) incremental (anticipation and the winch's last set speed) or integral (anticipation and the "
+        "length), incremental (anticipation and the winch's last set speed) or integral (anticipation and the "
         "integral of the length error); default: the preset's (thesis unless it sets env_overrides.observation.layout)",
     )
     tr.add_argument("--seed", type=int, default=None, help="seed of the networks, the exploration and the training envs (default: the preset's, else 0)")

@@ -87,7 +87,7 @@ class Robot:
         self.dynamics: str = config["dynamics"]
         self.length_scale: float = float(observation["length_scale"])
         self.current_range: tuple[float, float] = tuple(float(i) for i in observation["current_range"])
-        #: ``observation.layout``: ``"thesis"`` (eq. 5.2), ``"anticipation"`` (eq. 5.2 and L_target,t-1)
+        #: ``observation.layout``: ``"thesis"`` (eq. 5.2), ``"anticipation"`` (eq. 5.2 and L_target,t-1),
         #: ``"incremental"`` (anticipation and u_t-1, the last applied set speed) or ``"integral"``
         #: (anticipation and E_t, the integral of the length error).
         self.observation_layout: str = observation["layout"]

@@ -163,7 +163,7 @@ class _SeededCollector(Collector):
 
     def next(self) -> Any:
         # A batch packed into one storage: Ray then ships one buffer instead of pickling
-        # every key (a 512-frame batch: ~6 against ~26 ms to put and get, docs/scaling.md).
+        # every key (benchmarks/ray_transport_ab.py, docs/scaling.md).
         batch = super().next()
         return None if batch is None else batch.consolidate()
 

@@ -1,0 +1,59 @@
+"""How Ray workers send their batches: as collected (every key pickled on its own) against
+packed into one storage first (``TensorDict.consolidate()``, what ``marl.train`` does):
+collection frames/s of two Ray actors, with two process workers as the reference,
+alternated in one run (docs/scaling.md, benchmarks/RESULTS.md "Ray's batch transport").
+
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/ray_transport_ab.py --repeats 4
+
+Each case is `benchmarks/scaling.py`'s collection measurement (its smoke preset per
+worker: 16 envs and 512 frames a batch per worker, 30 timed batches).
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+
+import marl.train.trainer as trainer
+from marl.train.ray_backend import connect
+from scaling import collection
+
+
+class _AsCollected(trainer._SeededCollector):
+    """The trainer's Ray worker, sending each batch as the collector returns it."""
+
+    def next(self):
+        return super(trainer._SeededCollector, self).next()
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--repeats", type=int, default=4)
+    parser.add_argument("--batches", type=int, default=30)
+    cli = parser.parse_args()
+    args = argparse.Namespace(algo="ppo", preset="smoke", robot="cdpr4", num_envs=16, frames_per_batch=512,
+                              batches=cli.batches, per_worker=True)
+    connect(None)
+    consolidated = trainer._SeededCollector
+    cases = {"process, 2 workers": ("process", None), "ray, as collected": ("ray", _AsCollected),
+             "ray, consolidated": ("ray", consolidated)}
+    rows: dict[str, list[dict[str, float]]] = {name: [] for name in cases}
+    for _ in range(cli.repeats):
+        for name, (backend, worker_class) in cases.items():  # alternated
+            if worker_class is not None:
+                trainer._SeededCollector = worker_class  # what make_collector hands RayCollector
+            rows[name].append(collection(args, backend, 2))
+    trainer._SeededCollector = consolidated
+    reference = statistics.median(r["collect_fps"] for r in rows["process, 2 workers"])
+    print(f"smoke preset per worker, 2 workers, {cli.batches} batches, median of {cli.repeats} alternated repeats\n")
+    print("| case | collection frames/s | against process | batch (ms) | weight update (ms) | frames/s of each repeat |")
+    print("|---|---|---|---|---|---|")
+    for name, runs in rows.items():
+        fps = statistics.median(r["collect_fps"] for r in runs)
+        each = ", ".join(f"{r['collect_fps']:,.0f}" for r in runs)
+        print(f"| {name} | {fps:,.0f} | {fps / reference - 1:+.0%} | {1e3 * statistics.median(r['batch_s'] for r in runs):.1f} "
+              f"| {statistics.median(r['update_ms'] for r in runs):.2f} | {each} |")
+
+
+if __name__ == "__main__":  # the process workers start by spawning
+    main()
