@@ -1,5 +1,5 @@
-"""How Ray workers send their batches: as collected (every key pickled on its own) against
-packed into one storage first (``TensorDict.consolidate()``, what ``marl.train`` does):
+"""How Ray workers send their batches: as collected (every key pickled on its own, what
+``marl.train`` does) against packed into one storage first (``TensorDict.consolidate()``):
 collection frames/s of two Ray actors, with two process workers as the reference,
 alternated in one run (docs/scaling.md, benchmarks/RESULTS.md "Ray's batch transport").
 
@@ -12,18 +12,21 @@ worker: 16 envs and 512 frames a batch per worker, 30 timed batches).
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
+from pathlib import Path
 
 import marl.train.trainer as trainer
 from marl.train.ray_backend import connect
 from scaling import collection
 
 
-class _AsCollected(trainer._SeededCollector):
-    """The trainer's Ray worker, sending each batch as the collector returns it."""
+class _Consolidated(trainer._SeededCollector):
+    """The trainer's Ray worker, sending each batch packed into one storage."""
 
     def next(self):
-        return super(trainer._SeededCollector, self).next()
+        batch = super().next()
+        return None if batch is None else batch.consolidate()
 
 
 def main() -> None:
@@ -33,9 +36,15 @@ def main() -> None:
     cli = parser.parse_args()
     args = argparse.Namespace(algo="ppo", preset="smoke", robot="cdpr4", num_envs=16, frames_per_batch=512,
                               batches=cli.batches, per_worker=True)
+    # The actors import this file as a module (not as __main__), so that they unpickle
+    # _Consolidated by name and its base is the trainer's own class.
+    here = str(Path(__file__).resolve().parent)
+    os.environ["PYTHONPATH"] = os.pathsep.join(filter(None, [here, os.environ.get("PYTHONPATH")]))
+    from ray_transport_ab import _Consolidated as consolidated
+
     connect(None)
-    consolidated = trainer._SeededCollector
-    cases = {"process, 2 workers": ("process", None), "ray, as collected": ("ray", _AsCollected),
+    as_collected = trainer._SeededCollector
+    cases = {"process, 2 workers": ("process", None), "ray, as collected": ("ray", as_collected),
              "ray, consolidated": ("ray", consolidated)}
     rows: dict[str, list[dict[str, float]]] = {name: [] for name in cases}
     for _ in range(cli.repeats):
@@ -43,7 +52,7 @@ def main() -> None:
             if worker_class is not None:
                 trainer._SeededCollector = worker_class  # what make_collector hands RayCollector
             rows[name].append(collection(args, backend, 2))
-    trainer._SeededCollector = consolidated
+    trainer._SeededCollector = as_collected
     reference = statistics.median(r["collect_fps"] for r in rows["process, 2 workers"])
     print(f"smoke preset per worker, 2 workers, {cli.batches} batches, median of {cli.repeats} alternated repeats\n")
     print("| case | collection frames/s | against process | batch (ms) | weight update (ms) | frames/s of each repeat |")

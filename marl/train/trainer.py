@@ -161,12 +161,6 @@ class _SeededCollector(Collector):
         self.reset()
         return out
 
-    def next(self) -> Any:
-        # A batch packed into one storage: Ray then ships one buffer instead of pickling
-        # every key (benchmarks/ray_transport_ab.py, docs/scaling.md).
-        batch = super().next()
-        return None if batch is None else batch.consolidate()
-
     def __repr__(self) -> str:
         # Ray prefixes an actor's log lines with its repr: torchrl's spans dozens of lines.
         return f"collection worker {self.worker_idx}"
