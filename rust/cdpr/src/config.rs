@@ -504,6 +504,10 @@ pub enum ObservationLayout {
 /// [`EnvState`]: crate::env::EnvState
 pub const OBSERVATION_ENTRIES: [&str; 9] =
     ["L_t-3", "L_t-2", "L_t-1", "L_t", "L_target_t", "I_t", "L_target_t-1", "u_t-1", "E_t"];
+/// The first this many of [`OBSERVATION_ENTRIES`] are sensor readings, which carry the
+/// observation noise; the rest (the winch's own command, the controller's integral) are
+/// known exactly.
+pub const SENSOR_ENTRIES: usize = 7;
 
 impl ObservationLayout {
     pub const ALL: [Self; 4] = [Self::Thesis, Self::Anticipation, Self::Incremental, Self::Integral];

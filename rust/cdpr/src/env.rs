@@ -20,7 +20,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::actuator::{current, saturate, Saturated};
 use crate::checks::{CheckReport, StepChecks};
-use crate::config::{DynamicsModel, MotorConfig};
+use crate::config::{DynamicsModel, MotorConfig, SENSOR_ENTRIES};
 use crate::dynamics::{integrate_ideal_with, winding_speeds, EeState};
 use crate::elastic::{self, integrate_elastic_with, WinchState};
 use crate::error::{ConfigError, EnvError};
@@ -610,9 +610,7 @@ impl EnvState {
             ];
             for (j, &column) in columns.iter().enumerate() {
                 let value = row[column];
-                // Sensor readings (entries 0-6) are noisy; the winch's own command (u_t-1)
-                // and the controller's integral (E_t) are known exactly.
-                let value = if noisy && column < 7 {
+                let value = if noisy && column < SENSOR_ENTRIES {
                     (value + truncated_normal(&mut self.noise_rng, std, trunc)).clamp(-1.0, 1.0)
                 } else {
                     value

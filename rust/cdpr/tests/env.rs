@@ -138,6 +138,26 @@ fn observation_noise_is_bounded_and_separate() {
     assert!(differs, "observation noise is configured but never applied");
 }
 
+/// Step an env of `first` and one of `second` (the spiral, seed 3) side by side with the
+/// same actions, those of the [`Controller`] on the first; `check` sees both outputs at
+/// reset and after every step, `steps` times.
+fn side_by_side(
+    first: &Arc<Robot>,
+    second: &Arc<Robot>,
+    steps: usize,
+    mut check: impl FnMut(usize, OutputsRef<'_>, OutputsRef<'_>),
+) {
+    let (mut a, mut b) = (env(first, TrajectoryKind::Spiral, 1000, 3), env(second, TrajectoryKind::Spiral, 1000, 3));
+    let (mut out_a, mut out_b) = (a.reset(None).unwrap(), b.reset(None).unwrap());
+    let mut controller = Controller::new(out_a);
+    for step in 0..steps {
+        check(step, out_a, out_b);
+        let actions = controller.actions(first, out_a);
+        out_a = a.step(&actions).unwrap();
+        out_b = b.step(&actions).unwrap();
+    }
+}
+
 /// The anticipation layout is the thesis's observation followed by the previous target
 /// length: without noise its first six entries equal the thesis layout's bit for bit, and
 /// its seventh is the fifth entry of the step before (the target at rest at reset).
@@ -148,23 +168,18 @@ fn anticipation_layout_appends_the_previous_target_length() {
         let anticipation = arc_robot(name, Some("observation: {noise_std: 0.0, layout: anticipation}"));
         assert_eq!(anticipation.config.observation.layout.dim(), 7);
         let n = thesis.n_cables();
-        let (mut a, mut b) =
-            (env(&thesis, TrajectoryKind::Spiral, 1000, 3), env(&anticipation, TrajectoryKind::Spiral, 1000, 3));
-        let (mut out_a, mut out_b) = (a.reset(None).unwrap(), b.reset(None).unwrap());
-        let mut previous_target: Vec<f32> = (0..n).map(|k| out_b.observation[k * 7 + 4]).collect();
-        let mut controller = Controller::new(out_a);
-        for step in 0..200 {
+        let mut previous_target: Option<Vec<f32>> = None;
+        side_by_side(&thesis, &anticipation, 200, |step, out_a, out_b| {
             assert_eq!(out_b.observation.len(), n * 7);
-            for (k, previous) in previous_target.iter().enumerate() {
+            let target: Vec<f32> = (0..n).map(|k| out_b.observation[k * 7 + 4]).collect();
+            let previous = previous_target.as_ref().unwrap_or(&target);
+            for (k, previous) in previous.iter().enumerate() {
                 let (row_a, row_b) = (&out_a.observation[k * 6..(k + 1) * 6], &out_b.observation[k * 7..(k + 1) * 7]);
                 assert_eq!(row_a, &row_b[..6], "{name} step {step} cable {k}");
                 assert_eq!(row_b[6], *previous, "{name} step {step} cable {k}");
             }
-            previous_target = (0..n).map(|k| out_b.observation[k * 7 + 4]).collect();
-            let actions = controller.actions(&thesis, out_a);
-            out_a = a.step(&actions).unwrap();
-            out_b = b.step(&actions).unwrap();
-        }
+            previous_target = Some(target);
+        });
     }
 }
 
@@ -179,12 +194,8 @@ fn incremental_layout_appends_the_applied_set_speed() {
         let incremental = arc_robot(name, Some("observation: {layout: incremental}"));
         assert_eq!(incremental.config.observation.layout.entries()[7], "u_t-1");
         let (n, limit) = (incremental.n_cables(), incremental.config.motor.speed_limit);
-        let (mut a, mut b) =
-            (env(&anticipation, TrajectoryKind::Spiral, 1000, 3), env(&incremental, TrajectoryKind::Spiral, 1000, 3));
-        let (mut out_a, mut out_b) = (a.reset(None).unwrap(), b.reset(None).unwrap());
-        let mut controller = Controller::new(out_a);
         let mut moved = false;
-        for step in 0..200 {
+        side_by_side(&anticipation, &incremental, 200, |step, out_a, out_b| {
             assert_eq!(out_b.observation.len(), n * 8);
             for k in 0..n {
                 let (row_a, row_b) = (&out_a.observation[k * 7..(k + 1) * 7], &out_b.observation[k * 8..(k + 1) * 8]);
@@ -193,10 +204,7 @@ fn incremental_layout_appends_the_applied_set_speed() {
                 assert_eq!(row_b[7], u, "{name} step {step} cable {k}");
                 moved |= u.abs() > 0.05;
             }
-            let actions = controller.actions(&anticipation, out_a);
-            out_a = a.step(&actions).unwrap();
-            out_b = b.step(&actions).unwrap();
-        }
+        });
         assert!(moved, "{name}: the set speeds never left the hold");
     }
 }
@@ -212,13 +220,15 @@ fn integral_layout_appends_the_integral_of_the_length_error() {
         let integral = arc_robot(name, Some("observation: {layout: integral, integral_scale: 0.02}"));
         assert_eq!(integral.config.observation.layout.entries()[7], "E_t");
         let (n, dt, scale) = (integral.n_cables(), integral.config.dt, 0.02);
-        let (mut a, mut b) =
-            (env(&anticipation, TrajectoryKind::Spiral, 1000, 3), env(&integral, TrajectoryKind::Spiral, 1000, 3));
-        let (mut out_a, mut out_b) = (a.reset(None).unwrap(), b.reset(None).unwrap());
         let mut sums = vec![0.0f64; n];
-        let mut controller = Controller::new(out_a);
         let mut grew = false;
-        for step in 0..300 {
+        side_by_side(&anticipation, &integral, 300, |step, out_a, out_b| {
+            if step > 0 {
+                // The errors of the step just taken join the sum (none at reset).
+                for (k, sum) in sums.iter_mut().enumerate() {
+                    *sum = (*sum + (out_b.cable_length[k] - out_b.target_length[k]) * dt).clamp(-scale, scale);
+                }
+            }
             assert_eq!(out_b.observation.len(), n * 8);
             for k in 0..n {
                 let (row_a, row_b) = (&out_a.observation[k * 7..(k + 1) * 7], &out_b.observation[k * 8..(k + 1) * 8]);
@@ -234,13 +244,7 @@ fn integral_layout_appends_the_integral_of_the_length_error() {
                 }
                 grew |= row_b[7].abs() > 0.01;
             }
-            let actions = controller.actions(&anticipation, out_a);
-            out_a = a.step(&actions).unwrap();
-            out_b = b.step(&actions).unwrap();
-            for (k, sum) in sums.iter_mut().enumerate() {
-                *sum = (*sum + (out_b.cable_length[k] - out_b.target_length[k]) * dt).clamp(-scale, scale);
-            }
-        }
+        });
         assert!(grew, "{name}: the integral never moved");
     }
 }
