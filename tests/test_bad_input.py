@@ -68,6 +68,9 @@ def _zero(env):
         ({"reward": {"error_smoothing": -0.01}}, "reward.error_smoothing"),
         ({"reward": {"error_smoothing": float("nan")}}, "reward.error_smoothing"),
         ({"reward": {"gap_smoothing": -1.0}}, "reward.gap_smoothing"),
+        ({"reward": {"action_change": -0.1}}, "reward.action_change"),
+        ({"reward": {"action_change": float("inf")}}, "reward.action_change"),
+        ({"reward": {"pretension": -1.0}}, "reward.pretension"),
     ],
 )
 def test_invalid_override_names_the_field(overrides, field):

@@ -128,6 +128,59 @@ def test_collaborative_reward_is_shared_and_individual_is_not():
         assert (np.ptp(values) == 0.0) == shared
 
 
+@pytest.mark.parametrize("reward_mode", ["collaborative", "individual"])
+def test_action_change_term_prices_chatter(reward_mode):
+    """reward.action_change alpha_5 adds alpha_5 x |a_t - a_t-1| / 2 to the weighted
+    terms and to their normalising sum (docs/model.md §5; a_t-1 = 0 after a reset); 0 is
+    the thesis's reward. A chattering command on two envs that differ only in alpha_5."""
+    alpha_5 = 2.0
+    plain = marl.parallel_env(robot="cdpr4", reward_mode=reward_mode)
+    priced = marl.parallel_env(robot="cdpr4", reward_mode=reward_mode, reward={"action_change": alpha_5})
+    cfg = plain.robot.config["reward"]
+    scale, weights = cfg["scale"], sum(cfg["alpha"])
+    agents = plain.possible_agents
+    plain.reset(seed=3)
+    priced.reset(seed=3)
+    previous = np.zeros(len(agents))
+    for t in range(30):
+        action = np.array([0.08 * (-1) ** (t + k) for k in range(len(agents))])
+        actions = {a: np.full(1, action[k], np.float32) for k, a in enumerate(agents)}
+        _, r_plain, *_ = plain.step(actions)
+        _, r_priced, *_ = priced.step(actions)
+        change = np.abs(action.astype(np.float32) - previous) / 2
+        previous = action.astype(np.float32)
+        for k, a in enumerate(agents):
+            terms = -r_plain[a] * weights / scale  # alpha_1 t_1 + ... + alpha_4 t_4
+            t_5 = change.mean() if reward_mode == "collaborative" else change[k]
+            expected = -scale * (terms + alpha_5 * t_5) / (weights + alpha_5)
+            assert r_priced[a] == pytest.approx(expected, rel=1e-6, abs=1e-9), (t, a)
+            assert r_priced[a] < r_plain[a] * weights / (weights + alpha_5)  # the chatter costs
+
+
+@pytest.mark.parametrize("robot_name", ["cdpr4", "cdpr8"])
+def test_pretension_term_prices_the_least_loaded_cables(robot_name):
+    """reward.pretension alpha_6 adds alpha_6 x the mean current term of the n - dof
+    least-loaded cables (collaborative reward, docs/model.md §5)."""
+    alpha_6 = 1.5
+    plain = marl.parallel_env(robot=robot_name)
+    priced = marl.parallel_env(robot=robot_name, reward={"pretension": alpha_6})
+    cfg = plain.robot.config["reward"]
+    scale, weights = cfg["scale"], sum(cfg["alpha"])
+    i_min, i_max = plain.robot.current_limits
+    least = plain.robot.n_cables - plain.robot.dof
+    plain.reset(seed=5)
+    priced.reset(seed=5)
+    for t in range(20):
+        actions = {a: np.full(1, 0.05 * np.sin(t + k), np.float32) for k, a in enumerate(plain.agents)}
+        _, r_plain, *_, infos = plain.step(actions)
+        _, r_priced, *_ = priced.step(actions)
+        terms = np.clip((np.array([infos[a]["current"] for a in plain.agents]) - i_min) / (i_max - i_min), 0, 1)
+        t_6 = np.sort(terms)[:least].mean()
+        for a in plain.agents:
+            expected = -scale * (-r_plain[a] * weights / scale + alpha_6 * t_6) / (weights + alpha_6)
+            assert r_priced[a] == pytest.approx(expected, rel=1e-9, abs=1e-12), (t, a)
+
+
 def test_finite_trajectory_truncates_at_its_end():
     env = marl.parallel_env(robot="cdpr4", trajectory={"kind": "spiral", "j_max": 2}, max_cycles=10_000)
     assert env.episode_length == 160  # 2 turns of 80 steps

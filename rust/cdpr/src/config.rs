@@ -595,6 +595,22 @@ pub struct RewardConfig {
     /// grows linearly outside: a kink at the limit, which this rounds.
     #[serde(default)]
     pub gap_smoothing: f64,
+    /// Weight alpha_5 of an action change term |a_t - a_t-1| / 2, counted with the alphas
+    /// in the normalising sum (default 0: the thesis's reward; not in the thesis). It
+    /// prices chatter, which none of alpha_1..alpha_4 sees. On the request, not on the
+    /// applied set speed: a policy priced on the latter hides its chatter in the current
+    /// limits' saturation (docs/results.md).
+    #[serde(default)]
+    pub action_change: f64,
+    /// Weight alpha_6 of a pretension term: the current term of the n - dof least-loaded
+    /// cables (their mean in `collaborative`; a cable's own when it is one of them in
+    /// `individual`), counted in the normalising sum (default 0; not in the thesis). The
+    /// least-current distribution of a wrench holds n - dof cables at a bound, usually
+    /// i_min; current above it there is tension the robot does not need, which the
+    /// mean-current term alpha_3 prices no differently from the current that carries
+    /// the load.
+    #[serde(default)]
+    pub pretension: f64,
 }
 
 /// `random` training targets (thesis 3.3, table 3.1).
@@ -965,6 +981,8 @@ impl RobotConfig {
         check_in("reward.termination_penalty", r.termination_penalty, 0.0, 1.0e9)?;
         check_in("reward.error_smoothing", r.error_smoothing, 0.0, 1.0e3)?;
         check_in("reward.gap_smoothing", r.gap_smoothing, 0.0, 1.0e3)?;
+        check_in("reward.action_change", r.action_change, 0.0, 1.0e6)?;
+        check_in("reward.pretension", r.pretension, 0.0, 1.0e6)?;
 
         self.trajectories.validate(dof)?;
         Ok(())

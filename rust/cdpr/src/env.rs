@@ -167,7 +167,11 @@ pub struct EnvState {
     /// Measured winding speeds of time t (the `winding_speed` output; the next step
     /// saturates with these, never with what a caller may have written to the output).
     winding: Vec<f64>,
+    /// Applied set speeds u_sat / speed_limit of the last step (or of the hold at reset).
     applied_normalised: Vec<f64>,
+    /// The last step's actions a_t-1, clipped to [-1, 1] (0 at reset and for a broken
+    /// cable): the reward's action change.
+    last_action: Vec<f64>,
     /// Drum speeds and rest lengths of the elastic model; `None` for the ideal one.
     winch: Option<WinchState>,
     /// Cable tensions before clamping at zero, N (elastic model).
@@ -241,6 +245,7 @@ impl EnvState {
             error_integral: vec![0.0; n],
             winding: vec![0.0; n],
             applied_normalised: vec![0.0; n],
+            last_action: vec![0.0; n],
             winch,
             raw_tension: vec![0.0; n],
             substeps,
@@ -353,6 +358,7 @@ impl EnvState {
             out.saturated[k] = false;
             self.applied_normalised[k] = out.set_speed[k] / motor.speed_limit;
         }
+        self.last_action.fill(0.0);
         self.target = self.trajectory.reset(&start, &mut self.target_rng);
         self.pose_noise = Vec3::zeros();
         self.previous_pose_noise = Vec3::zeros();
@@ -435,12 +441,15 @@ impl EnvState {
             current: out.current,
             action: out.action,
             applied: &self.applied_normalised,
+            previous_action: &self.last_action,
         };
         let scales = RewardScales {
             length_scale: robot.config.observation.length_scale,
             current_limits: robot.config.motor.current_limits,
+            redundancy: robot.n_cables() - robot.dof,
         };
         reward::compute(options.reward_mode, &robot.config.reward, scales, &inputs, out.reward);
+        self.last_action.copy_from_slice(out.action);
         // A broken cable's agent has left: its reward is masked.
         if self.faults.any_failed() {
             for (r, alive) in out.reward.iter_mut().zip(out.alive.iter()) {
@@ -700,6 +709,7 @@ pub(crate) struct EnvStateSnapshot {
     error_integral: Vec<f64>,
     winding: Vec<f64>,
     applied_normalised: Vec<f64>,
+    last_action: Vec<f64>,
     /// The elastic model's drum speeds and rest lengths.
     winch: Option<(Vec<f64>, Vec<f64>)>,
     raw_tension: Vec<f64>,
@@ -735,6 +745,7 @@ impl EnvState {
             error_integral,
             winding,
             applied_normalised,
+            last_action,
             winch,
             raw_tension,
             substeps,
@@ -765,6 +776,7 @@ impl EnvState {
             error_integral: error_integral.clone(),
             winding: winding.clone(),
             applied_normalised: applied_normalised.clone(),
+            last_action: last_action.clone(),
             winch: winch.as_ref().map(|w| (w.angular_speed.clone(), w.rest_length.clone())),
             raw_tension: raw_tension.clone(),
             substeps: *substeps,
@@ -786,6 +798,7 @@ impl EnvState {
             ("error_integral", saved.error_integral.len()),
             ("winding", saved.winding.len()),
             ("applied_normalised", saved.applied_normalised.len()),
+            ("last_action", saved.last_action.len()),
             ("raw_tension", saved.raw_tension.len()),
         ] {
             check_len(what, len, n)?;
@@ -837,6 +850,7 @@ impl EnvState {
             error_integral: saved.error_integral,
             winding: saved.winding,
             applied_normalised: saved.applied_normalised,
+            last_action: saved.last_action,
             winch,
             raw_tension: saved.raw_tension,
             substeps: saved.substeps,

@@ -1,15 +1,19 @@
 //! Rewards (thesis eq. 3.11 for `collaborative`, eq. 5.11 for `individual`; model.md §5).
 //!
 //! Each term is normalised to [0, 1] (the error-change term to [-1, 1]), weighted by
-//! alpha_1..alpha_4, divided by the sum of the alphas and multiplied by -scale, so with
-//! the default alpha_2 = 0 every reward lies in [-scale, 0].
+//! alpha_1..alpha_4, the action change weight (`action_change`) and the pretension
+//! weight (`pretension`; neither in the thesis, both default 0), divided by the sum of
+//! the weights and multiplied by -scale, so with the default alpha_2 = 0 every reward
+//! lies in [-scale, 0].
 //!
 //! Normalisations (stated once here, used everywhere):
 //! - position and cable-length errors are divided by the observation length scale
 //!   (shared by all robots, so rewards are comparable across robots) and capped at 1;
 //! - currents are mapped from [i_min, i_max] of the motor to [0, 1];
 //! - the saturation gap |a - u_sat| is measured in normalised action units (u_sat divided
-//!   by the set-speed limit) and divided by 2, the width of the action range.
+//!   by the set-speed limit) and divided by 2, the width of the action range;
+//! - the action change |a_t - a_t-1| is divided by 2 as well;
+//! - the pretension term is the current term of the n - dof least-loaded cables.
 
 use crate::config::RewardConfig;
 use crate::error::ConfigError;
@@ -59,6 +63,8 @@ pub struct RewardInputs<'a> {
     /// Normalised action a_k (clipped to [-1, 1]) and applied set speed u_sat,k / limit.
     pub action: &'a [f64],
     pub applied: &'a [f64],
+    /// The normalised actions of the step before, a_t-1 (0 after a reset).
+    pub previous_action: &'a [f64],
 }
 
 /// Normalisation constants of the reward terms.
@@ -68,6 +74,9 @@ pub struct RewardScales {
     pub length_scale: f64,
     /// Motor current limits [i_min, i_max], A.
     pub current_limits: [f64; 2],
+    /// Cables beyond the degrees of freedom, n - dof (>= 1): how many cables the least
+    /// current distribution of a wrench leaves at a bound (a vertex of its LP).
+    pub redundancy: usize,
 }
 
 /// x >= 0 itself (`delta` = 0), or its Huber form with a quadratic well of width `delta`.
@@ -97,10 +106,34 @@ fn gap_term(action: f64, applied: f64, smoothing: f64) -> f64 {
     huber((action - applied).abs() * 0.5, smoothing).min(1.0)
 }
 
+/// The action change |a_t - a_t-1| / 2, in [0, 1] for actions in [-1, 1].
+#[inline]
+fn change_term(action: f64, previous: f64) -> f64 {
+    (action - previous).abs() * 0.5
+}
+
+/// The current terms of the `r` least-loaded cables (written into `scratch`, one slot
+/// per cable): their mean, and the largest of them (the threshold of "least-loaded").
+fn least_loaded(current: &[f64], limits: [f64; 2], r: usize, scratch: &mut [f64]) -> (f64, f64) {
+    for (s, &c) in scratch.iter_mut().zip(current) {
+        *s = current_term(c, limits);
+    }
+    let (smaller, nth, _) = scratch.select_nth_unstable_by(r - 1, f64::total_cmp);
+    ((smaller.iter().sum::<f64>() + *nth) / r as f64, *nth)
+}
+
 /// Write one reward per cable into `out`.
 pub fn compute(mode: RewardMode, cfg: &RewardConfig, scales: RewardScales, inputs: &RewardInputs<'_>, out: &mut [f64]) {
     let [a1, a2, a3, a4] = cfg.alpha;
-    let norm = -cfg.scale / (a1 + a2 + a3 + a4);
+    let a5 = cfg.action_change;
+    let a6 = cfg.pretension;
+    let norm = -cfg.scale / (a1 + a2 + a3 + a4 + a5 + a6);
+    // `out` is the scratch of the sort; skipped when unpriced (a sort per step).
+    let (pretension, threshold) = if a6 > 0.0 {
+        least_loaded(inputs.current, scales.current_limits, scales.redundancy, out)
+    } else {
+        (0.0, f64::NEG_INFINITY)
+    };
     let ls = scales.length_scale;
     match mode {
         RewardMode::Collaborative => {
@@ -111,16 +144,22 @@ pub fn compute(mode: RewardMode, cfg: &RewardConfig, scales: RewardScales, input
             let gap =
                 inputs.action.iter().zip(inputs.applied).map(|(&a, &u)| gap_term(a, u, cfg.gap_smoothing)).sum::<f64>()
                     / n;
-            let r = norm * (a1 * e + a2 * de + a3 * i + a4 * gap);
+            let change =
+                inputs.action.iter().zip(inputs.previous_action).map(|(&a, &p)| change_term(a, p)).sum::<f64>() / n;
+            let r = norm * (a1 * e + a2 * de + a3 * i + a4 * gap + a5 * change + a6 * pretension);
             out.fill(r);
         }
         RewardMode::Individual => {
             for (k, o) in out.iter_mut().enumerate() {
                 let e = error_term(inputs.cable_error[k], ls, cfg.error_smoothing);
                 let de = ((inputs.cable_error[k] - inputs.previous_cable_error[k]) / ls).clamp(-1.0, 1.0);
-                let i = current_term(inputs.current[k], scales.current_limits).powi(2);
+                let own = current_term(inputs.current[k], scales.current_limits);
+                let i = own.powi(2);
                 let gap = gap_term(inputs.action[k], inputs.applied[k], cfg.gap_smoothing);
-                *o = norm * (a1 * e + a2 * de + a3 * i + a4 * gap);
+                let change = change_term(inputs.action[k], inputs.previous_action[k]);
+                // A least-loaded cable pays for its own current above i_min.
+                let pretension = if own <= threshold { own } else { 0.0 };
+                *o = norm * (a1 * e + a2 * de + a3 * i + a4 * gap + a5 * change + a6 * pretension);
             }
         }
     }

@@ -25,7 +25,7 @@ use crate::robot::Robot;
 pub const MAGIC: [u8; 8] = *b"marlstat";
 
 /// Version of the snapshot layout; bump it whenever a snapshot type changes.
-pub const FORMAT_VERSION: u32 = 4;
+pub const FORMAT_VERSION: u32 = 5;
 
 const HEADER_LEN: usize = MAGIC.len() + 8;
 

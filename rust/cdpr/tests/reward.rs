@@ -21,6 +21,7 @@ struct Sample {
     current: Vec<f64>,
     action: Vec<f64>,
     applied: Vec<f64>,
+    previous_action: Vec<f64>,
 }
 
 impl Sample {
@@ -33,6 +34,7 @@ impl Sample {
             current: &self.current,
             action: &self.action,
             applied: &self.applied,
+            previous_action: &self.previous_action,
         }
     }
 }
@@ -43,6 +45,7 @@ fn random_sample<R: Rng>(rng: &mut R, n: usize) -> Sample {
     let mut v = |lo: f64, hi: f64| -> Vec<f64> { (0..n).map(|_| rng.random_range(lo..hi)).collect() };
     let (cable_error, previous_cable_error) = (v(0.0, 12.0), v(0.0, 12.0));
     let (current, action, applied) = (v(-3.0, 10.0), v(-1.0, 1.0), v(-3.0, 3.0));
+    let previous_action = v(-1.0, 1.0);
     Sample {
         position_error: rng.random_range(0.0..12.0),
         previous_position_error: rng.random_range(0.0..12.0),
@@ -51,6 +54,7 @@ fn random_sample<R: Rng>(rng: &mut R, n: usize) -> Sample {
         current,
         action,
         applied,
+        previous_action,
     }
 }
 
@@ -58,6 +62,7 @@ fn scales(robot: &cdpr::Robot) -> RewardScales {
     RewardScales {
         length_scale: robot.config.observation.length_scale,
         current_limits: robot.config.motor.current_limits,
+        redundancy: robot.n_cables() - robot.dof,
     }
 }
 
@@ -106,12 +111,16 @@ fn worst_case_reward_is_minus_scale() {
         current: vec![6.0; n],
         action: vec![1.0; n],
         applied: vec![-1.0; n],
+        previous_action: vec![-1.0; n],
     };
     let mut out = vec![0.0; n];
-    for mode in MODES {
-        compute(mode, cfg, scales(&robot), &s.inputs(), &mut out);
-        for r in &out {
-            assert!((r + cfg.scale).abs() < 1e-12, "{mode:?}: {r}");
+    // With and without the action change and pretension terms.
+    for cfg in [cfg.clone(), RewardConfig { action_change: 0.7, pretension: 0.3, ..cfg.clone() }] {
+        for mode in MODES {
+            compute(mode, &cfg, scales(&robot), &s.inputs(), &mut out);
+            for r in &out {
+                assert!((r + cfg.scale).abs() < 1e-12, "{mode:?}: {r}");
+            }
         }
     }
 }
@@ -131,6 +140,7 @@ fn perfect_tracking_rewards_near_the_top() {
         current: vec![1.4; n], // a typical hold current, A
         action: vec![0.03; n],
         applied: vec![0.03; n],
+        previous_action: vec![0.03; n],
     };
     let mut out = vec![0.0; n];
     for mode in MODES {
@@ -163,6 +173,7 @@ fn terms_are_normalised_as_documented() {
         current: vec![i_min; 4],
         action: vec![0.0; 4],
         applied: vec![0.0; 4],
+        previous_action: vec![0.0; 4],
     };
     let mut out = vec![0.0; 4];
     let check = |mode, s: &Sample, expected: f64, out: &mut Vec<f64>| {
@@ -181,6 +192,18 @@ fn terms_are_normalised_as_documented() {
     let s = Sample { action: vec![0.5; 4], applied: vec![-0.5; 4], ..clone(&base) };
     check(RewardMode::Collaborative, &s, -cfg.scale * a4 * 0.5 / sum, &mut out);
     check(RewardMode::Individual, &s, -cfg.scale * a4 * 0.5 / sum, &mut out);
+    // Action changed by 1 unit (no gap): term 0.5, its weight in the sum.
+    let a5 = 0.3;
+    let weighted = RewardConfig { action_change: a5, ..cfg.clone() };
+    let s = Sample { action: vec![0.5; 4], applied: vec![0.5; 4], previous_action: vec![-0.5; 4], ..clone(&base) };
+    for mode in MODES {
+        compute(mode, &weighted, scales(&robot), &s.inputs(), &mut out);
+        let expected = -cfg.scale * a5 * 0.5 / (sum + a5);
+        assert!((out[0] - expected).abs() < 1e-12, "{mode:?}: {} vs {expected}", out[0]);
+        // Unweighted (the default), the change costs nothing.
+        compute(mode, cfg, scales(&robot), &s.inputs(), &mut out);
+        assert_eq!(out[0], 0.0, "{mode:?}");
+    }
 }
 
 fn clone(s: &Sample) -> Sample {
@@ -192,6 +215,7 @@ fn clone(s: &Sample) -> Sample {
         current: s.current.clone(),
         action: s.action.clone(),
         applied: s.applied.clone(),
+        previous_action: s.previous_action.clone(),
     }
 }
 
@@ -208,12 +232,25 @@ fn individual_rewards_are_per_cable() {
         current: vec![1.0; 4],
         action: vec![0.0; 4],
         applied: vec![0.0; 4],
+        previous_action: vec![0.0; 4],
     };
     let mut out = vec![0.0; 4];
     compute(RewardMode::Individual, cfg, scales(&robot), &s.inputs(), &mut out);
     assert!(out[0] > out[1] && out[1] > out[2] && out[2] > out[3], "{out:?}");
     compute(RewardMode::Collaborative, cfg, scales(&robot), &s.inputs(), &mut out);
     assert!(out.iter().all(|r| *r == out[0]));
+    // The same for the action change: cable k pays for its own change.
+    let weighted = RewardConfig { action_change: 1.0, ..cfg.clone() };
+    let s = Sample {
+        position_error: 0.0,
+        cable_error: vec![0.0; 4],
+        current: vec![robot.config.motor.current_limits[0]; 4],
+        action: vec![0.0, 0.1, 0.2, 0.4],
+        applied: vec![0.0, 0.1, 0.2, 0.4],
+        ..clone(&s)
+    };
+    compute(RewardMode::Individual, &weighted, scales(&robot), &s.inputs(), &mut out);
+    assert!(out[0] == 0.0 && out[0] > out[1] && out[1] > out[2] && out[2] > out[3], "{out:?}");
 }
 
 /// The Huber shape both smoothing settings give a term x: x^2 / (2 delta) below delta,
@@ -230,7 +267,15 @@ fn huber(x: f64, delta: f64) -> f64 {
 fn one_term(term: usize) -> RewardConfig {
     let mut alpha = [0.0; 4];
     alpha[term] = 1.0;
-    RewardConfig { alpha, scale: 1.0, termination_penalty: 0.0, error_smoothing: 0.0, gap_smoothing: 0.0 }
+    RewardConfig {
+        alpha,
+        scale: 1.0,
+        termination_penalty: 0.0,
+        error_smoothing: 0.0,
+        gap_smoothing: 0.0,
+        action_change: 0.0,
+        pretension: 0.0,
+    }
 }
 
 /// Cable 0's reward (`mode`) when every cable and the end effector have error `error`
@@ -245,6 +290,7 @@ fn reward_at(cfg: &RewardConfig, mode: RewardMode, error: f64, action: f64) -> f
         current: vec![1.0; 4],
         action: vec![action; 4],
         applied: vec![0.0; 4],
+        previous_action: vec![0.0; 4],
     };
     let mut out = vec![0.0; 4];
     compute(mode, cfg, scales(&robot), &s.inputs(), &mut out);
@@ -298,6 +344,8 @@ fn error_change_term_bounds() {
         termination_penalty: 0.0,
         error_smoothing: 0.0,
         gap_smoothing: 0.0,
+        action_change: 0.0,
+        pretension: 0.0,
     };
     let sum: f64 = cfg.alpha.iter().sum();
     let mut rng = rng(22);
@@ -348,5 +396,54 @@ fn env_rollout_rewards_lie_in_range() {
             assert!(lo < -0.05 * scale, "{name} {mode:?}: rewards never left the top ({lo})");
             println!("{name} {mode:?}: {episodes} episodes ended, lowest reward {lo:.2}");
         }
+    }
+}
+
+/// `reward.pretension` alpha_6 prices the current terms of the n - dof least-loaded
+/// cables: their mean for every cable (collaborative), a cable's own when it is one of
+/// them (individual); the loaded cables' currents cost nothing; unweighted, nothing.
+#[test]
+fn pretension_prices_the_least_loaded_cables() {
+    for (name, currents) in
+        [("cdpr4", vec![3.0, 1.2, 4.5, 0.9]), ("cdpr8", vec![2.0, 0.5, 3.1, 0.8, 1.1, 5.0, 0.7, 1.6])]
+    {
+        let robot = robot(name);
+        let n = robot.n_cables();
+        let r = n - robot.dof; // 2 of 4, 5 of 8
+        let [i_min, i_max] = robot.config.motor.current_limits;
+        let term = |i: f64| (i - i_min) / (i_max - i_min);
+        let mut sorted = currents.clone();
+        sorted.sort_by(f64::total_cmp);
+        let least = &sorted[..r];
+        let mean = least.iter().map(|&i| term(i)).sum::<f64>() / r as f64;
+        let a6 = 0.4;
+        let cfg = RewardConfig { pretension: a6, ..one_term(0) };
+        let s = Sample {
+            position_error: 0.0,
+            previous_position_error: 0.0,
+            cable_error: vec![0.0; n],
+            previous_cable_error: vec![0.0; n],
+            current: currents.clone(),
+            action: vec![0.0; n],
+            applied: vec![0.0; n],
+            previous_action: vec![0.0; n],
+        };
+        let mut out = vec![f64::NAN; n];
+        compute(RewardMode::Collaborative, &cfg, scales(&robot), &s.inputs(), &mut out);
+        for o in &out {
+            assert!(
+                (o + a6 * mean / (1.0 + a6)).abs() < 1e-12,
+                "{name} collaborative: {o} vs {}",
+                -a6 * mean / (1.0 + a6)
+            );
+        }
+        compute(RewardMode::Individual, &cfg, scales(&robot), &s.inputs(), &mut out);
+        for (k, o) in out.iter().enumerate() {
+            let expected = if least.contains(&currents[k]) { -a6 * term(currents[k]) / (1.0 + a6) } else { 0.0 };
+            assert!((o - expected).abs() < 1e-12, "{name} individual cable {k}: {o} vs {expected}");
+        }
+        // Unweighted, the currents cost nothing beyond alpha_3 (0 here).
+        compute(RewardMode::Collaborative, &one_term(0), scales(&robot), &s.inputs(), &mut out);
+        assert!(out.iter().all(|o| *o == 0.0), "{name}: {out:?}");
     }
 }
