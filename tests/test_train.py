@@ -567,3 +567,79 @@ def _metrics_without_wall_time(path):
     """A metrics.csv without its wall-clock column."""
     with open(path) as file:
         return [{k: v for k, v in row.items() if k != "wall_s"} for row in csv.DictReader(file)]
+
+
+def test_recurrent_policy_trains_deploys_and_evaluates_with_its_memory(tmp_path):
+    """A GRU per cable (``recurrent_units``) on the thesis layout: the run writes a
+    checkpoint whose module carries its state, runs on 4 and 12 cables, and the harness
+    runs it (resetting its memory at every run)."""
+    from marl.eval import evaluate
+
+    result = train(smoke("ppo", recurrent_units=8), tmp_path / "run", progress=False)
+    policy = load_policy(result.final_checkpoint)
+    assert policy.metadata["network"]["recurrent_units"] == 8
+    assert policy.metadata["observation"]["layout"] == ["L_t-3", "L_t-2", "L_t-1", "L_t", "L_target_t", "I_t"]
+    for n in (4, 12):
+        observation = torch.as_tensor(np.random.default_rng(n).uniform(-1, 1, size=(3, n, 6)).astype(np.float32))
+        state = policy.module.initial_state(observation)
+        with torch.no_grad():
+            first, state = policy.module(observation, state)
+            second, _ = policy.module(observation, state)
+        assert first.shape == (3, n, 1) and state.shape == (3, n, 8)
+        assert not torch.equal(first, second), "the same observation after another gives the same action: no memory"
+    controller = policy.controller(name="gru")
+    assert not controller.stateless
+    runs = [evaluate([controller], "cdpr8", "cardioid", max_cycles=15, progress=False) for _ in range(2)]
+    assert list(runs[0]["status"]) == ["completed"]
+    # Each run starts from zeros: a second evaluation repeats the first.
+    assert runs[0]["error_mean_m"].tolist() == runs[1]["error_mean_m"].tolist()
+
+
+def test_recurrent_losses_unroll_what_the_collector_ran():
+    """The losses' unrolled actor reproduces, step for step, the outputs the collector
+    computed one step at a time (its state carried by the env, reset where ``is_init``),
+    and the deployed module reproduces them too."""
+    from marl.train.algorithms import GROUP, IS_INIT, OBS, RECURRENT_STATE, make_algorithm
+    from marl.train.trainer import make_collector, make_training_env
+
+    config = smoke("ppo", recurrent_units=8, num_envs=4, frames_per_batch=4 * 30, max_cycles=12)
+    env = make_training_env(config)
+    algorithm = make_algorithm(config, env)
+    collector = make_collector(config, env, algorithm.collection_policy, config.frames_per_batch, None)
+    batch = next(iter(collector))
+    collector.shutdown()
+    starts = batch[IS_INIT].squeeze(-1)
+    assert starts[:, 0].all() and starts.sum() >= 8, "episodes of 12 steps must restart within 30"
+    assert batch[RECURRENT_STATE][starts].abs().max() == 0
+    # The state each step starts from is the one the step before left (within an episode).
+    carried = batch["next", *RECURRENT_STATE][:, :-1] == batch[RECURRENT_STATE][:, 1:]
+    assert carried.all(dim=(-1, -2))[~starts[:, 1:]].all()
+    collected = batch[GROUP, "loc"].clone()
+    actor = algorithm.actor_body.module
+    actor.sequences = True
+    with torch.no_grad():
+        unrolled = algorithm.actor_body(batch.clone())[GROUP, "loc"]
+    actor.sequences = False
+    torch.testing.assert_close(unrolled, collected)
+    module = algorithm.deploy_module()
+    with torch.no_grad():
+        state = None
+        for t in range(batch.shape[1]):
+            observation = batch[OBS][:, t]
+            if state is None or starts[:, t].any():
+                fresh = module.initial_state(observation)
+                state = fresh if state is None else torch.where(starts[:, t, None, None], fresh, state)
+            action, state = module(observation, state)
+            torch.testing.assert_close(action, torch.tanh(collected[:, t]))
+    assert set(algorithm.update(batch)) >= {"loss_objective", "loss_critic"}
+
+
+def test_recurrent_settings_are_checked():
+    with pytest.raises(ValueError, match="recurrent_units: must be an integer >= 0"):
+        load_config("ppo", "smoke", {"recurrent_units": -1})
+    with pytest.raises(ValueError, match="recurrent_units: a recurrent policy is PPO's actuator policy"):
+        load_config("sac", "smoke", {"recurrent_units": 8})
+    with pytest.raises(ValueError, match="recurrent_units: a recurrent policy is PPO's actuator policy"):
+        load_config("ppo", "smoke", {"recurrent_units": 8, "residual_gain": 0.8})
+    with pytest.raises(ValueError, match="recurrent_units: .*direct collector"):
+        load_config("ppo", "smoke", {"recurrent_units": 8, "collector": "process", "workers": 2})

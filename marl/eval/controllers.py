@@ -285,6 +285,12 @@ class ActuatorPolicy(Controller):
         self.name = name
         self.observation_layout = observation_layout
         self._placement: tuple[Any, Any] | None = None
+        #: A recurrent module (``forward(observation, state) -> (action, state)``, with
+        #: ``initial_state``; networks.RecurrentActuatorPolicyNet) carries its state from
+        #: step to step, from zeros at every reset: one run at a time.
+        self.recurrent = callable(getattr(module, "initial_state", None))
+        self.stateless = not self.recurrent
+        self._state: Any = None
 
     def reset(self, robot: Robot, *, seeds: Sequence[int] = (0,), pose_noise_std: float = 0.0) -> None:
         if self.observation_layout is not None and robot.observation_layout != self.observation_layout:
@@ -293,15 +299,30 @@ class ActuatorPolicy(Controller):
                 f"produces {robot.observation_layout!r} (build it with observation.layout: {self.observation_layout})"
             )
         self._placement = _placement(self.module)
+        self._state = None
 
     def act(self, batch: ObservationBatch) -> np.ndarray:
-        out = _run_module(self.module, batch.observation, self._placement or _placement(self.module))
+        placement = self._placement or _placement(self.module)
+        if self.recurrent:
+            out = self._step_recurrent(batch.observation, placement)
+        else:
+            out = _run_module(self.module, batch.observation, placement)
         if out.shape not in ((batch.batch_size, batch.n_cables, 1), (batch.batch_size, batch.n_cables)):
             raise ValueError(
                 f"{self.name}: the module maps observations {batch.observation.shape} to {out.shape}; "
                 "an actuator-level policy must map [..., d] to [..., 1]"
             )
         return out.reshape(batch.batch_size, batch.n_cables)
+
+    def _step_recurrent(self, observation: np.ndarray, placement: tuple[Any, Any]) -> np.ndarray:
+        torch = _torch()
+        device, dtype = placement
+        with torch.no_grad():
+            obs = torch.as_tensor(observation, device=device, dtype=dtype)
+            if self._state is None or self._state.shape[:-1] != obs.shape[:-1]:
+                self._state = self.module.initial_state(obs)
+            out, self._state = self.module(obs, self._state)
+        return out.detach().to("cpu", torch.float64).numpy()
 
     def describe(self) -> dict[str, Any]:
         return {"type": "ActuatorPolicy", "module": repr(self.module)}

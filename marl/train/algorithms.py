@@ -37,6 +37,8 @@ from marl.train.networks import (
     CableFeatures,
     CentralFeatures,
     CentralPolicyNet,
+    RecurrentActuatorPolicyNet,
+    RecurrentCableNet,
     ResidualLaw,
     StateIndependentScale,
     make_mlp,
@@ -47,6 +49,10 @@ __all__ = ["ALGORITHM_CLASSES", "Algorithm", "make_algorithm"]
 OBS = (GROUP, "observation")
 FEATURES = (GROUP, "features")
 ACTION = (GROUP, "action")
+#: A recurrent policy's state per cable (its memory), and the flag of an episode's first
+#: step (torchrl's ``InitTracker``): the env carries the first, the policy resets on the second.
+RECURRENT_STATE = (GROUP, "recurrent_state")
+IS_INIT = "is_init"
 CENTRAL_OBS = "central_observation"
 CENTRAL_FEATURES = "central_features"
 #: Whether each cable is still alive after a transition's step (False from the step it
@@ -98,6 +104,26 @@ class _PerCable(nn.Module):
 
     def forward(self, observation: torch.Tensor) -> torch.Tensor:
         return self.mlp(observation).unflatten(-1, (self.n_cables, self.outputs))
+
+
+class _RecurrentActor(nn.Module):
+    """The recurrent actor as trained: features -> :class:`RecurrentCableNet` -> ``head``.
+    One step per call while collecting (``[B, n, d]``, the state reset where ``is_init``);
+    whole collected sequences (``[M, T, n, d]``) while ``sequences`` is set, for the losses."""
+
+    def __init__(self, features: nn.Module, net: RecurrentCableNet, head: nn.Module) -> None:
+        super().__init__()
+        self.features, self.net, self.head = features, net, head
+        self.sequences = False
+
+    def forward(self, observation: torch.Tensor, state: torch.Tensor, is_init: torch.Tensor):
+        x = self.features(observation)
+        if self.sequences:
+            out, next_state = self.net.unroll(x, state, is_init)
+        else:
+            start = is_init.reshape(-1, *([1] * (state.ndim - 1)))
+            out, next_state = self.net(x, torch.where(start, torch.zeros_like(state), state))
+        return (*self.head(out), next_state)
 
 
 class _CentralCritic(nn.Module):
@@ -177,9 +203,12 @@ class Algorithm:
         shape = (c.hidden_units, c.hidden_layers, c.activation)
         if self.central:
             net = CentralPolicyNet(self.central_dim, self.n_agents, *shape, self.actor_outputs, c.difference_gain)
+        elif c.recurrent_units:
+            net = RecurrentActuatorPolicyNet(*shape, c.difference_gain, self.actor_outputs, self.layout, c.recurrent_units)
         else:
             net = ActuatorPolicyNet(*shape, c.difference_gain, self.actor_outputs, self.layout, c.residual_gain)
-        net.mlp.load_state_dict({k: v.detach().clone() for k, v in self.actor_mlp.state_dict().items()})
+        target = net.net if c.recurrent_units else net.mlp
+        target.load_state_dict({k: v.detach().clone() for k, v in self.actor_mlp.state_dict().items()})
         net.eval()
         return net
 
@@ -195,6 +224,7 @@ class Algorithm:
             "activation": c.activation,
             "difference_gain": c.difference_gain,
             "residual_gain": c.residual_gain,
+            "recurrent_units": c.recurrent_units,
             "outputs": self.actor_outputs,
             "head": "tanh of the first output (the mean for stochastic policies)",
         }
@@ -252,6 +282,15 @@ class Algorithm:
         """Observation -> the actor's distribution parameters under ``out_keys``: the
         shared per-cable network behind the cable features, or the centralised network."""
         outputs = self.actor_outputs
+        if self.config.recurrent_units:
+            c = self.config
+            self.actor_mlp = RecurrentCableNet(self.obs_dim, outputs, c.recurrent_units, c.hidden_units, c.hidden_layers, c.activation)
+            assert head is not None  # PPO's log std
+            actor = _RecurrentActor(self.features.module, self.actor_mlp, head)
+            self.actor_body = TensorDictModule(
+                actor, in_keys=[OBS, RECURRENT_STATE, IS_INIT], out_keys=[*out_keys, ("next", *RECURRENT_STATE)]
+            )
+            return self.actor_body
         if self.central:
             self.actor_mlp = self._mlp(self.central_dim, self.n_agents * outputs)
             net: nn.Module = _PerCable(self.actor_mlp, self.n_agents, outputs)
@@ -482,6 +521,8 @@ class PPO(Algorithm):
             batch.set("shifted_valid", batch.get(ALIVE_AFTER).unsqueeze(-1))
         if not learn:
             return {}
+        if self.config.recurrent_units:
+            return self._learn_sequences(batch)
         data = batch.reshape(-1)
         size = data.shape[0]
         minibatch = min(self.config.minibatch_size, size)
@@ -493,6 +534,26 @@ class PPO(Algorithm):
                     yield data[order[start : start + minibatch]]
 
         return self._learn(minibatches())
+
+    def _learn_sequences(self, batch: TensorDictBase) -> dict[str, float]:
+        """A recurrent policy's epochs: minibatches of whole env segments ``[M, T]``
+        (``minibatch_size`` / T envs each), which its actor unrolls from their first
+        step's collected state."""
+        envs, steps = batch.shape
+        per_minibatch = max(1, min(envs, self.config.minibatch_size // steps))
+        actor = self.actor_body.module
+
+        def minibatches() -> Iterator[TensorDictBase]:
+            for _ in range(self.config.epochs):
+                order = torch.randperm(envs)
+                for start in range(0, envs - per_minibatch + 1, per_minibatch):
+                    yield batch[order[start : start + per_minibatch]]
+
+        actor.sequences = True
+        try:
+            return self._learn(minibatches())
+        finally:
+            actor.sequences = False
 
 
 def _end_at_breaks(batch: TensorDictBase) -> None:

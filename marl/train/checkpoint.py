@@ -23,7 +23,7 @@ import torch
 from marl._util import fsync_tree
 from marl.robot import Robot
 from marl.train.config import OBSERVATION_LAYOUTS
-from marl.train.networks import ActuatorPolicyNet, CentralPolicyNet, layout_name
+from marl.train.networks import ActuatorPolicyNet, CentralPolicyNet, RecurrentActuatorPolicyNet, layout_name
 
 __all__ = ["FORMAT", "LoadedPolicy", "PolicyMismatchError", "check_compatible", "env_overrides", "load_policy", "save_policy"]
 
@@ -153,6 +153,11 @@ def build_module(metadata: dict[str, Any]) -> torch.nn.Module:
     shape = dict(hidden_units=net["hidden_units"], hidden_layers=net["hidden_layers"], activation=net["activation"])
     if metadata["kind"] == "actuator":
         layout = layout_name(metadata["observation"]["layout"])
+        if net.get("recurrent_units", 0):
+            return RecurrentActuatorPolicyNet(
+                difference_gain=net["difference_gain"], outputs=net["outputs"], layout=layout,
+                recurrent_units=net["recurrent_units"], **shape,
+            )
         return ActuatorPolicyNet(
             difference_gain=net["difference_gain"], outputs=net["outputs"], layout=layout,
             residual_gain=net.get("residual_gain", 0.0), **shape,

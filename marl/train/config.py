@@ -84,6 +84,10 @@ class TrainConfig:
     #: > 0: a residual policy, the proportional law a = tanh(residual_gain x the length-error
     #: feature) plus the learned correction (networks.ResidualLaw); 0: a pure policy.
     residual_gain: float = 0.0
+    #: > 0: a recurrent policy (PPO, actuator policy): a GRU cell of this many units per
+    #: cable between the features and the MLP, whose state is the policy's own memory of
+    #: its cable (networks.RecurrentCableNet); 0: the feed-forward policy.
+    recurrent_units: int = 0
     # -- optimisation --
     gamma: float = 0.99
     actor_lr: float = 1e-4
@@ -184,6 +188,15 @@ class TrainConfig:
                 "residual_gain: a residual policy needs the actuator policy's length-error feature "
                 "(policy: actuator, difference_gain > 0)"
             )
+        if isinstance(self.recurrent_units, bool) or not isinstance(self.recurrent_units, int) or self.recurrent_units < 0:
+            raise ValueError(f"recurrent_units: must be an integer >= 0, got {self.recurrent_units!r}")
+        if self.recurrent_units and (self.algo != "ppo" or self.policy == "central" or self.residual_gain):
+            raise ValueError(
+                "recurrent_units: a recurrent policy is PPO's actuator policy without a residual law "
+                f"(algo {self.algo!r}, policy {self.policy!r}, residual_gain {self.residual_gain!r})"
+            )
+        if self.recurrent_units and self.collector != "direct":
+            raise ValueError(f"recurrent_units: a recurrent policy trains with the direct collector, got {self.collector!r}")
         if self.collector not in COLLECTORS:
             raise ValueError(f"collector: choose one of {', '.join(COLLECTORS)}, got {self.collector!r}")
         if isinstance(self.workers, bool) or not isinstance(self.workers, int) or self.workers < 1:

@@ -23,6 +23,12 @@ policy (recorded in every checkpoint) and identical for every cable, so it chang
 nothing about transfer; ``difference_gain=0`` selects the thesis's raw vector instead.
 For the other layouts it adds the target-length change L_target,t - L_target,t-1 and
 passes u_t-1 or E_t unchanged.
+
+:class:`RecurrentCableNet` gives the shared network a memory of its own cable: a GRU cell
+between the features and the MLP, its state carried from step to step (and reset with the
+episode). The observation stays the layout's, so a recurrent policy on the thesis layout
+still sees only eq. 5.2, and its memory is per cable, so it runs on any number of cables;
+:class:`RecurrentActuatorPolicyNet` is its deployable form.
 """
 
 from __future__ import annotations
@@ -40,6 +46,8 @@ __all__ = [
     "CableFeatures",
     "CentralFeatures",
     "CentralPolicyNet",
+    "RecurrentActuatorPolicyNet",
+    "RecurrentCableNet",
     "ResidualLaw",
     "StateIndependentScale",
     "layout_name",
@@ -193,6 +201,74 @@ class ActuatorPolicyNet(nn.Module):
     def forward(self, observation: torch.Tensor) -> torch.Tensor:
         features = self.features(observation)
         return torch.tanh(self.mlp(features)[..., :1] + self.residual_gain * features[..., :1])
+
+
+class RecurrentCableNet(nn.Module):
+    """The shared per-cable network with memory: a GRU cell of ``units`` units reads the
+    cable's features each step, and the MLP maps the features beside the new state to the
+    outputs (the features reach the MLP directly, so the memory adds to the feed-forward
+    policy rather than stand between it and its inputs). Works on ``[..., d]`` features
+    with a ``[..., units]`` state, for any leading shape (robots, cables)."""
+
+    def __init__(self, in_features: int, outputs: int, units: int, hidden_units: int, hidden_layers: int, activation: str) -> None:
+        super().__init__()
+        self.units = int(units)
+        self.cell = nn.GRUCell(in_features, self.units)
+        self.mlp = make_mlp(in_features + self.units, outputs, hidden_units, hidden_layers, activation)
+
+    def initial_state(self, shape: tuple[int, ...], like: torch.Tensor) -> torch.Tensor:
+        """The state at an episode's start: zeros of ``[*shape, units]``."""
+        return like.new_zeros((*shape, self.units))
+
+    def forward(self, features: torch.Tensor, state: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """One step: (outputs ``[..., outputs]``, the next state ``[..., units]``)."""
+        lead = features.shape[:-1]
+        state = self.cell(features.reshape(-1, features.shape[-1]), state.reshape(-1, self.units)).reshape(*lead, self.units)
+        return self.mlp(torch.cat([features, state], dim=-1)), state
+
+    def unroll(self, features: torch.Tensor, state: torch.Tensor, is_init: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Outputs over sequences, for the losses: ``features [M, T, ..., d]``, the state
+        each step started from as collected ``[M, T, ..., units]`` (only its first step and
+        the episode starts are read) and ``is_init [M, T]`` (True where an episode starts).
+        The state runs through the sequence from its first step's, restarting from zeros
+        at each episode start, so gradients flow through the memory (back-propagation
+        through time over the collected segment). Returns the outputs ``[M, T, ...,
+        outputs]`` and the states after each step ``[M, T, ..., units]``."""
+        h = state[:, 0]
+        outputs, states = [], []
+        for t in range(features.shape[1]):
+            start = is_init[:, t].reshape(-1, *([1] * (h.ndim - 1)))
+            h = torch.where(start, torch.zeros_like(h), h)
+            out, h = self(features[:, t], h)
+            outputs.append(out)
+            states.append(h)
+        return torch.stack(outputs, dim=1), torch.stack(states, dim=1)
+
+
+class RecurrentActuatorPolicyNet(nn.Module):
+    """The deployable recurrent shared policy: ``forward(observation [..., d], state
+    [..., units])`` returns (the action ``[..., 1]`` in [-1, 1], the next state); the
+    caller carries the state and starts each episode from :meth:`initial_state`."""
+
+    def __init__(
+        self, hidden_units: int, hidden_layers: int, activation: str, difference_gain: float, outputs: int,
+        layout: str, recurrent_units: int,
+    ) -> None:
+        super().__init__()
+        self.features = CableFeatures(difference_gain, layout)
+        self.net = RecurrentCableNet(self.features.dim, outputs, recurrent_units, hidden_units, hidden_layers, activation)
+
+    @property
+    def recurrent_units(self) -> int:
+        return self.net.units
+
+    def initial_state(self, observation: torch.Tensor) -> torch.Tensor:
+        """Zeros for every cable of ``observation [..., d]``."""
+        return self.net.initial_state(observation.shape[:-1], observation)
+
+    def forward(self, observation: torch.Tensor, state: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        out, state = self.net(self.features(observation), state)
+        return torch.tanh(out[..., :1]), state
 
 
 class CentralPolicyNet(nn.Module):

@@ -46,7 +46,8 @@ import numpy as np
 import torch
 import yaml
 from torchrl.collectors import Collector, MultiSyncCollector
-from torchrl.envs import RewardSum, TransformedEnv
+from torchrl.data import Composite, Unbounded
+from torchrl.envs import InitTracker, RewardSum, TensorDictPrimer, TransformedEnv
 from tqdm import tqdm
 
 from marl._util import atomic_write_text, fsync_tree
@@ -100,7 +101,17 @@ def make_training_env(config: TrainConfig, worker: bool = False) -> TransformedE
         return_central_observation=config.policy == "central",
         **config.env_overrides,
     )
-    return TransformedEnv(env, RewardSum(in_keys=[(GROUP, "reward")], out_keys=[_EPISODE_RETURN]))
+    transformed = TransformedEnv(env, RewardSum(in_keys=[(GROUP, "reward")], out_keys=[_EPISODE_RETURN]))
+    if config.recurrent_units:
+        # A recurrent policy's memory rides in the tensordict: zeros at every reset (the
+        # primer), and the flag of each episode's first step (InitTracker) by which the
+        # losses restart it inside a collected segment.
+        n = env.n_cables
+        state = Composite({GROUP: Composite({"recurrent_state": Unbounded((env.num_envs, n, config.recurrent_units))},
+                                            shape=(env.num_envs, n))}, shape=(env.num_envs,))
+        transformed.append_transform(InitTracker())
+        transformed.append_transform(TensorDictPrimer(state, reset_key="_reset"))
+    return transformed
 
 
 def make_collector(
@@ -344,7 +355,7 @@ def _load_resume(folder: Path, algorithm: Algorithm) -> dict[str, Any]:
 #: every cable (the centralised policy or critic); the shared per-cable networks fit any
 #: robot, so a policy trained on cdpr4 can be fine-tuned on cdpr8.
 INIT_MATCH = ("algo", "policy", "hidden_units", "hidden_layers", "activation", "difference_gain", "residual_gain",
-              "centralised_critic")
+              "recurrent_units", "centralised_critic")
 
 
 def _saved_config(run: Path) -> TrainConfig:
