@@ -100,3 +100,17 @@ def test_crafted_pickles_never_run(tmp_path):
             with pytest.raises(ValueError, match="neither a marl policy checkpoint nor a torch.export archive"):
                 controller_from_spec(f"{kind}:{path}")
     assert not marker.exists()
+
+
+SHIPPED_POLICIES = sorted((Path(__file__).resolve().parents[1] / "policies").glob("*.pt"))
+
+
+@pytest.mark.parametrize("path", SHIPPED_POLICIES, ids=lambda p: p.stem)
+def test_every_shipped_policy_loads_and_drives_8_cables(path):
+    """Each file in policies/ loads as an actuator policy, on the layout it records, and
+    runs zero-shot on an 8-cable robot without ending early."""
+    controller = controller_from_spec(f"actuator:{path}")
+    summary = evaluate([controller], ["cdpr8"], "cardioid", max_cycles=50, progress=False)
+    assert summary["steps"].tolist() == [50]
+    assert not summary["terminated"].any()
+    assert summary["error_mean_m"].iloc[0] < 0.05
