@@ -260,9 +260,9 @@ def _placement(module: Any) -> tuple[Any, Any]:
 
 
 def _run_module(module: Any, inputs: np.ndarray, placement: tuple[Any, Any]) -> np.ndarray:
-    """Evaluate a torch module on a float32 array without gradients, its inputs on the
-    module's ``placement`` (:func:`_placement`, looked up once per run: walking the
-    module's parameters costs a tenth of a small policy's step)."""
+    """Evaluate a torch module (or a step function of tensors) on a float32 array without
+    gradients, its inputs on the module's ``placement`` (:func:`_placement`, looked up once
+    per run: walking the module's parameters costs a tenth of a small policy's step)."""
     torch = _torch()
     device, dtype = placement
     with torch.no_grad():
@@ -302,11 +302,8 @@ class ActuatorPolicy(Controller):
         self._state = None
 
     def act(self, batch: ObservationBatch) -> np.ndarray:
-        placement = self._placement or _placement(self.module)
-        if self.recurrent:
-            out = self._step_recurrent(batch.observation, placement)
-        else:
-            out = _run_module(self.module, batch.observation, placement)
+        step = self._step_recurrent if self.recurrent else self.module
+        out = _run_module(step, batch.observation, self._placement or _placement(self.module))
         if out.shape not in ((batch.batch_size, batch.n_cables, 1), (batch.batch_size, batch.n_cables)):
             raise ValueError(
                 f"{self.name}: the module maps observations {batch.observation.shape} to {out.shape}; "
@@ -314,15 +311,13 @@ class ActuatorPolicy(Controller):
             )
         return out.reshape(batch.batch_size, batch.n_cables)
 
-    def _step_recurrent(self, observation: np.ndarray, placement: tuple[Any, Any]) -> np.ndarray:
-        torch = _torch()
-        device, dtype = placement
-        with torch.no_grad():
-            obs = torch.as_tensor(observation, device=device, dtype=dtype)
-            if self._state is None or self._state.shape[:-1] != obs.shape[:-1]:
-                self._state = self.module.initial_state(obs)
-            out, self._state = self.module(obs, self._state)
-        return out.detach().to("cpu", torch.float64).numpy()
+    def _step_recurrent(self, observation: Any) -> Any:
+        """The recurrent module on one step's observation tensor, carrying its state
+        (zeros at the first step of a run, or when the batch's shape changes)."""
+        if self._state is None or self._state.shape[:-1] != observation.shape[:-1]:
+            self._state = self.module.initial_state(observation)
+        out, self._state = self.module(observation, self._state)
+        return out
 
     def describe(self) -> dict[str, Any]:
         return {"type": "ActuatorPolicy", "module": repr(self.module)}

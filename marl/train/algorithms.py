@@ -121,8 +121,7 @@ class _RecurrentActor(nn.Module):
         if self.sequences:
             out, next_state = self.net.unroll(x, state, is_init)
         else:
-            start = is_init.reshape(-1, *([1] * (state.ndim - 1)))
-            out, next_state = self.net(x, torch.where(start, torch.zeros_like(state), state))
+            out, next_state = self.net(x, self.net.restart(state, is_init))
         return (*self.head(out), next_state)
 
 

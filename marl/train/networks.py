@@ -220,6 +220,13 @@ class RecurrentCableNet(nn.Module):
         """The state at an episode's start: zeros of ``[*shape, units]``."""
         return like.new_zeros((*shape, self.units))
 
+    @staticmethod
+    def restart(state: torch.Tensor, is_init: torch.Tensor) -> torch.Tensor:
+        """``state [B, ..., units]`` with zeros for every robot whose episode starts here
+        (``is_init``: one flag per robot, any trailing singleton dims)."""
+        start = is_init.reshape(-1, *([1] * (state.ndim - 1)))
+        return torch.where(start, torch.zeros_like(state), state)
+
     def forward(self, features: torch.Tensor, state: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """One step: (outputs ``[..., outputs]``, the next state ``[..., units]``)."""
         lead = features.shape[:-1]
@@ -237,9 +244,7 @@ class RecurrentCableNet(nn.Module):
         h = state[:, 0]
         outputs, states = [], []
         for t in range(features.shape[1]):
-            start = is_init[:, t].reshape(-1, *([1] * (h.ndim - 1)))
-            h = torch.where(start, torch.zeros_like(h), h)
-            out, h = self(features[:, t], h)
+            out, h = self(features[:, t], self.restart(h, is_init[:, t]))
             outputs.append(out)
             states.append(h)
         return torch.stack(outputs, dim=1), torch.stack(states, dim=1)
