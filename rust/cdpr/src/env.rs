@@ -442,11 +442,12 @@ impl EnvState {
             action: out.action,
             applied: &self.applied_normalised,
             previous_action: &self.last_action,
+            alive: out.alive,
         };
         let scales = RewardScales {
             length_scale: robot.config.observation.length_scale,
             current_limits: robot.config.motor.current_limits,
-            redundancy: robot.n_cables() - robot.dof,
+            dof: robot.dof,
         };
         reward::compute(options.reward_mode, &robot.config.reward, scales, &inputs, out.reward);
         self.last_action.copy_from_slice(out.action);

@@ -13,7 +13,8 @@
 //! - the saturation gap |a - u_sat| is measured in normalised action units (u_sat divided
 //!   by the set-speed limit) and divided by 2, the width of the action range;
 //! - the action change |a_t - a_t-1| is divided by 2 as well;
-//! - the pretension term is the current term of the n - dof least-loaded cables.
+//! - the pretension term is the current term of the n - dof least-loaded cables, counted
+//!   among the cables still attached (a broken cable draws no current and holds nothing).
 
 use crate::config::RewardConfig;
 use crate::error::ConfigError;
@@ -65,6 +66,8 @@ pub struct RewardInputs<'a> {
     pub applied: &'a [f64],
     /// The normalised actions of the step before, a_t-1 (0 after a reset).
     pub previous_action: &'a [f64],
+    /// Which cables are still attached (false once a cable has broken).
+    pub alive: &'a [bool],
 }
 
 /// Normalisation constants of the reward terms.
@@ -74,9 +77,10 @@ pub struct RewardScales {
     pub length_scale: f64,
     /// Motor current limits [i_min, i_max], A.
     pub current_limits: [f64; 2],
-    /// Cables beyond the degrees of freedom, n - dof (>= 1): how many cables the least
-    /// current distribution of a wrench leaves at a bound (a vertex of its LP).
-    pub redundancy: usize,
+    /// The end effector's degrees of freedom: the attached cables beyond them are how
+    /// many the least current distribution of a wrench leaves at a bound (a vertex of
+    /// its LP).
+    pub dof: usize,
 }
 
 /// x >= 0 itself (`delta` = 0), or its Huber form with a quadratic well of width `delta`.
@@ -112,13 +116,20 @@ fn change_term(action: f64, previous: f64) -> f64 {
     (action - previous).abs() * 0.5
 }
 
-/// The current terms of the `r` least-loaded cables (written into `scratch`, one slot
-/// per cable): their mean, and the largest of them (the threshold of "least-loaded").
-fn least_loaded(current: &[f64], limits: [f64; 2], r: usize, scratch: &mut [f64]) -> (f64, f64) {
-    for (s, &c) in scratch.iter_mut().zip(current) {
-        *s = current_term(c, limits);
+/// The current terms of the attached cables beyond the degrees of freedom that draw the
+/// least (the attached cables' terms are written into `scratch`): their mean, and the
+/// largest of them (the threshold of "least-loaded"); nothing when none is beyond them.
+fn least_loaded(current: &[f64], alive: &[bool], limits: [f64; 2], dof: usize, scratch: &mut [f64]) -> (f64, f64) {
+    let mut attached = 0;
+    for (&c, _) in current.iter().zip(alive).filter(|(_, &a)| a) {
+        scratch[attached] = current_term(c, limits);
+        attached += 1;
     }
-    let (smaller, nth, _) = scratch.select_nth_unstable_by(r - 1, f64::total_cmp);
+    if attached <= dof {
+        return (0.0, f64::NEG_INFINITY);
+    }
+    let r = attached - dof;
+    let (smaller, nth, _) = scratch[..attached].select_nth_unstable_by(r - 1, f64::total_cmp);
     ((smaller.iter().sum::<f64>() + *nth) / r as f64, *nth)
 }
 
@@ -130,7 +141,7 @@ pub fn compute(mode: RewardMode, cfg: &RewardConfig, scales: RewardScales, input
     let norm = -cfg.scale / (a1 + a2 + a3 + a4 + a5 + a6);
     // `out` is the scratch of the sort; skipped when unpriced (a sort per step).
     let (pretension, threshold) = if a6 > 0.0 {
-        least_loaded(inputs.current, scales.current_limits, scales.redundancy, out)
+        least_loaded(inputs.current, inputs.alive, scales.current_limits, scales.dof, out)
     } else {
         (0.0, f64::NEG_INFINITY)
     };

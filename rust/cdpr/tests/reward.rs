@@ -13,6 +13,7 @@ const MODES: [RewardMode; 2] = [RewardMode::Collaborative, RewardMode::Individua
 /// Rounding slack on the range check: the reward is a sum of a few O(scale) terms.
 const EPS: f64 = 1e-9;
 
+#[derive(Clone)]
 struct Sample {
     position_error: f64,
     previous_position_error: f64,
@@ -22,6 +23,7 @@ struct Sample {
     action: Vec<f64>,
     applied: Vec<f64>,
     previous_action: Vec<f64>,
+    alive: Vec<bool>,
 }
 
 impl Sample {
@@ -35,6 +37,7 @@ impl Sample {
             action: &self.action,
             applied: &self.applied,
             previous_action: &self.previous_action,
+            alive: &self.alive,
         }
     }
 }
@@ -55,6 +58,7 @@ fn random_sample<R: Rng>(rng: &mut R, n: usize) -> Sample {
         action,
         applied,
         previous_action,
+        alive: vec![true; n],
     }
 }
 
@@ -62,7 +66,7 @@ fn scales(robot: &cdpr::Robot) -> RewardScales {
     RewardScales {
         length_scale: robot.config.observation.length_scale,
         current_limits: robot.config.motor.current_limits,
-        redundancy: robot.n_cables() - robot.dof,
+        dof: robot.dof,
     }
 }
 
@@ -112,6 +116,7 @@ fn worst_case_reward_is_minus_scale() {
         action: vec![1.0; n],
         applied: vec![-1.0; n],
         previous_action: vec![-1.0; n],
+        alive: vec![true; n],
     };
     let mut out = vec![0.0; n];
     // With and without the action change and pretension terms.
@@ -141,6 +146,7 @@ fn perfect_tracking_rewards_near_the_top() {
         action: vec![0.03; n],
         applied: vec![0.03; n],
         previous_action: vec![0.03; n],
+        alive: vec![true; n],
     };
     let mut out = vec![0.0; n];
     for mode in MODES {
@@ -174,6 +180,7 @@ fn terms_are_normalised_as_documented() {
         action: vec![0.0; 4],
         applied: vec![0.0; 4],
         previous_action: vec![0.0; 4],
+        alive: vec![true; 4],
     };
     let mut out = vec![0.0; 4];
     let check = |mode, s: &Sample, expected: f64, out: &mut Vec<f64>| {
@@ -181,21 +188,21 @@ fn terms_are_normalised_as_documented() {
         assert!((out[0] - expected).abs() < 1e-12, "{mode:?}: {} vs {expected}", out[0]);
     };
     // Error of half the length scale: term 0.5.
-    let s = Sample { position_error: 0.5 * ls, cable_error: vec![0.5 * ls; 4], ..clone(&base) };
+    let s = Sample { position_error: 0.5 * ls, cable_error: vec![0.5 * ls; 4], ..base.clone() };
     check(RewardMode::Collaborative, &s, -cfg.scale * a1 * 0.5 / sum, &mut out);
     check(RewardMode::Individual, &s, -cfg.scale * a1 * 0.5 / sum, &mut out);
     // Current halfway up the range: term 0.5 (collaborative), 0.25 (individual, squared).
-    let s = Sample { current: vec![0.5 * (i_min + i_max); 4], ..clone(&base) };
+    let s = Sample { current: vec![0.5 * (i_min + i_max); 4], ..base.clone() };
     check(RewardMode::Collaborative, &s, -cfg.scale * a3 * 0.5 / sum, &mut out);
     check(RewardMode::Individual, &s, -cfg.scale * a3 * 0.25 / sum, &mut out);
     // Gap of 1 action unit: term 0.5 (divided by the width 2 of the action range).
-    let s = Sample { action: vec![0.5; 4], applied: vec![-0.5; 4], ..clone(&base) };
+    let s = Sample { action: vec![0.5; 4], applied: vec![-0.5; 4], ..base.clone() };
     check(RewardMode::Collaborative, &s, -cfg.scale * a4 * 0.5 / sum, &mut out);
     check(RewardMode::Individual, &s, -cfg.scale * a4 * 0.5 / sum, &mut out);
     // Action changed by 1 unit (no gap): term 0.5, its weight in the sum.
     let a5 = 0.3;
     let weighted = RewardConfig { action_change: a5, ..cfg.clone() };
-    let s = Sample { action: vec![0.5; 4], applied: vec![0.5; 4], previous_action: vec![-0.5; 4], ..clone(&base) };
+    let s = Sample { action: vec![0.5; 4], applied: vec![0.5; 4], previous_action: vec![-0.5; 4], ..base.clone() };
     for mode in MODES {
         compute(mode, &weighted, scales(&robot), &s.inputs(), &mut out);
         let expected = -cfg.scale * a5 * 0.5 / (sum + a5);
@@ -206,18 +213,6 @@ fn terms_are_normalised_as_documented() {
     }
 }
 
-fn clone(s: &Sample) -> Sample {
-    Sample {
-        position_error: s.position_error,
-        previous_position_error: s.previous_position_error,
-        cable_error: s.cable_error.clone(),
-        previous_cable_error: s.previous_cable_error.clone(),
-        current: s.current.clone(),
-        action: s.action.clone(),
-        applied: s.applied.clone(),
-        previous_action: s.previous_action.clone(),
-    }
-}
 
 /// Individual rewards follow each cable's own error; collaborative ones do not.
 #[test]
@@ -233,6 +228,7 @@ fn individual_rewards_are_per_cable() {
         action: vec![0.0; 4],
         applied: vec![0.0; 4],
         previous_action: vec![0.0; 4],
+        alive: vec![true; 4],
     };
     let mut out = vec![0.0; 4];
     compute(RewardMode::Individual, cfg, scales(&robot), &s.inputs(), &mut out);
@@ -247,7 +243,7 @@ fn individual_rewards_are_per_cable() {
         current: vec![robot.config.motor.current_limits[0]; 4],
         action: vec![0.0, 0.1, 0.2, 0.4],
         applied: vec![0.0, 0.1, 0.2, 0.4],
-        ..clone(&s)
+        ..s.clone()
     };
     compute(RewardMode::Individual, &weighted, scales(&robot), &s.inputs(), &mut out);
     assert!(out[0] == 0.0 && out[0] > out[1] && out[1] > out[2] && out[2] > out[3], "{out:?}");
@@ -291,6 +287,7 @@ fn reward_at(cfg: &RewardConfig, mode: RewardMode, error: f64, action: f64) -> f
         action: vec![action; 4],
         applied: vec![0.0; 4],
         previous_action: vec![0.0; 4],
+        alive: vec![true; 4],
     };
     let mut out = vec![0.0; 4];
     compute(mode, cfg, scales(&robot), &s.inputs(), &mut out);
@@ -427,6 +424,7 @@ fn pretension_prices_the_least_loaded_cables() {
             action: vec![0.0; n],
             applied: vec![0.0; n],
             previous_action: vec![0.0; n],
+            alive: vec![true; n],
         };
         let mut out = vec![f64::NAN; n];
         compute(RewardMode::Collaborative, &cfg, scales(&robot), &s.inputs(), &mut out);
@@ -445,5 +443,49 @@ fn pretension_prices_the_least_loaded_cables() {
         // Unweighted, the currents cost nothing beyond alpha_3 (0 here).
         compute(RewardMode::Collaborative, &one_term(0), scales(&robot), &s.inputs(), &mut out);
         assert!(out.iter().all(|o| *o == 0.0), "{name}: {out:?}");
+    }
+}
+
+/// A broken cable (no current, `alive` false) is not one of the least-loaded cables:
+/// the term prices the attached cables beyond the degrees of freedom, and nothing once
+/// no attached cable is beyond them.
+#[test]
+fn pretension_counts_only_attached_cables() {
+    let robot = robot("cdpr4");
+    let (n, dof) = (robot.n_cables(), robot.dof);
+    let [i_min, i_max] = robot.config.motor.current_limits;
+    let term = |i: f64| (i - i_min) / (i_max - i_min);
+    let a6 = 0.4;
+    let cfg = RewardConfig { pretension: a6, ..one_term(0) };
+    let currents = vec![3.0, 0.0, 4.5, 1.2]; // cable 1 broken
+    let s = Sample {
+        position_error: 0.0,
+        previous_position_error: 0.0,
+        cable_error: vec![0.0; n],
+        previous_cable_error: vec![0.0; n],
+        current: currents.clone(),
+        action: vec![0.0; n],
+        applied: vec![0.0; n],
+        previous_action: vec![0.0; n],
+        alive: vec![true, false, true, true],
+    };
+    let mut attached = vec![3.0, 4.5, 1.2];
+    attached.sort_by(f64::total_cmp);
+    let r = attached.len() - dof;
+    let mean = attached[..r].iter().map(|&i| term(i)).sum::<f64>() / r as f64;
+    let mut out = vec![f64::NAN; n];
+    compute(RewardMode::Collaborative, &cfg, scales(&robot), &s.inputs(), &mut out);
+    assert!(out.iter().all(|o| (o + a6 * mean / (1.0 + a6)).abs() < 1e-12), "collaborative: {out:?}");
+    compute(RewardMode::Individual, &cfg, scales(&robot), &s.inputs(), &mut out);
+    for k in [0, 2, 3] {
+        let expected = if attached[..r].contains(&currents[k]) { -a6 * term(currents[k]) / (1.0 + a6) } else { 0.0 };
+        assert!((out[k] - expected).abs() < 1e-12, "individual cable {k}: {} vs {expected}", out[k]);
+    }
+    // Only the degrees of freedom left attached: no cable is redundant, nothing priced.
+    let alive: Vec<bool> = (0..n).map(|k| k < dof).collect();
+    let s = Sample { alive, ..s };
+    for mode in MODES {
+        compute(mode, &cfg, scales(&robot), &s.inputs(), &mut out);
+        assert!(out.iter().all(|o| *o == 0.0), "{mode:?}: {out:?}");
     }
 }
