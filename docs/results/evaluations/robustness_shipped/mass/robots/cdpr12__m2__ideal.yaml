@@ -182,6 +182,10 @@ randomize:
   cable_stiffness_scale: null
   cable_damping_scale: null
   motor_inertia_scale: null
+faults:
+  scheduled: []
+  random: null
+  infeasible_grace_s: 0.5
 observation:
   layout: thesis
   length_scale: 8.0
@@ -190,6 +194,7 @@ observation:
   - 6.0
   noise_std: 0.00005
   noise_truncation: 0.0005
+  integral_scale: 0.01
 reward:
   alpha:
   - 1.0
@@ -200,6 +205,8 @@ reward:
   termination_penalty: 0.0
   error_smoothing: 0.0
   gap_smoothing: 0.0
+  action_change: 0.0
+  pretension: 0.0
 trajectories:
   random:
     max_acceleration: 35.0
