@@ -213,7 +213,6 @@ fn terms_are_normalised_as_documented() {
     }
 }
 
-
 /// Individual rewards follow each cable's own error; collaborative ones do not.
 #[test]
 fn individual_rewards_are_per_cable() {
@@ -396,6 +395,51 @@ fn env_rollout_rewards_lie_in_range() {
     }
 }
 
+/// A robot on target at rest: no errors, no actions, only its cables' currents and
+/// which of them are attached.
+fn at_rest(current: Vec<f64>, alive: Vec<bool>) -> Sample {
+    let n = current.len();
+    Sample {
+        position_error: 0.0,
+        previous_position_error: 0.0,
+        cable_error: vec![0.0; n],
+        previous_cable_error: vec![0.0; n],
+        current,
+        action: vec![0.0; n],
+        applied: vec![0.0; n],
+        previous_action: vec![0.0; n],
+        alive,
+    }
+}
+
+/// Check alpha_6 alone on `s` against its definition: the mean current term of the
+/// attached cables beyond the degrees of freedom that draw the least, for every cable
+/// (collaborative); an attached cable's own term when it is one of them, else 0
+/// (individual; a broken cable's reward is masked by the env, not here).
+fn assert_pretension(name: &str, robot: &cdpr::Robot, s: &Sample) {
+    let [i_min, i_max] = robot.config.motor.current_limits;
+    let term = |i: f64| (i - i_min) / (i_max - i_min);
+    let mut sorted: Vec<f64> = s.current.iter().zip(&s.alive).filter(|(_, &a)| a).map(|(&i, _)| i).collect();
+    sorted.sort_by(f64::total_cmp);
+    let r = sorted.len() - robot.dof;
+    let least = &sorted[..r];
+    let mean = least.iter().map(|&i| term(i)).sum::<f64>() / r as f64;
+    let a6 = 0.4;
+    let cfg = RewardConfig { pretension: a6, ..one_term(0) };
+    let n = s.current.len();
+    let mut out = vec![f64::NAN; n];
+    compute(RewardMode::Collaborative, &cfg, scales(robot), &s.inputs(), &mut out);
+    for o in &out {
+        assert!((o + a6 * mean / (1.0 + a6)).abs() < 1e-12, "{name} collaborative: {o} vs {}", -a6 * mean / (1.0 + a6));
+    }
+    compute(RewardMode::Individual, &cfg, scales(robot), &s.inputs(), &mut out);
+    for k in (0..n).filter(|&k| s.alive[k]) {
+        let own = s.current[k];
+        let expected = if least.contains(&own) { -a6 * term(own) / (1.0 + a6) } else { 0.0 };
+        assert!((out[k] - expected).abs() < 1e-12, "{name} individual cable {k}: {} vs {expected}", out[k]);
+    }
+}
+
 /// `reward.pretension` alpha_6 prices the current terms of the n - dof least-loaded
 /// cables: their mean for every cable (collaborative), a cable's own when it is one of
 /// them (individual); the loaded cables' currents cost nothing; unweighted, nothing.
@@ -406,41 +450,11 @@ fn pretension_prices_the_least_loaded_cables() {
     {
         let robot = robot(name);
         let n = robot.n_cables();
-        let r = n - robot.dof; // 2 of 4, 5 of 8
-        let [i_min, i_max] = robot.config.motor.current_limits;
-        let term = |i: f64| (i - i_min) / (i_max - i_min);
-        let mut sorted = currents.clone();
-        sorted.sort_by(f64::total_cmp);
-        let least = &sorted[..r];
-        let mean = least.iter().map(|&i| term(i)).sum::<f64>() / r as f64;
-        let a6 = 0.4;
-        let cfg = RewardConfig { pretension: a6, ..one_term(0) };
-        let s = Sample {
-            position_error: 0.0,
-            previous_position_error: 0.0,
-            cable_error: vec![0.0; n],
-            previous_cable_error: vec![0.0; n],
-            current: currents.clone(),
-            action: vec![0.0; n],
-            applied: vec![0.0; n],
-            previous_action: vec![0.0; n],
-            alive: vec![true; n],
-        };
-        let mut out = vec![f64::NAN; n];
-        compute(RewardMode::Collaborative, &cfg, scales(&robot), &s.inputs(), &mut out);
-        for o in &out {
-            assert!(
-                (o + a6 * mean / (1.0 + a6)).abs() < 1e-12,
-                "{name} collaborative: {o} vs {}",
-                -a6 * mean / (1.0 + a6)
-            );
-        }
-        compute(RewardMode::Individual, &cfg, scales(&robot), &s.inputs(), &mut out);
-        for (k, o) in out.iter().enumerate() {
-            let expected = if least.contains(&currents[k]) { -a6 * term(currents[k]) / (1.0 + a6) } else { 0.0 };
-            assert!((o - expected).abs() < 1e-12, "{name} individual cable {k}: {o} vs {expected}");
-        }
+        let s = at_rest(currents, vec![true; n]);
+        // n - dof = 2 of 4 and 5 of 8 cables priced.
+        assert_pretension(name, &robot, &s);
         // Unweighted, the currents cost nothing beyond alpha_3 (0 here).
+        let mut out = vec![f64::NAN; n];
         compute(RewardMode::Collaborative, &one_term(0), scales(&robot), &s.inputs(), &mut out);
         assert!(out.iter().all(|o| *o == 0.0), "{name}: {out:?}");
     }
@@ -453,37 +467,16 @@ fn pretension_prices_the_least_loaded_cables() {
 fn pretension_counts_only_attached_cables() {
     let robot = robot("cdpr4");
     let (n, dof) = (robot.n_cables(), robot.dof);
-    let [i_min, i_max] = robot.config.motor.current_limits;
-    let term = |i: f64| (i - i_min) / (i_max - i_min);
-    let a6 = 0.4;
-    let cfg = RewardConfig { pretension: a6, ..one_term(0) };
-    let currents = vec![3.0, 0.0, 4.5, 1.2]; // cable 1 broken
-    let s = Sample {
-        position_error: 0.0,
-        previous_position_error: 0.0,
-        cable_error: vec![0.0; n],
-        previous_cable_error: vec![0.0; n],
-        current: currents.clone(),
-        action: vec![0.0; n],
-        applied: vec![0.0; n],
-        previous_action: vec![0.0; n],
-        alive: vec![true, false, true, true],
-    };
-    let mut attached = vec![3.0, 4.5, 1.2];
-    attached.sort_by(f64::total_cmp);
-    let r = attached.len() - dof;
-    let mean = attached[..r].iter().map(|&i| term(i)).sum::<f64>() / r as f64;
-    let mut out = vec![f64::NAN; n];
-    compute(RewardMode::Collaborative, &cfg, scales(&robot), &s.inputs(), &mut out);
-    assert!(out.iter().all(|o| (o + a6 * mean / (1.0 + a6)).abs() < 1e-12), "collaborative: {out:?}");
-    compute(RewardMode::Individual, &cfg, scales(&robot), &s.inputs(), &mut out);
-    for k in [0, 2, 3] {
-        let expected = if attached[..r].contains(&currents[k]) { -a6 * term(currents[k]) / (1.0 + a6) } else { 0.0 };
-        assert!((out[k] - expected).abs() < 1e-12, "individual cable {k}: {} vs {expected}", out[k]);
-    }
+    // Cable 1 broken: of the three attached, the least-loaded one (1.2 A) is priced.
+    assert_pretension(
+        "cdpr4, cable 1 broken",
+        &robot,
+        &at_rest(vec![3.0, 0.0, 4.5, 1.2], vec![true, false, true, true]),
+    );
     // Only the degrees of freedom left attached: no cable is redundant, nothing priced.
-    let alive: Vec<bool> = (0..n).map(|k| k < dof).collect();
-    let s = Sample { alive, ..s };
+    let s = at_rest(vec![3.0, 4.5, 0.0, 0.0], (0..n).map(|k| k < dof).collect());
+    let cfg = RewardConfig { pretension: 0.4, ..one_term(0) };
+    let mut out = vec![f64::NAN; n];
     for mode in MODES {
         compute(mode, &cfg, scales(&robot), &s.inputs(), &mut out);
         assert!(out.iter().all(|o| *o == 0.0), "{mode:?}: {out:?}");
