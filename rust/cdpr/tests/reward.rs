@@ -62,6 +62,23 @@ fn random_sample<R: Rng>(rng: &mut R, n: usize) -> Sample {
     }
 }
 
+/// A robot on target at rest: no errors, no actions, only its cables' currents and
+/// which of them are attached.
+fn at_rest(current: Vec<f64>, alive: Vec<bool>) -> Sample {
+    let n = current.len();
+    Sample {
+        position_error: 0.0,
+        previous_position_error: 0.0,
+        cable_error: vec![0.0; n],
+        previous_cable_error: vec![0.0; n],
+        current,
+        action: vec![0.0; n],
+        applied: vec![0.0; n],
+        previous_action: vec![0.0; n],
+        alive,
+    }
+}
+
 fn scales(robot: &cdpr::Robot) -> RewardScales {
     RewardScales {
         length_scale: robot.config.observation.length_scale,
@@ -171,17 +188,7 @@ fn terms_are_normalised_as_documented() {
     let sum = a1 + a2 + a3 + a4;
     let ls = robot.config.observation.length_scale;
     let [i_min, i_max] = robot.config.motor.current_limits;
-    let base = Sample {
-        position_error: 0.0,
-        previous_position_error: 0.0,
-        cable_error: vec![0.0; 4],
-        previous_cable_error: vec![0.0; 4],
-        current: vec![i_min; 4],
-        action: vec![0.0; 4],
-        applied: vec![0.0; 4],
-        previous_action: vec![0.0; 4],
-        alive: vec![true; 4],
-    };
+    let base = at_rest(vec![i_min; 4], vec![true; 4]);
     let mut out = vec![0.0; 4];
     let check = |mode, s: &Sample, expected: f64, out: &mut Vec<f64>| {
         compute(mode, cfg, scales(&robot), &s.inputs(), out);
@@ -222,12 +229,7 @@ fn individual_rewards_are_per_cable() {
         position_error: 0.1,
         previous_position_error: 0.1,
         cable_error: vec![0.0, 0.1, 0.2, 0.4],
-        previous_cable_error: vec![0.0; 4],
-        current: vec![1.0; 4],
-        action: vec![0.0; 4],
-        applied: vec![0.0; 4],
-        previous_action: vec![0.0; 4],
-        alive: vec![true; 4],
+        ..at_rest(vec![1.0; 4], vec![true; 4])
     };
     let mut out = vec![0.0; 4];
     compute(RewardMode::Individual, cfg, scales(&robot), &s.inputs(), &mut out);
@@ -392,23 +394,6 @@ fn env_rollout_rewards_lie_in_range() {
             assert!(lo < -0.05 * scale, "{name} {mode:?}: rewards never left the top ({lo})");
             println!("{name} {mode:?}: {episodes} episodes ended, lowest reward {lo:.2}");
         }
-    }
-}
-
-/// A robot on target at rest: no errors, no actions, only its cables' currents and
-/// which of them are attached.
-fn at_rest(current: Vec<f64>, alive: Vec<bool>) -> Sample {
-    let n = current.len();
-    Sample {
-        position_error: 0.0,
-        previous_position_error: 0.0,
-        cable_error: vec![0.0; n],
-        previous_cable_error: vec![0.0; n],
-        current,
-        action: vec![0.0; n],
-        applied: vec![0.0; n],
-        previous_action: vec![0.0; n],
-        alive,
     }
 }
 
