@@ -1,7 +1,9 @@
-"""How Ray workers send their batches: as collected (every key pickled on its own, what
-``marl.train`` does) against packed into one storage first (``TensorDict.consolidate()``):
-collection frames/s of two Ray actors, with two process workers as the reference,
-alternated in one run (docs/scaling.md, benchmarks/RESULTS.md "Ray's batch transport").
+"""How Ray workers send their batches: with Ray's zero-copy tensor serialisation (what
+``marl.train`` does, ``ray_backend.ZERO_COPY_TENSORS``), pickled as torch pickles tensors
+(Ray's default, marl's until 2026-12-22: "as collected" in earlier tables), and pickled
+after packing into one storage (``TensorDict.consolidate()``): collection frames/s of two
+Ray actors, with two process workers as the reference, alternated in one run
+(docs/scaling.md, benchmarks/RESULTS.md "Ray's batch transport").
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/ray_transport_ab.py --repeats 4
 
@@ -16,6 +18,7 @@ import os
 import statistics
 from pathlib import Path
 
+import marl.train.ray_backend as ray_backend
 import marl.train.trainer as trainer
 from marl.train.ray_backend import connect
 from scaling import collection
@@ -44,15 +47,18 @@ def main() -> None:
 
     connect(None)
     as_collected = trainer._SeededCollector
-    cases = {"process, 2 workers": ("process", None), "ray, as collected": ("ray", as_collected),
-             "ray, consolidated": ("ray", consolidated)}
+    zero_copy = ray_backend.ZERO_COPY_TENSORS
+    # name: backend, the actors' class (what make_collector hands RayCollector), their env
+    cases = {"process, 2 workers": ("process", as_collected, zero_copy),
+             "ray, zero-copy": ("ray", as_collected, zero_copy),
+             "ray, pickled": ("ray", as_collected, {}),
+             "ray, pickled and consolidated": ("ray", consolidated, {})}
     rows: dict[str, list[dict[str, float]]] = {name: [] for name in cases}
     for _ in range(cli.repeats):
-        for name, (backend, worker_class) in cases.items():  # alternated
-            if worker_class is not None:
-                trainer._SeededCollector = worker_class  # what make_collector hands RayCollector
+        for name, (backend, worker_class, actor_env) in cases.items():  # alternated
+            trainer._SeededCollector, ray_backend.ZERO_COPY_TENSORS = worker_class, actor_env
             rows[name].append(collection(args, backend, 2))
-    trainer._SeededCollector = as_collected
+    trainer._SeededCollector, ray_backend.ZERO_COPY_TENSORS = as_collected, zero_copy
     reference = statistics.median(r["collect_fps"] for r in rows["process, 2 workers"])
     print(f"smoke preset per worker, 2 workers, {cli.batches} batches, median of {cli.repeats} alternated repeats\n")
     print("| case | collection frames/s | against process | batch (ms) | weight update (ms) | frames/s of each repeat |")

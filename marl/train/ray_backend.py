@@ -10,12 +10,26 @@ from __future__ import annotations
 import os
 from typing import Any
 
-__all__ = ["RAY_EXTRA", "WORKER_RESOURCES", "MissingExtraError", "connect", "init_options", "require_ray"]
+__all__ = ["RAY_EXTRA", "WORKER_RESOURCES", "MissingExtraError", "connect", "init_options", "require_ray", "worker_options"]
 
 RAY_EXTRA = 'pip install -e ".[ray]"'
 #: What each collection actor asks of the cluster: one core and, explicitly, no GPU
 #: (older torchrl releases asked for a fraction of one by default).
 WORKER_RESOURCES = {"num_cpus": 1, "num_gpus": 0}
+#: Set in the collection actors' environment: Ray's own zero-copy serialisation of torch
+#: tensors (a raw-byte numpy view per tensor, sent out of band) for what an actor sends
+#: back, its batches. Ray's default pickles every tensor through torch's storage
+#: serialisation: a batch's round trip cost four times as long (docs/scaling.md). Safe
+#: here because the learner never writes what it receives: RayCollector stacks the
+#: workers' batches into a tensor of its own at once. Only the actors have it, so what
+#: the learner sends them (the policy, settings) arrives as writable tensors as before.
+ZERO_COPY_TENSORS = {"RAY_ENABLE_ZERO_COPY_TORCH_TENSORS": "1"}
+
+
+def worker_options() -> dict[str, Any]:
+    """``ray.remote`` options of a collection actor: :data:`WORKER_RESOURCES` and, in its
+    runtime environment, :data:`ZERO_COPY_TENSORS`."""
+    return {**WORKER_RESOURCES, "runtime_env": {"env_vars": dict(ZERO_COPY_TENSORS)}}
 
 
 class MissingExtraError(ImportError):

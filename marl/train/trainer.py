@@ -38,6 +38,7 @@ import random
 import shutil
 import sys
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -138,8 +139,13 @@ def make_collector(
             **common,
         )
     else:
-        from marl.train.ray_backend import WORKER_RESOURCES, init_options
+        from marl.train.ray_backend import init_options, worker_options
         from torchrl.collectors.distributed import RayCollector
+
+        # The actors' batches arrive as read-only zero-copy tensors (ray_backend.
+        # ZERO_COPY_TENSORS), about which torch warns once; nothing writes them.
+        warnings.filterwarnings("ignore", message="The given NumPy array is not writable",
+                                module="ray._private.tensor_serialization_utils")
 
         collector = RayCollector(
             [worker_env] * config.workers,
@@ -148,7 +154,7 @@ def make_collector(
             collector_kwargs={"auto_register_policy_transforms": False},
             sync=True,  # one batch from every worker per iteration, in worker order
             ray_init_config=init_options(ray_address),
-            remote_configs=dict(WORKER_RESOURCES),
+            remote_configs=worker_options(),
             init_random_frames=init_random_frames or 0,  # split over the workers by RayCollector
             postproc=_workers_to_envs,
             **common,
@@ -164,6 +170,12 @@ class _SeededCollector(Collector):
     exploration noise then depends on the run's seed only, not on what its process ran
     before) and resets its envs, so that they start from this seed (RayCollector does not
     reset them; each worker's envs would otherwise start from the run's seed, all alike)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        # In an actor, Ray's zero-copy tensors (ray_backend.ZERO_COPY_TENSORS) warn once that
+        # the receiver must not write them: the learner does not (see there).
+        warnings.filterwarnings("ignore", message="Zero-copy tensor serialization is enabled")
+        super().__init__(*args, **kwargs)
 
     def set_seed(self, seed: int, static_seed: bool = False) -> int:
         out = super().set_seed(seed, static_seed=static_seed)
