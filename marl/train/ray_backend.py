@@ -19,7 +19,8 @@ WORKER_RESOURCES = {"num_cpus": 1, "num_gpus": 0}
 #: Set in the collection actors' environment: Ray's own zero-copy serialisation of torch
 #: tensors (a raw-byte numpy view per tensor, sent out of band) for what an actor sends
 #: back, its batches. Ray's default pickles every tensor through torch's storage
-#: serialisation: a batch's round trip cost four times as long (docs/scaling.md). Safe
+#: serialisation: the learner's `ray.get` of a batch took three times as long
+#: (benchmarks/ray_batch_anatomy.py, docs/scaling.md). Safe
 #: here because the learner never writes what it receives: RayCollector stacks the
 #: workers' batches into a tensor of its own at once. Only the actors have it, so what
 #: the learner sends them (the policy, settings) arrives as writable tensors as before.
