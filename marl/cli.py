@@ -253,7 +253,7 @@ def _add_train_parsers(commands) -> None:
     # extend: a repeated --set adds to the earlier ones instead of replacing them.
     tr.add_argument("--set", nargs="*", action="extend", default=[], metavar="KEY=VALUE", help="override any training setting, e.g. actor_lr=1e-4 env_overrides.mass=1.45; may be repeated (default: none)")
     tr.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint (default: a new run)")
-    tr.add_argument("--init-from", default=None, metavar="RUN", help="start from the networks of the run folder RUN (its last resume/ state; not its optimiser or counters): fine-tuning, e.g. with another reward (default: new networks from --seed)")
+    tr.add_argument("--init-from", default=None, metavar="PATH", help="start from the networks of the run folder PATH (its last resume/ state; not its optimiser or counters), or from the actor of a policy checkpoint file (best.pt, policies/*.pt; the critics start fresh: see critic_warmup_frames): fine-tuning, e.g. with another reward (default: new networks from --seed)")
     tr.add_argument("--quiet", action="store_true", help="no progress bar (default: shown)")
     tr.set_defaults(run=_train_command)
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import csv
 import math
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -202,6 +203,40 @@ def test_init_from_moves_the_shared_networks_to_another_robot(tmp_path):
     with pytest.raises(ValueError, match=r"init_from: .*robot \('cdpr4' there, 'cdpr8' here"):
         train(smoke("ppo", "central", total_frames=512, robot="cdpr8", init_from=str(tmp_path / "central4")),
               tmp_path / "central8", progress=False)
+
+
+@pytest.mark.parametrize("algo", ["ppo", "td3"])
+def test_init_from_a_checkpoint_starts_with_its_actor(tmp_path, algo):
+    """A policy checkpoint (best.pt, a shipped file) gives a run its actor, and the target
+    actor where there is one, with fresh critics; a checkpoint of another network shape
+    or observation layout is refused naming the setting, before anything is written."""
+    from marl.train.algorithms import make_algorithm
+    from marl.train.trainer import _init_networks, make_training_env
+
+    earlier = train(smoke(algo, total_frames=1024, validation_every=100), tmp_path / "earlier", progress=False)
+    shutil.rmtree(tmp_path / "earlier" / "resume")  # only the file is left, as for a shipped policy
+    observation = np.random.default_rng(0).uniform(-1, 1, (5, 4, 6)).astype(np.float32)
+    before = module_outputs(load_policy(earlier.final_checkpoint).module, observation)
+    config = smoke(algo, total_frames=2048, seed=7, init_from=str(earlier.final_checkpoint), critic_warmup_frames=10**9,
+                   validation_every=100)
+    env = make_training_env(config)
+    algorithm = make_algorithm(config, env.base_env)
+    fresh_critic = {k: v.clone() for k, v in algorithm.loss.state_dict().items() if "value" in k}
+    _init_networks(config, algorithm)
+    np.testing.assert_array_equal(module_outputs(algorithm.deploy_module(), observation), before)
+    loss = algorithm.loss.state_dict()
+    assert all(torch.equal(loss[k], v) for k, v in fresh_critic.items())  # the critics are not the earlier run's
+    targets = [k for k in loss if k.startswith("target_actor_network_params")]
+    assert (algo == "td3") == bool(targets)
+    assert all(torch.equal(loss[k], loss[k.replace("target_", "", 1)]) for k in targets)
+    held = train(config, tmp_path / "held", progress=False)  # the actor is held through the warm-up
+    np.testing.assert_array_equal(module_outputs(load_policy(held.final_checkpoint).module, observation), before)
+    with pytest.raises(ValueError, match=r"init_from: the policy .* does not fit this run: hidden_units \(32 there, 16 here\)"):
+        train(smoke(algo, hidden_units=16, init_from=str(earlier.final_checkpoint)), tmp_path / "narrow", progress=False)
+    with pytest.raises(ValueError, match=r"env_overrides.observation.layout \('thesis' there, 'anticipation' here\)"):
+        train(smoke(algo, init_from=str(earlier.final_checkpoint), env_overrides={"observation": {"layout": "anticipation"}}),
+              tmp_path / "layout", progress=False)
+    assert not (tmp_path / "narrow").exists() and not (tmp_path / "layout").exists()
 
 
 @pytest.mark.parametrize("algo", ["ppo", "sac"])

@@ -122,7 +122,9 @@ class TrainConfig:
     #: A run folder whose last ``resume/`` state gives the initial networks (actor, critics,
     #: target networks; not the optimiser, the replay buffer or the counters): fine-tuning
     #: from an earlier run, e.g. with another reward. Its algorithm, policy kind, network
-    #: shape and observation layout must match. None: networks drawn from ``seed``.
+    #: shape and observation layout must match. Or a policy checkpoint file (``best.pt``,
+    #: a shipped policy): its actor only, the critics fresh (``critic_warmup_frames``).
+    #: None: networks drawn from ``seed``.
     init_from: str | None = None
     #: Frames at the start of a run in which only the critics learn (the actor is held):
     #: for fine-tuning (``init_from``) on another robot, reward or failures, where the
@@ -216,7 +218,7 @@ class TrainConfig:
             if isinstance(self.fixed_log_std, bool) or not isinstance(self.fixed_log_std, (int, float)) or not math.isfinite(self.fixed_log_std):
                 raise ValueError(f"fixed_log_std: must be a finite number or null, got {self.fixed_log_std!r}")
         if self.init_from is not None and not isinstance(self.init_from, str):
-            raise ValueError(f"init_from: must be the path of a run folder, got {self.init_from!r}")
+            raise ValueError(f"init_from: must be the path of a run folder or a policy checkpoint, got {self.init_from!r}")
         if not isinstance(self.env_overrides, dict):
             raise ValueError(f"env_overrides: must be a mapping of robot-config keys, got {self.env_overrides!r}")
         from marl.eval.faults import parse_fault

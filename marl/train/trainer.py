@@ -55,8 +55,9 @@ from marl._util import atomic_write_text, fsync_tree
 from marl.robot import Robot
 from marl.torchrl.env import GROUP, CDPREnv
 from marl.train.algorithms import Algorithm, make_algorithm
-from marl.train.checkpoint import git_commit, policy_metadata, save_policy
+from marl.train.checkpoint import git_commit, load_policy, policy_metadata, save_policy
 from marl.train.config import TrainConfig
+from marl.train.networks import layout_name
 
 __all__ = ["TrainResult", "make_training_env", "train", "validate_controller", "validate_policy"]
 
@@ -376,12 +377,16 @@ def _saved_config(run: Path) -> TrainConfig:
 
 
 def _init_networks(config: TrainConfig, algorithm: Algorithm) -> None:
-    """Load the networks of the run ``config.init_from`` (its last resume state) into
-    ``algorithm``, after checking that the two runs' networks are interchangeable."""
+    """Load the networks of ``config.init_from`` into ``algorithm``, after checking that
+    they are interchangeable: all of them from a run folder (its last resume state), the
+    actor alone from a policy checkpoint file."""
     source = Path(config.init_from)
+    if source.is_file():
+        _init_actor(source, config, algorithm)
+        return
     state_folder = _resume_state(source)
     if state_folder is None or not (source / "config.yaml").is_file():
-        raise FileNotFoundError(f"init_from: {source} holds no run with a complete resume/ state (a `marl train --out` folder)")
+        raise FileNotFoundError(f"init_from: {source} holds no run with a complete resume/ state (a `marl train --out` folder) and is no policy checkpoint")
     earlier = _saved_config(source)
     differ = [f"{name} ({getattr(earlier, name)!r} there, {getattr(config, name)!r} here)"
               for name in INIT_MATCH if getattr(earlier, name) != getattr(config, name)]
@@ -392,6 +397,35 @@ def _init_networks(config: TrainConfig, algorithm: Algorithm) -> None:
     if differ:
         raise ValueError(f"init_from: the networks of {source} do not fit this run: {'; '.join(differ)}")
     algorithm.loss.load_state_dict(_read_state(state_folder, algorithm)["algorithm"]["loss"])
+
+
+#: The network settings a policy checkpoint records that a run it starts must share.
+ACTOR_MATCH = ("hidden_units", "hidden_layers", "activation", "difference_gain", "residual_gain", "recurrent_units", "outputs")
+
+
+def _init_actor(path: Path, config: TrainConfig, algorithm: Algorithm) -> None:
+    """Load the actor of the policy checkpoint ``path`` (``best.pt``, a shipped policy)
+    into ``algorithm`` and its target actor; the critics stay fresh (a checkpoint holds no
+    critic: ``critic_warmup_frames`` lets them learn before the actor moves), and PPO's
+    log std is ``init_log_std`` or ``fixed_log_std``."""
+    policy = load_policy(path)
+    ours, theirs = algorithm.network_metadata(), policy.metadata["network"]
+    differ = [f"{name} ({theirs.get(name, 0)!r} there, {ours[name]!r} here)" for name in ACTOR_MATCH
+              if theirs.get(name, 0) != ours[name]]
+    if policy.kind != algorithm.policy_kind:
+        differ.append(f"policy ({policy.kind!r} there, {algorithm.policy_kind!r} here)")
+    elif policy.kind == "actuator" and layout_name(policy.metadata["observation"]["layout"]) != config.observation_layout:
+        differ.append(f"env_overrides.observation.layout ({layout_name(policy.metadata['observation']['layout'])!r} there, "
+                      f"{config.observation_layout!r} here)")
+    elif policy.kind == "central" and policy.metadata["robot"]["name"] != config.robot:
+        differ.append(f"robot ({policy.metadata['robot']['name']!r} there, {config.robot!r} here; its network sees every cable)")
+    if differ:
+        raise ValueError(f"init_from: the policy {path} does not fit this run: {'; '.join(differ)}")
+    source = policy.module.net if config.recurrent_units else policy.module.mlp
+    algorithm.actor_mlp.load_state_dict(source.state_dict())  # in place: the loss's parameters
+    target = getattr(algorithm.loss, "target_actor_network_params", None)  # DDPG's, TD3's
+    if target is not None:
+        target.data.update_(algorithm.loss.actor_network_params.data)
 
 
 def _read_state(folder: Path, algorithm: Algorithm) -> dict[str, Any]:
@@ -414,8 +448,6 @@ def _read_state(folder: Path, algorithm: Algorithm) -> dict[str, Any]:
 
 def _best_score(path: Path) -> float:
     """The validation score recorded in a checkpoint (inf when it has none)."""
-    from marl.train.checkpoint import load_policy
-
     validation = load_policy(path).metadata.get("training", {}).get("validation") or {}
     return float(validation.get("score", math.inf))
 
