@@ -1,0 +1,65 @@
+algo: ppo
+preset: fast
+robot: cdpr4
+reward_mode: individual
+policy: actuator
+seed: 0
+num_envs: 256
+max_cycles: 1000
+env_overrides:
+  observation:
+    layout: thesis
+  reward:
+    termination_penalty: 200.0
+    alpha:
+    - 1.0
+    - 0.0
+    - 0.001
+    - 0.05
+  trajectories:
+    random:
+      max_acceleration: 10.0
+      acceleration_std: 5.0
+      max_speed: 3.0
+training_trajectory: random
+frames_per_batch: 8192
+total_frames: 819200
+collector: direct
+workers: 1
+hidden_units: 128
+hidden_layers: 2
+activation: relu
+difference_gain: 100.0
+residual_gain: 0.0
+recurrent_units: 64
+gamma: 0.95
+actor_lr: 0.0001
+critic_lr: 0.001
+max_grad_norm: 1.0
+tau: 0.005
+buffer_size: 200000
+batch_size: 256
+updates_per_batch: 32
+warmup_frames: 4096
+exploration_std: 0.05
+target_noise: 0.05
+target_noise_clip: 0.1
+policy_delay: 2
+alpha: 0.01
+fixed_alpha: true
+gae_lambda: 0.95
+clip_epsilon: 0.2
+epochs: 4
+minibatch_size: 2048
+init_log_std: -2.0
+fixed_log_std: -3.0
+entropy_coef: 0.0
+centralised_critic: false
+init_from: docs/results/training_runs/ppo_thesis_ind_gru64_lowstd30_s4/best.pt
+critic_warmup_frames: 491520
+validation_every: 10
+validation_trajectory: spiral
+validation_j_max: 12
+validation_fault: none
+validation_current_weight: 0.0
+checkpoint_every: 10
