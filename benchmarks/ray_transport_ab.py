@@ -1,8 +1,11 @@
 """How Ray workers send their batches: with Ray's zero-copy tensor serialisation (what
 ``marl.train`` does, ``ray_backend.ZERO_COPY_TENSORS``), pickled as torch pickles tensors
 (Ray's default, marl's until 2026-12-22: "as collected" in earlier tables), and pickled
-after packing into one storage (``TensorDict.consolidate()``): collection frames/s of two
-Ray actors, with two process workers as the reference, alternated in one run
+after packing into one storage (``TensorDict.consolidate()``), and zero-copy with the
+policy weights sent through Ray's object store without waiting for the actors (torchrl's
+older ``RayWeightUpdater``: one ``ray.put``, a call per actor queued before its next batch,
+instead of ``RayWeightSyncScheme``'s gloo sends and acknowledgements): collection frames/s
+of two Ray actors, with two process workers as the reference, alternated in one run
 (docs/scaling.md, benchmarks/RESULTS.md "Ray's batch transport").
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/ray_transport_ab.py --repeats 4
@@ -14,9 +17,15 @@ worker: 16 envs and 512 frames a batch per worker, 30 timed batches).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import statistics
+import warnings
 from pathlib import Path
+
+import torchrl.collectors.distributed as distributed
+from tensordict import TensorDict
+from torchrl.collectors import RayWeightUpdater
 
 import marl.train.ray_backend as ray_backend
 import marl.train.trainer as trainer
@@ -30,6 +39,28 @@ class _Consolidated(trainer._SeededCollector):
     def next(self):
         batch = super().next()
         return None if batch is None else batch.consolidate()
+
+
+@contextlib.contextmanager
+def object_store_weights():
+    """The trainer's RayCollector, made inside, with the weights sent by ``RayWeightUpdater``
+    (which needs the actors RayCollector starts: its list is filled in after)."""
+    real = distributed.RayCollector
+
+    class WithObjectStoreWeights(real):
+        def __init__(self, create_env_fn, policy, **kwargs):
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", DeprecationWarning)  # the updater is the older API
+                updater = RayWeightUpdater(policy_weights=TensorDict.from_module(policy).data, remote_collectors=[])
+            super().__init__(create_env_fn, policy, weight_updater=updater, **kwargs)
+            updater.remote_collectors = self.remote_collectors
+            updater._batches_since_weight_update = [0] * len(self.remote_collectors)
+
+    distributed.RayCollector = WithObjectStoreWeights
+    try:
+        yield
+    finally:
+        distributed.RayCollector = real
 
 
 def main() -> None:
@@ -48,16 +79,20 @@ def main() -> None:
     connect(None)
     as_collected = trainer._SeededCollector
     zero_copy = ray_backend.ZERO_COPY_TENSORS
-    # name: backend, the actors' class (what make_collector hands RayCollector), their env
-    cases = {"process, 2 workers": ("process", as_collected, zero_copy),
-             "ray, zero-copy": ("ray", as_collected, zero_copy),
-             "ray, pickled": ("ray", as_collected, {}),
-             "ray, pickled and consolidated": ("ray", consolidated, {})}
+    # name: backend, the actors' class (what make_collector hands RayCollector), their env,
+    # how the weights travel
+    sync_scheme, object_store = contextlib.nullcontext, object_store_weights
+    cases = {"process, 2 workers": ("process", as_collected, zero_copy, sync_scheme),
+             "ray, zero-copy": ("ray", as_collected, zero_copy, sync_scheme),
+             "ray, pickled": ("ray", as_collected, {}, sync_scheme),
+             "ray, pickled and consolidated": ("ray", consolidated, {}, sync_scheme),
+             "ray, zero-copy, object-store weights": ("ray", as_collected, zero_copy, object_store)}
     rows: dict[str, list[dict[str, float]]] = {name: [] for name in cases}
     for _ in range(cli.repeats):
-        for name, (backend, worker_class, actor_env) in cases.items():  # alternated
+        for name, (backend, worker_class, actor_env, weights) in cases.items():  # alternated
             trainer._SeededCollector, ray_backend.ZERO_COPY_TENSORS = worker_class, actor_env
-            rows[name].append(collection(args, backend, 2))
+            with weights():
+                rows[name].append(collection(args, backend, 2))
     trainer._SeededCollector, ray_backend.ZERO_COPY_TENSORS = as_collected, zero_copy
     reference = statistics.median(r["collect_fps"] for r in rows["process, 2 workers"])
     print(f"smoke preset per worker, 2 workers, {cli.batches} batches, median of {cli.repeats} alternated repeats\n")
