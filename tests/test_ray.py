@@ -38,14 +38,17 @@ def write_sweep(path, **document):
     return path
 
 
-def test_ray_collection_trains_as_the_process_workers_do(tmp_path, local_ray):
+@pytest.mark.parametrize("recurrent_units", [0, 8])
+def test_ray_collection_trains_as_the_process_workers_do(tmp_path, local_ray, recurrent_units):
     """Two Ray actors, each a batch of half the envs, seeded in worker order with torch
     and numpy and reset as the process workers are: the run is the one `collector:
     process` gives with as many workers (reproducible: tests/test_train.py), metrics,
-    losses and validations alike; the weights reach the actors every iteration, or
-    their batches would differ from the second on."""
-    ray_run = train(load_config("ppo", "smoke", {"collector": "ray", "workers": 2}), tmp_path / "ray", progress=False)
-    process = train(load_config("ppo", "smoke", {"collector": "process", "workers": 2}), tmp_path / "process", progress=False)
+    losses and validations alike, a recurrent policy's too (its memory carried by each
+    worker's envs); the weights reach the actors every iteration, or their batches would
+    differ from the second on."""
+    settings = {"workers": 2, "recurrent_units": recurrent_units}
+    ray_run = train(load_config("ppo", "smoke", {"collector": "ray", **settings}), tmp_path / "ray", progress=False)
+    process = train(load_config("ppo", "smoke", {"collector": "process", **settings}), tmp_path / "process", progress=False)
     assert ray_run.frames == process.frames >= 2048
     assert metrics(tmp_path / "ray") == metrics(tmp_path / "process")
     assert len(metrics(tmp_path / "ray")) == 4 and ray_run.final_validation_error_m == process.final_validation_error_m

@@ -630,14 +630,17 @@ def test_recurrent_policy_trains_deploys_and_evaluates_with_its_memory(tmp_path)
     assert runs[0]["error_mean_m"].tolist() == runs[1]["error_mean_m"].tolist()
 
 
-def test_recurrent_losses_unroll_what_the_collector_ran():
+@pytest.mark.parametrize("workers", [1, 2])
+def test_recurrent_losses_unroll_what_the_collector_ran(workers):
     """The losses' unrolled actor reproduces, step for step, the outputs the collector
     computed one step at a time (its state carried by the env, reset where ``is_init``),
-    and the deployed module reproduces them too."""
+    and the deployed module reproduces them too: in one process and with two process
+    workers, whose envs carry their own states."""
     from marl.train.algorithms import GROUP, IS_INIT, OBS, RECURRENT_STATE, make_algorithm
     from marl.train.trainer import make_collector, make_training_env
 
-    config = smoke("ppo", recurrent_units=8, num_envs=4, frames_per_batch=4 * 30, max_cycles=12)
+    parallel = {"collector": "process", "workers": workers} if workers > 1 else {}
+    config = smoke("ppo", recurrent_units=8, num_envs=4, frames_per_batch=4 * 30, max_cycles=12, **parallel)
     env = make_training_env(config)
     algorithm = make_algorithm(config, env)
     collector = make_collector(config, env, algorithm.collection_policy, config.frames_per_batch, None)
@@ -676,5 +679,3 @@ def test_recurrent_settings_are_checked():
         load_config("sac", "smoke", {"recurrent_units": 8})
     with pytest.raises(ValueError, match="recurrent_units: a recurrent policy is PPO's actuator policy"):
         load_config("ppo", "smoke", {"recurrent_units": 8, "residual_gain": 0.8})
-    with pytest.raises(ValueError, match="recurrent_units: .*direct collector"):
-        load_config("ppo", "smoke", {"recurrent_units": 8, "collector": "process", "workers": 2})

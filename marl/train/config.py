@@ -197,8 +197,6 @@ class TrainConfig:
                 "recurrent_units: a recurrent policy is PPO's actuator policy without a residual law "
                 f"(algo {self.algo!r}, policy {self.policy!r}, residual_gain {self.residual_gain!r})"
             )
-        if self.recurrent_units and self.collector != "direct":
-            raise ValueError(f"recurrent_units: a recurrent policy trains with the direct collector, got {self.collector!r}")
         if self.collector not in COLLECTORS:
             raise ValueError(f"collector: choose one of {', '.join(COLLECTORS)}, got {self.collector!r}")
         if isinstance(self.workers, bool) or not isinstance(self.workers, int) or self.workers < 1:
