@@ -412,11 +412,11 @@ def _init_actor(path: Path, config: TrainConfig, algorithm: Algorithm) -> None:
     ours, theirs = algorithm.network_metadata(), policy.metadata["network"]
     differ = [f"{name} ({theirs.get(name, 0)!r} there, {ours[name]!r} here)" for name in ACTOR_MATCH
               if theirs.get(name, 0) != ours[name]]
+    layout = layout_name(policy.metadata["observation"]["layout"]) if policy.kind == "actuator" else None
     if policy.kind != algorithm.policy_kind:
         differ.append(f"policy ({policy.kind!r} there, {algorithm.policy_kind!r} here)")
-    elif policy.kind == "actuator" and layout_name(policy.metadata["observation"]["layout"]) != config.observation_layout:
-        differ.append(f"env_overrides.observation.layout ({layout_name(policy.metadata['observation']['layout'])!r} there, "
-                      f"{config.observation_layout!r} here)")
+    elif layout is not None and layout != config.observation_layout:
+        differ.append(f"env_overrides.observation.layout ({layout!r} there, {config.observation_layout!r} here)")
     elif policy.kind == "central" and policy.metadata["robot"]["name"] != config.robot:
         differ.append(f"robot ({policy.metadata['robot']['name']!r} there, {config.robot!r} here; its network sees every cable)")
     if differ:
