@@ -221,7 +221,9 @@ def test_init_from_a_checkpoint_starts_with_its_actor(tmp_path, algo):
                    validation_every=100)
     env = make_training_env(config)
     algorithm = make_algorithm(config, env.base_env)
-    fresh_critic = {k: v.clone() for k, v in algorithm.loss.state_dict().items() if "value" in k}
+    critics = ("critic_network_params", "qvalue_network_params", "target_qvalue_network_params")  # PPO's, TD3's
+    fresh_critic = {k: v.clone() for k, v in algorithm.loss.state_dict().items() if k.startswith(critics)}
+    assert fresh_critic
     _init_networks(config, algorithm)
     np.testing.assert_array_equal(module_outputs(algorithm.deploy_module(), observation), before)
     loss = algorithm.loss.state_dict()
