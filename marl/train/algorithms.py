@@ -206,10 +206,21 @@ class Algorithm:
             net = RecurrentActuatorPolicyNet(*shape, c.difference_gain, self.actor_outputs, self.layout, c.recurrent_units)
         else:
             net = ActuatorPolicyNet(*shape, c.difference_gain, self.actor_outputs, self.layout, c.residual_gain)
-        target = net.net if c.recurrent_units else net.mlp
-        target.load_state_dict({k: v.detach().clone() for k, v in self.actor_mlp.state_dict().items()})
+        self._trained_part(net).load_state_dict({k: v.detach().clone() for k, v in self.actor_mlp.state_dict().items()})
         net.eval()
         return net
+
+    def load_actor(self, module: ActuatorPolicyNet | RecurrentActuatorPolicyNet | CentralPolicyNet) -> None:
+        """Set the actor, and the target actor where there is one, to the weights of a
+        deployed ``module`` of this shape (:meth:`deploy_module` the other way round)."""
+        self.actor_mlp.load_state_dict(self._trained_part(module).state_dict())  # in place: the loss's parameters
+        target = getattr(self.loss, "target_actor_network_params", None)  # DDPG's, TD3's
+        if target is not None:
+            target.data.update_(self.loss.actor_network_params.data)
+
+    def _trained_part(self, module: nn.Module) -> nn.Module:
+        """The part of a deployed module whose weights are :attr:`actor_mlp`'s."""
+        return module.net if self.config.recurrent_units else module.mlp
 
     @property
     def policy_kind(self) -> str:

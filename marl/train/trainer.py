@@ -421,11 +421,7 @@ def _init_actor(path: Path, config: TrainConfig, algorithm: Algorithm) -> None:
         differ.append(f"robot ({policy.metadata['robot']['name']!r} there, {config.robot!r} here; its network sees every cable)")
     if differ:
         raise ValueError(f"init_from: the policy {path} does not fit this run: {'; '.join(differ)}")
-    source = policy.module.net if config.recurrent_units else policy.module.mlp
-    algorithm.actor_mlp.load_state_dict(source.state_dict())  # in place: the loss's parameters
-    target = getattr(algorithm.loss, "target_actor_network_params", None)  # DDPG's, TD3's
-    if target is not None:
-        target.data.update_(algorithm.loss.actor_network_params.data)
+    algorithm.load_actor(policy.module)
 
 
 def _read_state(folder: Path, algorithm: Algorithm) -> dict[str, Any]:
