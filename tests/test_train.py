@@ -187,9 +187,13 @@ def test_init_from_starts_with_an_earlier_runs_networks(tmp_path):
     assert not np.allclose(fresh, before, atol=1e-3)
     with pytest.raises(ValueError, match=r"init_from: .*hidden_units \(.*\)"):
         train(smoke("ppo", total_frames=512, hidden_units=16, init_from=str(tmp_path / "earlier")), tmp_path / "wide", progress=False)
+    # The same shapes, inputs that mean something else: refused as a policy is on such a robot.
+    with pytest.raises(ValueError, match=r"init_from: .*length_scale 4.0 m \(trained with 8.0 m\); speed_limit 25.0 rps"):
+        train(smoke("ppo", total_frames=512, init_from=str(tmp_path / "earlier"),
+                    env_overrides={"observation": {"length_scale": 4.0}, "speed_limit": 25.0}), tmp_path / "rescaled", progress=False)
     with pytest.raises(FileNotFoundError, match="init_from"):
         train(smoke("ppo", total_frames=512, init_from=str(tmp_path / "none")), tmp_path / "lost", progress=False)
-    assert not (tmp_path / "wide").exists() and not (tmp_path / "lost").exists()
+    assert not any((tmp_path / name).exists() for name in ("wide", "rescaled", "lost"))
 
 
 def test_init_from_moves_the_shared_networks_to_another_robot(tmp_path):
@@ -224,7 +228,7 @@ def test_init_from_a_checkpoint_starts_with_its_actor(tmp_path, algo):
     critics = ("critic_network_params", "qvalue_network_params", "target_qvalue_network_params")  # PPO's, TD3's
     fresh_critic = {k: v.clone() for k, v in algorithm.loss.state_dict().items() if k.startswith(critics)}
     assert fresh_critic
-    _init_networks(config, algorithm)
+    _init_networks(config, algorithm, env.base_env.robot)
     np.testing.assert_array_equal(module_outputs(algorithm.deploy_module(), observation), before)
     loss = algorithm.loss.state_dict()
     assert all(torch.equal(loss[k], v) for k, v in fresh_critic.items())  # the critics are not the earlier run's
@@ -235,10 +239,13 @@ def test_init_from_a_checkpoint_starts_with_its_actor(tmp_path, algo):
     np.testing.assert_array_equal(module_outputs(load_policy(held.final_checkpoint).module, observation), before)
     with pytest.raises(ValueError, match=r"init_from: the policy .* does not fit this run: hidden_units \(32 there, 16 here\)"):
         train(smoke(algo, hidden_units=16, init_from=str(earlier.final_checkpoint)), tmp_path / "narrow", progress=False)
-    with pytest.raises(ValueError, match=r"env_overrides.observation.layout \('thesis' there, 'anticipation' here\)"):
+    with pytest.raises(ValueError, match=r"init_from: .*observation layout 'anticipation'.*the policy reads 'thesis'"):
         train(smoke(algo, init_from=str(earlier.final_checkpoint), env_overrides={"observation": {"layout": "anticipation"}}),
               tmp_path / "layout", progress=False)
-    assert not (tmp_path / "narrow").exists() and not (tmp_path / "layout").exists()
+    with pytest.raises(ValueError, match=r"init_from: .*current_range \[0.5, 6.0\] A \(trained with \[0.3, 6.0\] A\)"):
+        train(smoke(algo, init_from=str(earlier.final_checkpoint), env_overrides={"observation": {"current_range": [0.5, 6.0]}}),
+              tmp_path / "range", progress=False)
+    assert not any((tmp_path / name).exists() for name in ("narrow", "layout", "range"))
 
 
 @pytest.mark.parametrize("algo", ["ppo", "sac"])

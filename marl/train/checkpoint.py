@@ -25,7 +25,10 @@ from marl.robot import Robot
 from marl.train.config import OBSERVATION_LAYOUTS
 from marl.train.networks import ActuatorPolicyNet, CentralPolicyNet, RecurrentActuatorPolicyNet, layout_name
 
-__all__ = ["FORMAT", "LoadedPolicy", "PolicyMismatchError", "check_compatible", "env_overrides", "load_policy", "save_policy"]
+__all__ = [
+    "FORMAT", "LoadedPolicy", "PolicyMismatchError", "check_compatible", "compatibility_problems", "env_overrides", "load_policy",
+    "save_policy",
+]
 
 FORMAT = "marl-policy-v1"
 
@@ -218,10 +221,11 @@ def env_overrides(policy: LoadedPolicy | dict[str, Any]) -> dict[str, Any]:
     }
 
 
-def check_compatible(policy: LoadedPolicy | dict[str, Any], robot: Robot) -> None:
-    """Raise :class:`PolicyMismatchError` if ``robot``'s observations or actions would mean
-    something else to the policy than they did in training (normalisation, action scale,
-    and for a centralised policy the number of cables and DOF)."""
+def compatibility_problems(policy: LoadedPolicy | dict[str, Any], robot: Robot) -> list[str]:
+    """What about ``robot``'s observations or actions would mean something else to the
+    policy than it did in training (normalisation, action scale, and for a centralised
+    policy the number of cables and DOF), one entry per setting naming both values; empty
+    when the policy fits."""
     metadata = policy.metadata if isinstance(policy, LoadedPolicy) else policy
     trained = metadata["observation"]
     here = robot.config["observation"]
@@ -246,6 +250,14 @@ def check_compatible(policy: LoadedPolicy | dict[str, Any], robot: Robot) -> Non
                 f"{robot.n_cables} cables and {robot.dof} DOF (the centralised policy was built for "
                 f"{central['n_cables']} cables and {central['dof']} DOF and cannot run on another robot)"
             )
+    return problems
+
+
+def check_compatible(policy: LoadedPolicy | dict[str, Any], robot: Robot) -> None:
+    """Raise :class:`PolicyMismatchError` naming every :func:`compatibility_problems`
+    entry if the policy does not fit ``robot``."""
+    metadata = policy.metadata if isinstance(policy, LoadedPolicy) else policy
+    problems = compatibility_problems(metadata, robot)
     if problems:
         raise PolicyMismatchError(
             f"the policy trained on {metadata['robot']['name']!r} does not fit robot {robot.name!r}: "

@@ -55,9 +55,8 @@ from marl._util import atomic_write_text, fsync_tree
 from marl.robot import Robot
 from marl.torchrl.env import GROUP, CDPREnv
 from marl.train.algorithms import Algorithm, make_algorithm
-from marl.train.checkpoint import git_commit, load_policy, policy_metadata, save_policy
+from marl.train.checkpoint import compatibility_problems, git_commit, load_policy, policy_metadata, save_policy
 from marl.train.config import TrainConfig
-from marl.train.networks import layout_name
 
 __all__ = ["TrainResult", "make_training_env", "train", "validate_controller", "validate_policy"]
 
@@ -376,13 +375,16 @@ def _saved_config(run: Path) -> TrainConfig:
     return TrainConfig(**yaml.safe_load((run / "config.yaml").read_text()))
 
 
-def _init_networks(config: TrainConfig, algorithm: Algorithm) -> None:
-    """Load the networks of ``config.init_from`` into ``algorithm``, after checking that
-    they are interchangeable: all of them from a run folder (its last resume state), the
-    actor alone from a policy checkpoint file."""
+def _init_networks(config: TrainConfig, algorithm: Algorithm, robot: Robot) -> None:
+    """Load the networks of ``config.init_from`` into ``algorithm``, which trains on
+    ``robot``, after checking that they are interchangeable: all of them from a run folder
+    (its last resume state), the actor alone from a policy checkpoint file. Either way the
+    networks must read ``robot``'s observations and scale its actions as they were trained
+    to (:func:`~marl.train.checkpoint.compatibility_problems`: the rule a policy is run
+    under), so that a fine-tune never starts from features that mean something else."""
     source = Path(config.init_from)
     if source.is_file():
-        _init_actor(source, config, algorithm)
+        _init_actor(source, config, algorithm, robot)
         return
     state_folder = _resume_state(source)
     if state_folder is None or not (source / "config.yaml").is_file():
@@ -392,8 +394,9 @@ def _init_networks(config: TrainConfig, algorithm: Algorithm) -> None:
               for name in INIT_MATCH if getattr(earlier, name) != getattr(config, name)]
     if earlier.robot != config.robot and (config.policy == "central" or config.centralised_critic):
         differ.append(f"robot ({earlier.robot!r} there, {config.robot!r} here; its networks see every cable)")
-    if earlier.observation_layout != config.observation_layout:
-        differ.append(f"env_overrides.observation.layout ({earlier.observation_layout!r} there, {config.observation_layout!r} here)")
+    else:  # a central policy on another robot: the line above says it all
+        trained_on = Robot(earlier.robot, **earlier.env_overrides)
+        differ += compatibility_problems(policy_metadata(algorithm.policy_kind, trained_on, {}, {}, commit=""), robot)
     if differ:
         raise ValueError(f"init_from: the networks of {source} do not fit this run: {'; '.join(differ)}")
     algorithm.loss.load_state_dict(_read_state(state_folder, algorithm)["algorithm"]["loss"])
@@ -403,7 +406,7 @@ def _init_networks(config: TrainConfig, algorithm: Algorithm) -> None:
 ACTOR_MATCH = ("hidden_units", "hidden_layers", "activation", "difference_gain", "residual_gain", "recurrent_units", "outputs")
 
 
-def _init_actor(path: Path, config: TrainConfig, algorithm: Algorithm) -> None:
+def _init_actor(path: Path, config: TrainConfig, algorithm: Algorithm, robot: Robot) -> None:
     """Load the actor of the policy checkpoint ``path`` (``best.pt``, a shipped policy)
     into ``algorithm`` and its target actor; the critics stay fresh (a checkpoint holds no
     critic: ``critic_warmup_frames`` lets them learn before the actor moves), and PPO's
@@ -412,13 +415,10 @@ def _init_actor(path: Path, config: TrainConfig, algorithm: Algorithm) -> None:
     ours, theirs = algorithm.network_metadata(), policy.metadata["network"]
     differ = [f"{name} ({theirs.get(name, 0)!r} there, {ours[name]!r} here)" for name in ACTOR_MATCH
               if theirs.get(name, 0) != ours[name]]
-    layout = layout_name(policy.metadata["observation"]["layout"]) if policy.kind == "actuator" else None
     if policy.kind != algorithm.policy_kind:
         differ.append(f"policy ({policy.kind!r} there, {algorithm.policy_kind!r} here)")
-    elif layout is not None and layout != config.observation_layout:
-        differ.append(f"env_overrides.observation.layout ({layout!r} there, {config.observation_layout!r} here)")
-    elif policy.kind == "central" and policy.metadata["robot"]["name"] != config.robot:
-        differ.append(f"robot ({policy.metadata['robot']['name']!r} there, {config.robot!r} here; its network sees every cable)")
+    else:
+        differ += compatibility_problems(policy, robot)
     if differ:
         raise ValueError(f"init_from: the policy {path} does not fit this run: {'; '.join(differ)}")
     algorithm.load_actor(policy.module)
@@ -485,7 +485,7 @@ def train(
     env = make_training_env(config)  # validates the robot and its overrides: nothing is written before
     algorithm = make_algorithm(config, env.base_env)
     if config.init_from is not None and not resume:
-        _init_networks(config, algorithm)
+        _init_networks(config, algorithm, env.base_env.robot)
     if config.fixed_log_std is not None:
         algorithm.hold_log_std(config.fixed_log_std)
     out.mkdir(parents=True, exist_ok=True)
