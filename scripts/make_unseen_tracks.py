@@ -10,6 +10,14 @@ tracks (t, x, y, z; placed at the workspace centre with `placement: centre`):
   in z) whose loop time sweeps from 6 s to 3 s and back over 10 s (peak speed 0.72 m/s):
   where a controller's error is its precision, not its lag.
 
+And a track to choose between trained policies with (a selection set: no policy trains on
+it and no result is a test on it), so that a choice among seeds does not look at the
+test paths:
+
+- `configs/trajectories/lissajous.csv`: a 3:2 Lissajous figure (half widths 0.35 m in x,
+  0.22 m in z) whose loop time shrinks from 6 s to 4 s and back over 12 s, its speed
+  ramped up from rest over the first 1.5 s (peak speed 1.78 m/s).
+
     python scripts/make_unseen_tracks.py
 """
 
@@ -69,12 +77,24 @@ def ellipse_slow() -> np.ndarray:
     return np.column_stack([t, CENTRE[0] + x, np.full_like(t, CENTRE[1]), CENTRE[2] + z])
 
 
-#: Every track of this script, by the name of its CSV file.
+def lissajous() -> np.ndarray:
+    t = np.arange(0.0, 12.0 + DT / 2, DT)
+    period = 6.0 - 2.0 * np.sin(np.pi * t / 12.0)
+    ramp = np.clip(t / 1.5, 0.0, 1.0)
+    phase = 2 * np.pi * np.cumsum(DT * ramp**2 * (3 - 2 * ramp) / period)  # smoothstep from rest
+    x = 0.35 * np.sin(3 * phase)
+    z = 0.22 * np.sin(2 * phase)
+    return np.column_stack([t, CENTRE[0] + x, np.full_like(t, CENTRE[1]), CENTRE[2] + z])
+
+
+#: The test tracks, by the name of their CSV file.
 TRACKS = {"lemniscate": lemniscate, "pick_place": pick_place, "ellipse_slow": ellipse_slow}
+#: The selection tracks (for choosing among trained policies, never a test).
+SELECTION_TRACKS = {"lissajous": lissajous}
 
 
 def main() -> None:
-    for name, make in TRACKS.items():
+    for name, make in {**TRACKS, **SELECTION_TRACKS}.items():
         track = make()
         path = OUT / f"{name}.csv"
         np.savetxt(path, track, fmt="%.6f", delimiter=",", header="t,x,y,z", comments="")

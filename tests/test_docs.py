@@ -48,6 +48,17 @@ def _script(name):
     return module
 
 
+def test_committed_tracks_are_what_their_script_writes():
+    """The recorded test and selection tracks in configs/trajectories are what
+    scripts/make_unseen_tracks.py writes (to the printed precision)."""
+    import numpy as np
+
+    script = _script("make_unseen_tracks")
+    for name, make in {**script.TRACKS, **script.SELECTION_TRACKS}.items():
+        committed = np.loadtxt(ROOT / "configs" / "trajectories" / f"{name}.csv", delimiter=",", skiprows=1)
+        np.testing.assert_allclose(committed, make(), atol=1e-6, err_msg=name)
+
+
 def test_learning_curve_tables_are_what_their_commands_write():
     """Numbers cannot drift from their commands: each table in docs/results.md that
     scripts/learning_curves.py writes from docs/results/training_runs is regenerated and
