@@ -209,6 +209,28 @@ def test_init_from_moves_the_shared_networks_to_another_robot(tmp_path):
               tmp_path / "central8", progress=False)
 
 
+def test_average_policies_script_writes_the_mean_of_the_weights(tmp_path):
+    """scripts/average_policies.py: every weight the mean of the inputs', metadata naming
+    them and no validation score; another network refused, naming the setting."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("average_policies", Path(__file__).parents[1] / "scripts" / "average_policies.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    paths = [train(smoke("ppo", total_frames=512, seed=seed, validation_every=100), tmp_path / f"s{seed}", progress=False).final_checkpoint
+             for seed in (0, 1)]
+    module, metadata = script.average(paths)
+    written = load_policy(save_policy(tmp_path / "mean.pt", module, metadata))
+    inputs = [load_policy(path).module.state_dict() for path in paths]
+    for key, value in written.module.state_dict().items():
+        torch.testing.assert_close(value, (inputs[0][key] + inputs[1][key]) / 2)
+    assert not torch.equal(inputs[0][key], inputs[1][key])
+    assert written.metadata["training"] == {"algo": "ppo", "preset": "smoke", "average_of": [str(p) for p in paths]}
+    narrow = train(smoke("ppo", total_frames=512, hidden_units=16, validation_every=100), tmp_path / "narrow", progress=False)
+    with pytest.raises(SystemExit, match=r"narrow.*differs .* in its 'network' settings"):
+        script.average([paths[0], narrow.final_checkpoint])
+
+
 @pytest.mark.parametrize("algo", ["ppo", "td3"])
 def test_init_from_a_checkpoint_starts_with_its_actor(tmp_path, algo):
     """A policy checkpoint (best.pt, a shipped file) gives a run its actor, and the target
