@@ -25,6 +25,13 @@ PID on accuracy while drawing less current" at a glance.
 
     python scripts/comparison_table.py results/issue10 --against pid
 
+``--ratio-to CONTROLLER``: instead, one row per robot, path and other controller with
+its median and mean error (cm) and each as a multiple of the reference's, and its mean
+current as a multiple of the reference's (seeds pooled as with ``--pool-seeds``): issue
+11's "no more than 20 % of the nominal policy's accuracy lost" at a glance.
+
+    python scripts/comparison_table.py results/robustness/cables --robots cdpr4 --ratio-to cdpr4_actuator_anticipation
+
 ``--current-floor``: instead, one row per robot, path and controller with its median and
 mean error, its mean current and the current floors of the path it took (model.md §8):
 the least mean current that moves the end effector along it with tensions >= 0 (a bound
@@ -75,6 +82,7 @@ def parser() -> argparse.ArgumentParser:
     parser.add_argument("--mass", type=float, default=None, help="only the runs at this end-effector mass (kg)")
     parser.add_argument("--by-mass", action="store_true", help="mean error (cm) per mass, one column each")
     parser.add_argument("--against", default=None, metavar="CONTROLLER", help="count the pairs where each controller beats this one (see above)")
+    parser.add_argument("--ratio-to", default=None, metavar="CONTROLLER", help="errors and current as multiples of this controller's (see above)")
     parser.add_argument("--current-floor", action="store_true", help="current against the current floor of the paths (see above)")
     return parser
 
@@ -85,10 +93,11 @@ def table(args: argparse.Namespace) -> str:
         if args.mass is not None or args.pool_seeds:
             raise SystemExit("comparison_table.py: --by-mass has a column per mass and pools nothing: drop --mass / --pool-seeds")
         return mass_table(args.results, args.robots, args.controllers)
-    if args.against is not None:
-        if args.by_mass or args.pool_seeds:
-            raise SystemExit("comparison_table.py: --against pools the seeds itself and has no mass columns: drop --by-mass / --pool-seeds")
-        return against_table(args.results, args.against, args.robots, args.mass, args.controllers)
+    for option, reference, make in (("--against", args.against, against_table), ("--ratio-to", args.ratio_to, ratio_table)):
+        if reference is not None:
+            if args.by_mass or args.pool_seeds:
+                raise SystemExit(f"comparison_table.py: {option} pools the seeds itself and has no mass columns: drop --by-mass / --pool-seeds")
+            return make(args.results, reference, args.robots, args.mass, args.controllers)
     if args.current_floor:
         if args.by_mass or args.pool_seeds:
             raise SystemExit("comparison_table.py: --current-floor has one row per run and no mass columns: drop --by-mass / --pool-seeds")
@@ -135,19 +144,49 @@ def mass_table(folders: list[Path], robots: list[str] | None = None, controllers
     return markdown_table(wide)
 
 
-def against_table(
-    folders: list[Path], reference: str, robots: list[str] | None = None, mass: float | None = None,
-    controllers: list[str] | None = None,
-) -> str:
-    """Per controller: the robot-path pairs where it beats ``reference`` (module docs)."""
+def _pooled_with_reference(
+    folders: list[Path], reference: str, robots: list[str] | None, mass: float | None, option: str
+) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Median and mean error, mean current (seeds' means) and whether every run finished,
+    per robot, path and controller; and the reference controller's rows."""
     summary = _summaries(folders, robots, None, mass)
     stats = ["error_median_m", "error_mean_m", "current_mean_a"]
     pooled = summary.groupby(["robot", "trajectory", "controller"], sort=False).agg(
         **{stat: (stat, "mean") for stat in stats}, finished=("terminated", lambda t: not t.any())
     )
     if reference not in pooled.index.get_level_values("controller"):
-        raise SystemExit(f"comparison_table.py: --against {reference}: no runs of that controller")
-    ref = pooled.xs(reference, level="controller")
+        raise SystemExit(f"comparison_table.py: {option} {reference}: no runs of that controller")
+    return pooled, pooled.xs(reference, level="controller")
+
+
+def ratio_table(
+    folders: list[Path], reference: str, robots: list[str] | None = None, mass: float | None = None,
+    controllers: list[str] | None = None,
+) -> str:
+    """Per robot, path and controller: errors and current against ``reference``'s (module docs)."""
+    pooled, ref = _pooled_with_reference(folders, reference, robots, mass, "--ratio-to")
+    rows = []
+    for (robot, path, controller), own in pooled.iterrows():
+        if controller == reference or (controllers and controller not in controllers) or (robot, path) not in ref.index:
+            continue
+        base = ref.loc[(robot, path)]
+        rows.append({
+            "robot": robot, "trajectory": path, "controller": controller, "finished": bool(own["finished"]),
+            "median cm": round(100 * own["error_median_m"], 2),
+            "median x ref": round(own["error_median_m"] / base["error_median_m"], 3),
+            "mean cm": round(100 * own["error_mean_m"], 2),
+            "mean x ref": round(own["error_mean_m"] / base["error_mean_m"], 3),
+            "current x ref": round(own["current_mean_a"] / base["current_mean_a"], 3),
+        })
+    return markdown_table(_ordered(pd.DataFrame(rows)).rename(columns={"trajectory": "path"}))
+
+
+def against_table(
+    folders: list[Path], reference: str, robots: list[str] | None = None, mass: float | None = None,
+    controllers: list[str] | None = None,
+) -> str:
+    """Per controller: the robot-path pairs where it beats ``reference`` (module docs)."""
+    pooled, ref = _pooled_with_reference(folders, reference, robots, mass, "--against")
     rows = []
     for controller, own in pooled.groupby(level="controller", sort=False):
         if controller == reference or (controllers and controller not in controllers):

@@ -148,3 +148,18 @@ def test_against_table_counts_the_pairs_a_controller_beats_the_reference_on(tmp_
     pd.DataFrame(rows).to_csv(tmp_path / "summary.csv", index=False)
     table = _script("comparison_table").against_table([tmp_path], "pid")
     assert table.splitlines()[2] == "| policy | 2 | 1 | 1 | 2 | 2 | 1 |"
+
+
+def test_ratio_table_gives_errors_and_current_as_multiples_of_the_reference(tmp_path):
+    """comparison_table.py --ratio-to: per robot, path and other controller, its median and
+    mean error and mean current over the reference's (seeds pooled)."""
+    import pandas as pd
+
+    keys = {"robot": "cdpr4", "trajectory": "cardioid", "j_max": 12.0, "mass_kg": 1.0, "dynamics": "ideal",
+            "pose_noise_m": 0.0, "anchor_error_m": 0.0, "status": "completed", "terminated": False}
+    runs = {"nominal": [(0.002, 0.003, 2.0), (0.002, 0.003, 2.0)], "robust": [(0.002, 0.003, 3.0), (0.003, 0.004, 2.0)]}
+    rows = [{**keys, "controller": controller, "seed": seed, "error_median_m": median, "error_mean_m": mean, "current_mean_a": current}
+            for controller, seeds in runs.items() for seed, (median, mean, current) in enumerate(seeds)]
+    pd.DataFrame(rows).to_csv(tmp_path / "summary.csv", index=False)
+    table = _script("comparison_table").ratio_table([tmp_path], "nominal")
+    assert table.splitlines()[2:] == ["| cdpr4 | cardioid | robust | yes | 0.25 | 1.25 | 0.35 | 1.167 | 1.25 |"]
