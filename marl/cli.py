@@ -23,8 +23,8 @@ maps the wrench-feasible, interference-free and collision-free workspace, the ca
 margin and the stiffness of each robot (:mod:`marl.workspace`) and writes
 ``<robot>.png`` (slices for spatial robots) and ``<robot>.npz`` per robot;
 
-    marl train --algo ddpg|sac|ppo --robot cdpr4 --reward-mode collaborative|individual
-        --preset fast|thesis|smoke --seed N --out runs/NAME [--set KEY=VALUE ...] [--resume]
+    marl train --algo ddpg|td3|sac|ppo --robot cdpr4 --reward-mode collaborative|individual
+        --preset fast|thesis|robust|robust_narrow|faults|smoke --seed N --out runs/NAME [--set KEY=VALUE ...] [--resume]
 
 trains a policy with torchrl (:mod:`marl.train`), and
 

@@ -209,6 +209,19 @@ def test_init_from_moves_the_shared_networks_to_another_robot(tmp_path):
               tmp_path / "central8", progress=False)
 
 
+def test_robust_narrow_preset_is_the_shipped_robust_recipe():
+    """PPO's robust_narrow preset resolves to the settings the shipped robust policy's seeds
+    were trained with (policies/README.md: the robust preset and these overrides)."""
+    recipe = parse_overrides([
+        "total_frames=2400000", "critic_warmup_frames=163840", "validation_trajectory=[spiral,noisy_fixed]",
+        "env_overrides.randomize.mass=[0.5,2.0]", "env_overrides.randomize.torque_constant_scale=[0.98,1.02]",
+        "env_overrides.randomize.speed_gain_scale=[0.95,1.05]",
+    ])
+    robust = load_config("ppo", "robust", recipe).to_dict()
+    narrow = load_config("ppo", "robust_narrow").to_dict()
+    assert {k: (v, narrow[k]) for k, v in robust.items() if v != narrow[k]} == {"preset": ("robust", "robust_narrow")}
+
+
 def test_average_policies_script_writes_the_mean_of_the_weights(tmp_path):
     """scripts/average_policies.py: every weight the mean of the inputs', metadata naming
     them and no validation score; another network refused, naming the setting."""
@@ -604,7 +617,7 @@ def test_presets_ship_inside_the_package():
     assert CONFIG_DIR.is_relative_to(Path(marl.__file__).parent)
     for algo in ALGORITHMS:
         assert (CONFIG_DIR / f"{algo}.yaml").is_file()
-    assert "robust" in PRESETS
+    assert "robust" in PRESETS and "robust_narrow" in PRESETS
     assert load_config("ppo", "faults").trains_with_faults
 
 

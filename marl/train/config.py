@@ -24,7 +24,7 @@ from marl._util import deep_merge
 __all__ = ["ALGORITHMS", "COLLECTORS", "CONFIG_DIR", "PRESETS", "TrainConfig", "load_config", "nest_overrides", "parse_overrides", "parse_pairs"]
 
 ALGORITHMS = ("ddpg", "td3", "sac", "ppo")
-PRESETS = ("thesis", "fast", "robust", "faults", "smoke")
+PRESETS = ("thesis", "fast", "robust", "robust_narrow", "faults", "smoke")
 POLICIES = ("actuator", "central")
 #: How frames are collected: ``direct``, the batch stepped in the training process;
 #: ``process``, ``workers`` processes each stepping its share of the envs; ``ray``, the same

@@ -4,6 +4,8 @@
 #   anticipation layout.
 # robust: fast, three times as long, with domain randomisation
 #   and a training-trajectory mix (docs/robustness.md, thesis table 5.1).
+# robust_narrow: robust's randomisation with narrower ranges, 2.4 M frames, for fine-tuning
+#   the nominal policy with --init-from (the recipe of policies/cdpr4_actuator_robust.pt).
 # faults: fast on cdpr8 with random cable breaks (one cable in half the episodes), for
 #   fine-tuning a nominal run with --init-from (docs/faults.md, "Training with failures").
 # smoke: a few thousand frames, for tests and CI.
@@ -81,6 +83,40 @@ presets:
             - {kind: random, weight: 0.45}
             - {kind: noisy_fixed, weight: 0.35}   # 0.2 measured: fails the noisy fixed target
             - {kind: hold, weight: 0.2}
+    validation_j_max: 12
+    validation_every: 10
+    checkpoint_every: 10
+  robust_narrow:                  # fine-tuning a nominal policy: --init-from policies/cdpr4_actuator_anticipation.pt
+    num_envs: 256
+    frames_per_batch: 8192
+    total_frames: 2_400_000
+    critic_warmup_frames: 163_840 # 20 iterations: a policy file brings no critic
+    actor_lr: 3.0e-4
+    critic_lr: 1.0e-3
+    minibatch_size: 2048
+    epochs: 4
+    init_log_std: -2.0
+    gamma: 0.95
+    training_trajectory: mixture
+    env_overrides:
+      observation: {layout: anticipation}
+      reward: {termination_penalty: 200.0, alpha: [1.0, 0.0, 0.001, 0.05]}
+      # robust's draws with narrower ranges: table 5.1's masses, motor constants within
+      # 2 % and 5 % (wider ranges cost nominal accuracy: docs/results.md, "Robust training").
+      randomize:
+        mass: [0.5, 2.0]
+        anchor_error: 0.01
+        observation_noise: [0.0, 1.0e-4]
+        torque_constant_scale: [0.98, 1.02]
+        speed_gain_scale: [0.95, 1.05]
+      trajectories:
+        random: {max_acceleration: 10.0, acceleration_std: 5.0, max_speed: 3.0}
+        mixture:
+          components:
+            - {kind: random, weight: 0.45}
+            - {kind: noisy_fixed, weight: 0.35}
+            - {kind: hold, weight: 0.2}
+    validation_trajectory: [spiral, noisy_fixed]   # best.pt must also hold a jumping target
     validation_j_max: 12
     validation_every: 10
     checkpoint_every: 10
