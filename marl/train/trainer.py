@@ -384,7 +384,7 @@ def _init_networks(config: TrainConfig, algorithm: Algorithm, robot: Robot) -> N
     under), so that a fine-tune never starts from features that mean something else."""
     source = Path(config.init_from)
     if source.is_file():
-        _init_actor(source, config, algorithm, robot)
+        _init_actor(source, algorithm, robot)
         return
     state_folder = _resume_state(source)
     if state_folder is None or not (source / "config.yaml").is_file():
@@ -394,7 +394,7 @@ def _init_networks(config: TrainConfig, algorithm: Algorithm, robot: Robot) -> N
               for name in INIT_MATCH if getattr(earlier, name) != getattr(config, name)]
     if earlier.robot != config.robot and (config.policy == "central" or config.centralised_critic):
         differ.append(f"robot ({earlier.robot!r} there, {config.robot!r} here; its networks see every cable)")
-    else:  # a central policy on another robot: the line above says it all
+    else:  # (a network that sees every cable, on another robot: the line above says why)
         trained_on = Robot(earlier.robot, **earlier.env_overrides)
         differ += compatibility_problems(policy_metadata(algorithm.policy_kind, trained_on, {}, {}, commit=""), robot)
     if differ:
@@ -406,7 +406,7 @@ def _init_networks(config: TrainConfig, algorithm: Algorithm, robot: Robot) -> N
 ACTOR_MATCH = ("hidden_units", "hidden_layers", "activation", "difference_gain", "residual_gain", "recurrent_units", "outputs")
 
 
-def _init_actor(path: Path, config: TrainConfig, algorithm: Algorithm, robot: Robot) -> None:
+def _init_actor(path: Path, algorithm: Algorithm, robot: Robot) -> None:
     """Load the actor of the policy checkpoint ``path`` (``best.pt``, a shipped policy)
     into ``algorithm`` and its target actor; the critics stay fresh (a checkpoint holds no
     critic: ``critic_warmup_frames`` lets them learn before the actor moves), and PPO's
