@@ -66,6 +66,11 @@ def observation_layout(config: dict) -> str:
     return TrainConfig(**config).observation_layout
 
 
+def validation_paths(config: dict) -> tuple[str, ...]:
+    """The trajectories a run validated on, in order."""
+    return tuple(TrainConfig(**config).validation_trajectories())
+
+
 def group_runs(folders: list[Path], per_run: bool) -> dict[tuple, list[tuple[dict, pd.DataFrame, Path]]]:
     """Run folders grouped by (algo, reward mode, policy kind, layout[, folder name])."""
     groups: dict[tuple, list[tuple[dict, pd.DataFrame, Path]]] = defaultdict(list)
@@ -161,13 +166,17 @@ def main() -> None:
             line = ax.plot(grid, mean, label=f"{label} ({len(runs)} seed{'s' if len(runs) > 1 else ''})")[0]
             ax.fill_between(grid, low, high, color=line.get_color(), alpha=0.2)
         ax_err.axhline(pid, color="0.3", linestyle=":", linewidth=1)
+    paths = {validation_paths(config) for runs in groups.values() for config, _, _ in runs}
+    on = " + ".join(paths.pop()) if len(paths) == 1 else "each run's paths"
     ax_err.set(xlabel="frames (robot steps)", ylabel="validation mean error (m)", yscale="log",
-               title="validation on the spiral (dotted: PID)")
+               title=f"validation on {on} (dotted: PID)")
     ax_ret.set(xlabel="frames (robot steps)", ylabel="episode return per cable", title="training episodes")
     # Outside the axes, below them: with many runs an inside legend hides curves.
     handles, labels = ax_err.get_legend_handles_labels()
-    fig.set_figheight(4.2 + 0.22 * -(-len(labels) // 4))
-    fig.legend(handles, labels, loc="outside lower center", ncols=4, fontsize=8)
+    # As many columns as the longest label leaves room for (about 0.06 in a character at 8 pt).
+    ncols = max(1, min(4, int(10.5 // (0.4 + 0.06 * max(map(len, labels))))))
+    fig.set_figheight(4.2 + 0.22 * -(-len(labels) // ncols))
+    fig.legend(handles, labels, loc="outside lower center", ncols=ncols, fontsize=8)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(args.out, dpi=110)
     table = learning_table(groups, args.summary)
