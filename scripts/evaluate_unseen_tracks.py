@@ -16,14 +16,14 @@ from marl.eval.artifacts import write_artifacts
 from marl.train.config import TRANSFER_ROBOTS
 
 from make_unseen_tracks import OUT as TRACK_FOLDER
-from make_unseen_tracks import SELECTION_TRACKS, TRACKS
+from make_unseen_tracks import ALL_TRACKS, TRACKS
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("controllers", nargs="+", help="controller specs, as for marl evaluate --controller")
     parser.add_argument("--robots", nargs="+", default=list(TRANSFER_ROBOTS))
-    parser.add_argument("--tracks", nargs="+", choices=[*TRACKS, *SELECTION_TRACKS], default=list(TRACKS))
+    parser.add_argument("--tracks", nargs="+", choices=list(ALL_TRACKS), default=list(TRACKS))
     parser.add_argument("--seeds", nargs="+", type=int, default=[0], help="env seeds (default 0)")
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args()

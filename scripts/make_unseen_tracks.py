@@ -91,10 +91,12 @@ def lissajous() -> np.ndarray:
 TRACKS = {"lemniscate": lemniscate, "pick_place": pick_place, "ellipse_slow": ellipse_slow}
 #: The selection tracks (for choosing among trained policies, never a test).
 SELECTION_TRACKS = {"lissajous": lissajous}
+#: Every track of this script.
+ALL_TRACKS = {**TRACKS, **SELECTION_TRACKS}
 
 
 def main() -> None:
-    for name, make in {**TRACKS, **SELECTION_TRACKS}.items():
+    for name, make in ALL_TRACKS.items():
         track = make()
         path = OUT / f"{name}.csv"
         np.savetxt(path, track, fmt="%.6f", delimiter=",", header="t,x,y,z", comments="")

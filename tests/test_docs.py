@@ -54,7 +54,7 @@ def test_committed_tracks_are_what_their_script_writes():
     import numpy as np
 
     script = _script("make_unseen_tracks")
-    for name, make in {**script.TRACKS, **script.SELECTION_TRACKS}.items():
+    for name, make in script.ALL_TRACKS.items():
         committed = np.loadtxt(ROOT / "configs" / "trajectories" / f"{name}.csv", delimiter=",", skiprows=1)
         np.testing.assert_allclose(committed, make(), atol=1e-6, err_msg=name)
 
